@@ -1,0 +1,47 @@
+# Every target that runs code first makes .venv and installs the package with its extras.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+export MPLBACKEND := Agg
+export OMP_NUM_THREADS := 1
+export OPENBLAS_NUM_THREADS := 1
+
+.PHONY: help venv derive test test-all reports lint format bench clean
+
+help:  ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-9s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+venv: $(STAMP)  ## create .venv and install formation with its dev extras
+
+derive: $(STAMP)  ## regenerate formation/_generated from the sympy derivations
+	$(PY) -m derivations
+
+test: $(STAMP)  ## run the test suite (fast reports included, slow runs excluded)
+	$(PY) -m pytest -q
+
+test-all: $(STAMP)  ## the test suite including the slow runs
+	$(PY) -m pytest -q -m ''
+
+reports: $(STAMP)  ## execute every report into build/reports (notebooks, HTML, figures)
+	$(PY) reports/build.py --out build/reports
+
+lint: $(STAMP)  ## ruff check and format check
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+
+format: $(STAMP)  ## ruff format and autofix
+	$(PY) -m ruff format .
+	$(PY) -m ruff check --fix .
+
+bench: $(STAMP)  ## benchmarks, printed as ratios against a baseline timed in the same run
+	$(PY) -m benchmarks
+
+clean:  ## remove build output (keeps .venv)
+	rm -rf build .pytest_cache

@@ -1,0 +1,52 @@
+"""Control-law evaluation: generated numpy kernels vs a plain per-edge Python loop (baseline)."""
+
+from __future__ import annotations
+
+import timeit
+
+import numpy as np
+
+import formation as fm
+
+
+def python_loop_control(f: fm.Formation, p: np.ndarray) -> np.ndarray:
+    """The printed Eq. 14-16 written as a researcher would, one edge and triangle at a time."""
+    u = np.zeros_like(p)
+    for e, (i, j) in enumerate(f.edges):
+        d = p[i] - p[j]
+        r = np.hypot(*d)
+        x = (r - f.delta) / f.k[e]
+        pull = -f.alpha[e] * (-1.0 / (f.k[e] * r) / np.sinh(x) ** 2 + 1.0) * d
+        u[i] += pull
+        u[j] -= pull
+    rot = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    for t, (a, b, c) in enumerate(f.triplets):
+        pa, pb, pc = p[a], p[b], p[c]
+        s = 0.5 * ((pb - pa)[0] * (pc - pa)[1] - (pb - pa)[1] * (pc - pa)[0])
+        g = f.k_t[t] * (s - f.s_star[t])
+        u[a] -= g * rot @ (pb - pc)
+        u[b] -= g * rot @ (pc - pa)
+        u[c] -= g * rot @ (pa - pb)
+    return u
+
+
+def main() -> None:
+    f = fm.Formation(
+        4,
+        [(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)],
+        [(0, 1, 2), (0, 2, 3)],
+        k=0.85175781,
+        s_star=-0.43301,
+        delta=0.5,
+        k_t=5.0,
+    )
+    p = np.array([[0.0, 0.0], [1.0, 0.2], [1.5, 1.5], [-0.3, 1.2]])
+    np.testing.assert_allclose(fm.control(f, p), python_loop_control(f, p), rtol=1e-10)
+    n = 2000
+    base = min(timeit.repeat(lambda: python_loop_control(f, p), number=n, repeat=3)) / n
+    ours = min(timeit.repeat(lambda: fm.control(f, p), number=n, repeat=3)) / n
+    print("control law, rhombus, one evaluation")
+    print(f"  python loop baseline : {base * 1e6:8.1f} us")
+    print(
+        f"  formation.control    : {ours * 1e6:8.1f} us   ratio baseline/ours = {base / ours:.2f}"
+    )

@@ -1,0 +1,224 @@
+"""The list of generated kernels and the writer behind ``python -m derivations``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import sympy as sp
+
+from derivations import kinematics as kin
+from derivations import potentials as pot
+from derivations.codegen import Kernel, module_source
+
+OUT_DIR = Path(__file__).resolve().parent.parent / "formation" / "_generated"
+
+
+def stable(expr: sp.Expr) -> sp.Expr:
+    """Write hyperbolic functions as csch/coth, which the runtime evaluates without overflow."""
+    expr = expr.replace(sp.cosh, lambda a: sp.coth(a) / sp.csch(a))
+    return expr.replace(sp.sinh, lambda a: 1 / sp.csch(a))
+
+
+WHEEL_DOC = "wheel {} angular speed, rad/s (1 front-left, 2 front-right, 3 rear-left, 4 rear-right)"
+GEOMETRY_INPUTS = [
+    (kin.R, "wheel radius R, m"),
+    (kin.L1, "lateral half-track L1 (wheel centre y offset), m"),
+    (kin.L2, "longitudinal half-wheelbase L2 (wheel centre x offset), m"),
+]
+TWIST_INPUTS = [
+    (kin.vx, "body-frame forward velocity, m/s"),
+    (kin.vy, "body-frame leftward velocity, m/s"),
+    (kin.wz, "yaw rate, rad/s"),
+]
+WORLD_INPUTS = [
+    (kin.xdot, "world-frame x velocity, m/s"),
+    (kin.ydot, "world-frame y velocity, m/s"),
+    (kin.thetadot, "heading rate, rad/s"),
+]
+
+
+def kinematics_kernels() -> list[Kernel]:
+    inverse = kin.eq4_wheel_speed_matrix() * kin.TWIST
+    forward = kin.eq5_derived() * sp.Matrix(kin.W)
+    to_world = kin.eq6_rotation() * kin.TWIST
+    to_body = kin.eq6_rotation().T * kin.WORLD_RATES
+    world_inverse = sp.expand(kin.eq4_wheel_speed_matrix() * kin.eq6_rotation().T * kin.WORLD_RATES)
+    wheels = [(f"w{i}", None, WHEEL_DOC.format(i)) for i in range(1, 5)]
+    theta = [(kin.theta, "heading theta of the body x axis in the world frame, rad")]
+    return [
+        Kernel(
+            "eq4_wheel_speeds",
+            "Eq. 4 / R: wheel angular speeds from the body twist (inverse kinematics).",
+            TWIST_INPUTS + GEOMETRY_INPUTS,
+            [(n, e, d) for (n, _, d), e in zip(wheels, inverse)],
+            ["Derived from the roller constraints (Eq. 1) and wheel velocities (Eq. 2)."],
+        ),
+        Kernel(
+            "eq5_body_twist",
+            "Eq. 5 (corrected): body twist from wheel angular speeds (forward kinematics).",
+            [(w, WHEEL_DOC.format(i + 1)) for i, w in enumerate(kin.W)] + GEOMETRY_INPUTS,
+            [(n, e, d) for n, e, (_, d) in zip(("vx", "vy", "wz"), forward, TWIST_INPUTS)],
+            ["Left pseudo-inverse of Eq. 4 / R; the paper prints a 4x4 matrix with row 1 twice."],
+        ),
+        Kernel(
+            "eq6_world_rates",
+            "Eq. 6: world rates (xdot, ydot, thetadot) from the body twist.",
+            theta + TWIST_INPUTS,
+            [
+                (n, e, d)
+                for n, e, (_, d) in zip(("xdot", "ydot", "thetadot"), to_world, WORLD_INPUTS)
+            ],
+        ),
+        Kernel(
+            "eq6_body_twist",
+            "Inverse of Eq. 6: body twist from world rates (rotation by -theta).",
+            theta + WORLD_INPUTS,
+            [(n, e, d) for n, e, (_, d) in zip(("vx", "vy", "wz"), to_body, TWIST_INPUTS)],
+        ),
+        Kernel(
+            "eq7_wheel_speeds",
+            "Eq. 7 / R: wheel angular speeds from world rates (world-frame inverse kinematics).",
+            theta + WORLD_INPUTS + GEOMETRY_INPUTS,
+            [(n, e, d) for (n, _, d), e in zip(wheels, world_inverse)],
+            ["Eq. 4 composed with the inverse of Eq. 6; equal to the printed Eq. 7."],
+        ),
+    ]
+
+
+EDGE_INPUTS = [
+    (pot.dx, "x component of the edge vector l_ij = P_i - P_j, m"),
+    (pot.dy, "y component of the edge vector l_ij = P_i - P_j, m"),
+    (pot.k, "edge parameter k_ij (> 0), m"),
+    (pot.delta, "safety distance delta, m"),
+    (pot.alpha, "inter-robot influence alpha_ij (> 0)"),
+]
+TRIANGLE_INPUTS = [
+    (pot.xi, "x of P_i, m"),
+    (pot.yi, "y of P_i, m"),
+    (pot.xj, "x of P_j, m"),
+    (pot.yj, "y of P_j, m"),
+    (pot.xk, "x of P_k, m"),
+    (pot.yk, "y of P_k, m"),
+]
+GAIN_INPUTS = [(pot.K_T, "area gain K_T (> 0), m^-2 s^-1"), (pot.S_star, "desired S*, m^2")]
+FORCE_NAMES = ["fxi", "fyi", "fxj", "fyj", "fxk", "fyk"]
+
+
+def potential_kernels() -> list[Kernel]:
+    kernels = []
+    for name in ("quadratic", "linear"):
+        attraction = "1/2 |l|^2 (Eq. 8 as printed)" if name == "quadratic" else "|l| (Eq. 13)"
+        force = pot.edge_force(name)
+        stat = pot.stationarity(name)
+        kernels += [
+            Kernel(
+                f"edge_tension_{name}",
+                f"Eq. 8 summand alpha (coth((|l|-delta)/k) + {attraction} - V_min).",
+                EDGE_INPUTS + [(pot.vmin, "V_min of Eq. 9 (value of the bracket at its min)")],
+                [("tension", stable(pot.edge_tension(name)), "edge tension")],
+            ),
+            Kernel(
+                f"edge_force_{name}",
+                f"-d/dP_i of one edge's tension, attraction {attraction}; robot j gets minus.",
+                EDGE_INPUTS,
+                [
+                    ("fx", stable(force[0]), "x pull on robot i, m/s"),
+                    ("fy", stable(force[1]), "y pull on robot i, m/s"),
+                ],
+                ["For the quadratic form this equals the printed Eq. 15 summand (tested)."],
+            ),
+            Kernel(
+                f"stationarity_{name}",
+                f"d phi/dr and d^2 phi/dr^2 of phi = coth((r-delta)/k) + {attraction}.",
+                [
+                    (pot.r, "edge length |l_ij| (> delta), m"),
+                    (pot.k, "edge parameter k, m"),
+                    (pot.delta, "safety distance delta, m"),
+                ],
+                [
+                    ("dphi", stable(stat), "first derivative, the Eq. 9 stationarity residual"),
+                    ("d2phi", stable(sp.diff(stat, pot.r)), "second derivative (> 0)"),
+                ],
+            ),
+        ]
+    kernels += [
+        Kernel(
+            "eq13_equilibrium_length",
+            "Eq. 13: delta + k acsch(sqrt(k)), the minimiser of the linear-attraction tension.",
+            [(pot.k, "edge parameter k, m"), (pot.delta, "safety distance delta, m")],
+            [("length", pot.EQ13_PRINTED, "equilibrium edge length, m")],
+        ),
+        Kernel(
+            "eq17_signed_area",
+            "Eq. 17 (= Eq. 11): signed area of triangle (P_i, P_j, P_k), > 0 counter-clockwise.",
+            TRIANGLE_INPUTS,
+            [("area", sp.expand(pot.eq17_signed_area()), "signed area, m^2")],
+        ),
+        Kernel(
+            "triplet_tension",
+            "Eq. 10 summand: 1/2 K_T (S_ijk - S*)^2.",
+            TRIANGLE_INPUTS + GAIN_INPUTS,
+            [("tension", pot.triplet_tension(), "triplet tension")],
+        ),
+        Kernel(
+            "eq16_triplet_forces",
+            "Eq. 16 as printed, applied to the three vertices of triangle (i, j, k).",
+            TRIANGLE_INPUTS + GAIN_INPUTS,
+            [
+                (n, e, f"{n[1]} term on robot {n[2]}, m/s")
+                for n, e in zip(FORCE_NAMES, pot.eq16_printed_forces())
+            ],
+            [
+                "-K_T (S - S*) J (P_j - P_k) for vertex i, cyclically for j and k. This is twice",
+                "-grad of 1/2 K_T (S - S*)^2 (the paper drops dS/dP_i's factor 1/2).",
+            ],
+        ),
+    ]
+    return kernels
+
+
+def constants() -> dict:
+    mult = pot.multiplicities()
+    ratio = sp.simplify(pot.eq16_printed_forces()[0] / pot.triplet_tension_forces()[0])
+    return {
+        "EDGE_WEIGHT": (
+            {"printed": 1.0, "gradient": float(mult["edge"])},
+            "Law = sum EDGE_WEIGHT[law] edge_force + TRIPLET_WEIGHT[law] eq16_triplet_forces; "
+            "'gradient' is -dV/dP_i of Eq. 12 (each edge counted twice there).",
+        ),
+        "TRIPLET_WEIGHT": (
+            {"printed": 1.0, "gradient": float(mult["triplet"])},
+            "Eq. 12 counts each triangle 3 times and dS/dP_i = J (P_j - P_k) / 2: 3/2 of Eq. 16.",
+        ),
+        "EQ16_OVER_TENSION_GRADIENT": (
+            float(ratio),
+            "eq16_triplet_forces = this * (-grad triplet_tension): the potential of a law is "
+            "EDGE_WEIGHT * sum edge_tension + this * TRIPLET_WEIGHT * sum triplet_tension.",
+        ),
+    }
+
+
+def generated_files() -> dict[str, str]:
+    """File name -> exact text of every generated module."""
+    return {
+        "__init__.py": '"""Generated code. DO NOT EDIT: run `make derive`."""\n',
+        "kinematics.py": module_source(
+            "kinematics.py", "Mecanum kinematics, paper Eq. 4-7.", kinematics_kernels()
+        ),
+        "potentials.py": module_source(
+            "potentials.py",
+            "Potentials and control-law terms, paper Eq. 8-17.",
+            potential_kernels(),
+            constants(),
+        ),
+    }
+
+
+def write(out_dir: Path = OUT_DIR) -> list[Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, text in generated_files().items():
+        path = out_dir / name
+        path.write_text(text)
+        written.append(path)
+    return written

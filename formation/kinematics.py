@@ -1,0 +1,122 @@
+"""Four-wheel mecanum kinematics (paper Eq. 4-7), thin wrappers over the generated maps.
+
+Body frame: x forward, y left. Wheels: 1 front-left at (+l2, +l1), 2 front-right (+l2, -l1),
+3 rear-left (-l2, +l1), 4 rear-right (-l2, -l1); positive wheel speed drives the robot forward.
+All wheel speeds are angular, rad/s (the paper's Eq. 3-4 give rim speeds R*w in m/s).
+
+Arrays: numpy inputs carry the components on the last axis, (..., 3) twists and (..., 4) wheel
+speeds, so many robots are converted at once. CasADi inputs carry them on the rows: a (3, n)
+SX/MX twist gives a (4, n) matrix of wheel speeds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from formation._generated import kinematics as gen
+from formation._mathns import CASADI, NUMPY, is_casadi
+from formation.errors import StateError
+
+
+def _components(x, n: int, what: str):
+    """Split an (..., n) array or an (n, m) CasADi matrix into its n components."""
+    if is_casadi(x):
+        if x.shape[0] != n:
+            raise StateError(f"{what} must have {n} rows for CasADi input, got shape {x.shape}")
+        return CASADI, [x[i, :] for i in range(n)]
+    arr = np.asarray(x, dtype=float)
+    if arr.shape[-1:] != (n,):
+        raise StateError(f"{what} must have shape (..., {n}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise StateError(f"{what} contains NaN or inf; pass finite values")
+    return NUMPY, [arr[..., i] for i in range(n)]
+
+
+def _stack(m, parts):
+    if m is CASADI:
+        return ca.vertcat(*parts)
+    return np.stack(np.broadcast_arrays(*parts), axis=-1)
+
+
+def _heading(theta, m):
+    if m is CASADI:
+        return theta
+    arr = np.asarray(theta, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        raise StateError("theta contains NaN or inf; pass finite headings in rad")
+    return arr
+
+
+@dataclass(frozen=True)
+class MecanumGeometry:
+    """A four-wheel mecanum platform with 45-degree rollers.
+
+    Parameters
+    ----------
+    wheel_radius : float
+        Wheel radius R, m.
+    l1 : float
+        Lateral half-track: wheel centre offset along the body y axis, m.
+    l2 : float
+        Longitudinal half-wheelbase: wheel centre offset along the body x axis, m.
+    """
+
+    wheel_radius: float
+    l1: float
+    l2: float
+
+    def __post_init__(self):
+        for name in ("wheel_radius", "l1", "l2"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
+                raise ValueError(
+                    f"MecanumGeometry.{name} must be a positive number in m, got {value!r}"
+                )
+
+    @property
+    def _geometry(self):
+        return (self.wheel_radius, self.l1, self.l2)
+
+    def inverse(self, twist):
+        """Eq. 4 / R: wheel angular speeds (..., 4) in rad/s from body twists (..., 3).
+
+        Parameters
+        ----------
+        twist : array_like, shape (..., 3), or CasADi (3, n)
+            vx (m/s, forward), vy (m/s, left), wz (rad/s) in the body frame.
+        """
+        m, (vx, vy, wz) = _components(twist, 3, "twist")
+        return _stack(m, gen.eq4_wheel_speeds(m, vx, vy, wz, *self._geometry))
+
+    def forward(self, wheel_speeds):
+        """Eq. 5 (corrected): body twists (..., 3) from wheel angular speeds (..., 4) in rad/s."""
+        m, w = _components(wheel_speeds, 4, "wheel_speeds")
+        return _stack(m, gen.eq5_body_twist(m, *w, *self._geometry))
+
+    def inverse_world(self, theta, world_rates):
+        """Eq. 7 / R: wheel angular speeds (..., 4), rad/s, from world rates at heading theta.
+
+        Parameters
+        ----------
+        theta : array_like, shape (...), or CasADi (1, n)
+            Heading of the body x axis in the world frame, rad.
+        world_rates : array_like, shape (..., 3), or CasADi (3, n)
+            xdot, ydot (m/s) and thetadot (rad/s) in the world frame.
+        """
+        m, (xd, yd, td) = _components(world_rates, 3, "world_rates")
+        return _stack(m, gen.eq7_wheel_speeds(m, _heading(theta, m), xd, yd, td, *self._geometry))
+
+    @staticmethod
+    def body_to_world(theta, twist):
+        """Eq. 6: world rates (..., 3) from body twists (..., 3) at heading theta (rad)."""
+        m, (vx, vy, wz) = _components(twist, 3, "twist")
+        return _stack(m, gen.eq6_world_rates(m, _heading(theta, m), vx, vy, wz))
+
+    @staticmethod
+    def world_to_body(theta, world_rates):
+        """Inverse of Eq. 6: body twists (..., 3) from world rates (..., 3) at heading theta."""
+        m, (xd, yd, td) = _components(world_rates, 3, "world_rates")
+        return _stack(m, gen.eq6_body_twist(m, _heading(theta, m), xd, yd, td))

@@ -1,0 +1,209 @@
+"""The control law (paper Eq. 14-16) and the potentials (Eq. 8-12) assembled over a formation.
+
+One source serves numpy and CasADi: the generated kernels are evaluated on gathered edge and
+triangle coordinates, and the per-robot sums are scattered back with ``bincount`` (numpy) or a
+sparse selection product (CasADi). Laws, by name:
+
+``"printed"``
+    Eq. 14-16 exactly as printed: U_i = sum_j Eq. 15 + sum_(j,k) Eq. 16.
+``"gradient"``
+    U_i = -dV/dP_i of the total potential Eq. 12, which counts every edge twice and every
+    triangle three times, with dS/dP_i = J (P_j - P_k) / 2: U = 2 U_N + 3/2 U_T.
+
+Both are gradient flows: the printed law descends :func:`potential` with ``law="printed"``
+(sum of edge tensions plus sum of K_T (S - S*)^2), the exact law descends Eq. 12.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from formation._generated import potentials as gen
+from formation._mathns import CASADI, NUMPY, is_casadi
+from formation.errors import SafetyDistanceError, StateError, check_choice
+from formation.graph import Formation
+
+LAWS = ("printed", "gradient")
+POTENTIALS = ("quadratic", "linear")
+
+_EDGE_FORCE = {"quadratic": gen.edge_force_quadratic, "linear": gen.edge_force_linear}
+_EDGE_TENSION = {"quadratic": gen.edge_tension_quadratic, "linear": gen.edge_tension_linear}
+
+
+def check_positions(formation: Formation, positions) -> np.ndarray:
+    """Validate robot positions: shape (N, 2), finite, every edge longer than delta.
+
+    Raises
+    ------
+    StateError
+        Wrong shape or non-finite values.
+    SafetyDistanceError
+        A pair of neighbours is at or inside the safety distance, where Eq. 8 is undefined.
+    """
+    p = np.asarray(positions, dtype=float)
+    if p.shape != (formation.n_robots, 2):
+        raise StateError(
+            f"positions must have shape ({formation.n_robots}, 2) (x, y in m per "
+            f"robot), got {p.shape}"
+        )
+    if not np.all(np.isfinite(p)):
+        bad = sorted({formation.labels[i] for i in np.nonzero(~np.isfinite(p))[0]})
+        raise StateError(f"positions of robots {', '.join(bad)} are NaN or inf")
+    i, j = formation.edge_index
+    lengths = np.hypot(*(p[i] - p[j]).T)
+    inside = np.nonzero(lengths <= formation.delta)[0]
+    if inside.size:
+        e = inside[np.argmin(lengths[inside])]
+        raise SafetyDistanceError(
+            f"robots {formation.labels[i[e]]} and {formation.labels[j[e]]} are "
+            f"{lengths[e]:.4g} m apart, at or inside the safety distance delta = "
+            f"{formation.delta:g} m where Eq. 8 is undefined; start them further apart"
+        )
+    return p
+
+
+def _namespace(positions):
+    """(m, x, y, as_param, scatter) for numpy (N, 2) arrays or CasADi (N, 2) matrices."""
+    if is_casadi(positions):
+        x, y = positions[:, 0], positions[:, 1]
+
+        def scatter(index, values, n):
+            select = ca.DM(
+                ca.Sparsity.triplet(n, len(index), list(index), list(range(len(index)))), 1.0
+            )
+            return ca.mtimes(select, values)
+
+        def gather(v, index):
+            return v[[int(t) for t in index]]
+
+        return CASADI, x, y, ca.DM, gather, scatter
+
+    def scatter(index, values, n):
+        return np.bincount(index, weights=values, minlength=n)
+
+    return NUMPY, positions[:, 0], positions[:, 1], np.asarray, (lambda v, idx: v[idx]), scatter
+
+
+def control(formation: Formation, positions, law: str = "printed", potential: str = "quadratic"):
+    """Eq. 14: the commanded world velocity P_dot_i of every robot.
+
+    Parameters
+    ----------
+    formation : Formation
+    positions : array_like (N, 2) or CasADi (N, 2)
+        Robot positions x, y in m.
+    law : {"printed", "gradient"}
+        Eq. 14-16 as printed, or the exact -dV/dP_i of Eq. 12 (see module doc).
+    potential : {"quadratic", "linear"}
+        Attraction 1/2 |l|^2 (Eq. 8 as printed) or |l| (the form Eq. 13 solves).
+
+    Returns
+    -------
+    ndarray (N, 2) or CasADi (N, 2)
+        Velocities in m/s. Numpy inputs are validated with :func:`check_positions`.
+    """
+    check_choice("law", law, LAWS)
+    check_choice("potential", potential, POTENTIALS)
+    if not is_casadi(positions):
+        positions = check_positions(formation, positions)
+    m, x, y, param, gather, scatter = _namespace(positions)
+    n = formation.n_robots
+    i, j = formation.edge_index
+    fx, fy = _EDGE_FORCE[potential](
+        m,
+        gather(x, i) - gather(x, j),
+        gather(y, i) - gather(y, j),
+        param(formation.k),
+        formation.delta,
+        param(formation.alpha),
+    )
+    w_edge, w_tri = gen.EDGE_WEIGHT[law], gen.TRIPLET_WEIGHT[law]
+    ux = w_edge * (scatter(i, fx, n) - scatter(j, fx, n))
+    uy = w_edge * (scatter(i, fy, n) - scatter(j, fy, n))
+    a, b, c = formation.triplet_index
+    forces = gen.eq16_triplet_forces(
+        m,
+        gather(x, a),
+        gather(y, a),
+        gather(x, b),
+        gather(y, b),
+        gather(x, c),
+        gather(y, c),
+        param(formation.k_t),
+        param(formation.s_star),
+    )
+    for vertex, fxv, fyv in zip((a, b, c), forces[0::2], forces[1::2]):
+        ux = ux + w_tri * scatter(vertex, fxv, n)
+        uy = uy + w_tri * scatter(vertex, fyv, n)
+    if m is CASADI:
+        return ca.horzcat(ux, uy)
+    return np.stack([ux, uy], axis=-1)
+
+
+def potential(formation: Formation, positions, law: str = "gradient", potential: str = "quadratic"):
+    """The scalar that ``control(..., law)`` descends: Eq. 12 for ``law="gradient"``.
+
+    For ``law="printed"`` it is sum_edges alpha (phi - V_min) + sum_triangles K_T (S - S*)^2,
+    the function whose negative gradient is Eq. 14-16 as printed. Numpy or CasADi input.
+    """
+    from formation.design import vmin  # design imports law's siblings only; no cycle at import
+
+    check_choice("law", law, LAWS)
+    check_choice("potential", potential, POTENTIALS)
+    if not is_casadi(positions):
+        positions = check_positions(formation, positions)
+    m, x, y, param, gather, _ = _namespace(positions)
+    i, j = formation.edge_index
+    edge = _EDGE_TENSION[potential](
+        m,
+        gather(x, i) - gather(x, j),
+        gather(y, i) - gather(y, j),
+        param(formation.k),
+        formation.delta,
+        param(formation.alpha),
+        param(vmin(formation.k, formation.delta, potential)),
+    )
+    a, b, c = formation.triplet_index
+    tri = gen.triplet_tension(
+        m,
+        gather(x, a),
+        gather(y, a),
+        gather(x, b),
+        gather(y, b),
+        gather(x, c),
+        gather(y, c),
+        param(formation.k_t),
+        param(formation.s_star),
+    )
+    w_edge = gen.EDGE_WEIGHT[law]
+    w_tri = gen.EQ16_OVER_TENSION_GRADIENT * gen.TRIPLET_WEIGHT[law]
+    if m is CASADI:
+        return w_edge * ca.sum1(edge) + w_tri * ca.sum1(tri)
+    return float(w_edge * np.sum(edge) + w_tri * np.sum(tri))
+
+
+def signed_areas(formation: Formation, positions):
+    """Eq. 17 signed area of every triplet, m^2 (> 0 counter-clockwise). Numpy (..., N, 2)."""
+    p = np.asarray(positions, dtype=float)
+    a, b, c = formation.triplet_index
+    return gen.eq17_signed_area(
+        NUMPY, p[..., a, 0], p[..., a, 1], p[..., b, 0], p[..., b, 1], p[..., c, 0], p[..., c, 1]
+    )
+
+
+def edge_lengths(formation: Formation, positions) -> np.ndarray:
+    """|P_i - P_j| of every edge, m. Accepts (..., N, 2)."""
+    p = np.asarray(positions, dtype=float)
+    i, j = formation.edge_index
+    return np.linalg.norm(p[..., i, :] - p[..., j, :], axis=-1)
+
+
+def min_pair_distance(positions) -> tuple[float, tuple[int, int]]:
+    """Smallest distance over *all* pairs of robots (neighbours or not), and that pair (0-based)."""
+    p = np.asarray(positions, dtype=float)
+    d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1)
+    d[np.diag_indices(len(p))] = np.inf
+    flat = int(np.argmin(d))
+    a, b = divmod(flat, len(p))
+    return float(d[a, b]), (min(a, b), max(a, b))

@@ -1,0 +1,25 @@
+"""Generated code: no drift, no sympy at runtime."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+from derivations.generate import OUT_DIR, generated_files
+
+
+def test_regenerating_reproduces_the_committed_files_byte_for_byte():
+    for name, text in generated_files().items():
+        committed = (OUT_DIR / name).read_text()
+        assert committed == text, f"formation/_generated/{name} is stale: run `make derive`"
+
+
+def test_every_generated_file_is_listed():
+    on_disk = {p.name for p in Path(OUT_DIR).glob("*.py")}
+    assert on_disk == set(generated_files())
+
+
+def test_runtime_package_does_not_import_sympy():
+    code = (
+        "import formation, formation.law, formation.design, sys; assert 'sympy' not in sys.modules"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
