@@ -1,0 +1,143 @@
+"""Named experiments as data: the paper's two rhombus experiments and their designed variants.
+
+The paper gives no initial positions; the ones below are fixed and documented. Robots are
+labelled 1-4 as in the paper's figures. The desired rhombus is two equilateral triangles sharing
+the 1-3 diagonal, with robot 2 above and robot 4 below it, so both triplets (1, 2, 3) and
+(1, 3, 4) are clockwise: S* < 0, as the paper's S* = -0.43301.
+
+Mecanum geometry (the paper does not state it): wheel radius 0.05 m, lateral half-track
+l1 = 0.15 m, longitudinal half-wheelbase l2 = 0.20 m, the size of CoppeliaSim's default
+omnidirectional platform (a KUKA youBot-like base).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from formation import design
+from formation.errors import check_choice
+from formation.graph import Formation
+from formation.kinematics import MecanumGeometry
+
+DEFAULT_GEOMETRY = MecanumGeometry(wheel_radius=0.05, l1=0.15, l2=0.20)
+RHOMBUS_EDGES = ((0, 1), (1, 2), (2, 3), (3, 0), (0, 2))
+RHOMBUS_TRIPLETS = ((0, 1, 2), (0, 2, 3))
+
+
+def rhombus_shape(side: float) -> np.ndarray:
+    """Desired positions (4, 2), m: robot 1 at the origin, 3 at (side, 0), 2 above, 4 below."""
+    h = np.sqrt(3.0) / 2.0 * side
+    return np.array([[0.0, 0.0], [side / 2, h], [side, 0.0], [side / 2, -h]])
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One experiment: a formation, where the robots start, and how long to run.
+
+    Attributes
+    ----------
+    name, description : str
+    formation : Formation
+    initial_poses : ndarray (N, 3)
+        x (m), y (m), theta (rad) at t = 0.
+    desired_shape : ndarray (N, 2)
+        The shape the experiment aims at (m), any placement.
+    geometry : MecanumGeometry
+    t_final : float
+        Default horizon, s.
+    """
+
+    name: str
+    description: str
+    formation: Formation
+    initial_poses: np.ndarray
+    desired_shape: np.ndarray
+    geometry: MecanumGeometry = DEFAULT_GEOMETRY
+    t_final: float = 30.0
+
+    @property
+    def desired_lengths(self) -> np.ndarray:
+        i, j = self.formation.edge_index
+        return np.linalg.norm(self.desired_shape[i] - self.desired_shape[j], axis=1)
+
+    @property
+    def desired_areas(self) -> np.ndarray:
+        a, b, c = self.formation.triplet_index
+        s = self.desired_shape
+        return np.array([design.signed_area(s[x], s[y], s[z]) for x, y, z in zip(a, b, c)])
+
+
+def _paper(name, text, k, s_star, delta, k_t, side, start, designed):
+    shape = rhombus_shape(side)
+    if designed:
+        k, s_star = design.design_from_shape(shape, RHOMBUS_EDGES, RHOMBUS_TRIPLETS, delta)
+    f = Formation(
+        4, RHOMBUS_EDGES, RHOMBUS_TRIPLETS, k=k, s_star=s_star, delta=delta, alpha=1.0, k_t=k_t
+    )
+    poses = np.column_stack([start, np.zeros(4)])
+    return Scenario(name, text, f, poses, shape)
+
+
+# Starts: a skewed quadrilateral with robot 2 above and 4 below the 1-3 line, every pair well
+# outside delta. Experiment 2 uses the same start scaled by sqrt(10), like its target.
+_START = np.array([[-0.2, 0.1], [0.9, 1.3], [1.6, -0.1], [0.4, -1.2]])
+
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        _paper(
+            "paper-1",
+            "paper experiment 1 as printed: k=0.85175781, S*=-0.43301, "
+            "delta=0.5, alpha=1, K_T=5 (1 m rhombus intended)",
+            0.85175781,
+            -0.43301,
+            0.5,
+            5.0,
+            1.0,
+            _START,
+            designed=False,
+        ),
+        _paper(
+            "paper-2",
+            "paper experiment 2 as printed: k=8.5175781, S*=-4.3301, "
+            "delta=1.0, alpha=1, K_T=1.5 (sqrt(10) m rhombus implied by S*)",
+            8.5175781,
+            -4.3301,
+            1.0,
+            1.5,
+            np.sqrt(10.0),
+            np.sqrt(10.0) * _START,
+            designed=False,
+        ),
+        _paper(
+            "paper-1-designed",
+            "paper-1 with k and S* designed so the 1 m rhombus is an exact equilibrium",
+            None,
+            None,
+            0.5,
+            5.0,
+            1.0,
+            _START,
+            designed=True,
+        ),
+        _paper(
+            "paper-2-designed",
+            "paper-2 with k and S* designed so the sqrt(10) m rhombus is an exact equilibrium",
+            None,
+            None,
+            1.0,
+            1.5,
+            np.sqrt(10.0),
+            np.sqrt(10.0) * _START,
+            designed=True,
+        ),
+    )
+}
+
+
+def get_scenario(name: str) -> Scenario:
+    """The scenario called ``name``; raises UnknownNameError listing the known names."""
+    check_choice("scenario", name, tuple(SCENARIOS))
+    return SCENARIOS[name]

@@ -1,0 +1,222 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+# ---
+
+# %% [markdown]
+# # Physics stand-in: mecanum robots with passive rollers in MuJoCo
+#
+# The paper runs its formation controller on CoppeliaSim's omnidirectional platform. Here the
+# same role is played by a MuJoCo model (`formation.physics`) in which every wheel carries free
+# rollers, so the holonomic motion of Eq. 4-5 has to *emerge* from contact physics. This report
+# checks that it does, shows the model choices that make it do so, and measures the speed.
+#
+# Geometry: R = 0.05 m, l1 = 0.15 m (lateral half-track), l2 = 0.2 m (half-wheelbase), a 20 kg
+# platform. Set `FORMATION_FAST=1` for the short version run by the test suite.
+
+# %%
+import os
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from formation import MecanumGeometry, physics
+
+FAST = os.environ.get("FORMATION_FAST", "0") == "1"
+OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/physics"))
+OUT.mkdir(parents=True, exist_ok=True)
+GEOM = MecanumGeometry(wheel_radius=0.05, l1=0.15, l2=0.2)
+PARAMS = physics.PhysicsParams()
+DURATION, MEASURE_FROM = (1.0, 0.4) if FAST else (3.0, 0.5)
+print(PARAMS)
+print(f"roller tilt used: {PARAMS.roller_angle - np.pi / 4:.5f} rad")
+print(f"wheel torque cap: {PARAMS.torque_limit(GEOM):.3f} N m")
+
+# %% [markdown]
+# ## 1. The wheel stays round
+#
+# Rollers are ellipsoids sized to the ideal barrel profile (`physics.roller_profile`). The axle
+# height above flat ground, as the wheel turns through one roller pitch, dips by less than a
+# tenth of a millimetre for 10 rollers.
+
+# %%
+fig, ax = plt.subplots(figsize=(6, 3.5))
+for n in (8, 10, 12):
+    angles, heights = physics.wheel_envelope(GEOM, replace(PARAMS, rollers_per_wheel=n))
+    pitch = 2 * np.pi / n
+    ax.plot(angles / pitch, 1e3 * (heights - GEOM.wheel_radius), label=f"{n} rollers")
+ax.set_xlabel("wheel angle / roller pitch (one pitch = 360 deg / rollers)")
+ax.set_ylabel("axle height - R (mm)")
+ax.set_title("Wheel roundness with ellipsoid rollers")
+ax.legend()
+fig.tight_layout()
+fig.savefig(OUT / "roundness.png", dpi=120)
+plt.show()
+
+# %% [markdown]
+# ## 2. Twist tracking: physics against Eq. 4
+#
+# One robot receives the Eq. 4 wheel speeds of a constant body twist; the achieved twist is
+# averaged after the start-up transient. The error is the rim-speed norm
+# `|(dvx, dvy, (l1 + l2) dwz)| / |(vx, vy, (l1 + l2) wz)|`.
+
+# %%
+TWISTS = {
+    "forward": (0.3, 0.0, 0.0),
+    "sideways": (0.0, 0.3, 0.0),
+    "rotation": (0.0, 0.0, 1.0),
+    "combined": (0.2, -0.15, 0.5),
+}
+VARIANTS = {
+    "model (implicitfast, tilt calibrated)": PARAMS,
+    "no roller tilt": replace(PARAMS, roller_tilt=0.0),
+    "Euler integrator, kv = 20": replace(PARAMS, integrator="Euler", motor_gain=20.0),
+    "implicitfast, kv = 20": replace(PARAMS, motor_gain=20.0),
+}
+if FAST:
+    VARIANTS = dict(list(VARIANTS.items())[:2])
+
+errors = {}
+for label, params in VARIANTS.items():
+    errors[label] = {}
+    for name, twist in TWISTS.items():
+        result = physics.track_twist(
+            GEOM, twist, DURATION, measure_from=MEASURE_FROM, params=params
+        )
+        errors[label][name] = 100 * result.relative_error
+        if label.startswith("model"):
+            print(
+                f"{name:9s} commanded {np.round(result.commanded, 4)} "
+                f"achieved {np.round(result.achieved, 4)}"
+            )
+
+print(f"\n{'twist error (%)':40s}" + "".join(f"{n:>10s}" for n in TWISTS))
+for label, row in errors.items():
+    print(f"{label:40s}" + "".join(f"{row[n]:10.2f}" for n in TWISTS))
+
+# %% [markdown]
+# ## 3. Lateral gain of a wheel with discrete rollers
+#
+# With plain 45 degree rollers a wheel moves sideways a little slower than Eq. 5 says: while
+# the wheel turns, the roller in contact is seen from above at `atan(1 / cos(psi))` instead of
+# 45 degrees. The geometric prediction (`physics.geometric_roller_tilt`) is compared with the
+# simulated sideways gain; the default model tilts the rollers by that amount.
+
+# %%
+counts = (8, 10, 12) if FAST else (8, 10, 12, 16)
+simulated, corrected, predicted = [], [], []
+for n in counts:
+    raw = replace(PARAMS, rollers_per_wheel=n, roller_tilt=0.0)
+    tilted = replace(PARAMS, rollers_per_wheel=n)
+    for params, store in ((raw, simulated), (tilted, corrected)):
+        result = physics.track_twist(
+            GEOM, (0.0, 0.3, 0.0), DURATION, measure_from=MEASURE_FROM, params=params
+        )
+        store.append(100 * (result.achieved[1] / 0.3 - 1))
+    a = np.pi / n
+    predicted.append(100 * (a / np.log(1 / np.cos(a) + np.tan(a)) - 1))
+
+fig, ax = plt.subplots(figsize=(6, 3.5))
+ax.plot(counts, predicted, "k--", label="geometric prediction, 45 deg rollers")
+ax.plot(counts, simulated, "o-", label="simulated, 45 deg rollers")
+ax.plot(counts, corrected, "s-", label="simulated, calibrated tilt (default)")
+ax.axhline(0, color="grey", lw=0.8)
+ax.set_xlabel("rollers per wheel")
+ax.set_ylabel("sideways speed / Eq. 5 value - 1 (%)")
+ax.set_title("Lateral gain of the roller wheel")
+ax.legend()
+fig.tight_layout()
+fig.savefig(OUT / "lateral_gain.png", dpi=120)
+plt.show()
+
+# %% [markdown]
+# ## 4. Why the wheel torque is capped
+#
+# A step of 0.6 m/s sideways from rest. Without a torque cap the servos spin the wheels past
+# the traction limit: the wheels slip, the robot overshoots, and with a stiffer servo it hops
+# and never settles. Capping the torque at 80 % of the traction limit accelerates the robot at
+# about the friction limit without slip; what remains is the small ripple of discrete rollers.
+
+# %%
+step_twist = np.array([0.0, 0.6, 0.0])
+fig, ax = plt.subplots(figsize=(6, 3.5))
+for label, params in (
+    ("torque capped (default)", PARAMS),
+    ("no torque cap, kv = 5", replace(PARAMS, torque_margin=50.0)),
+    ("no torque cap, kv = 20", replace(PARAMS, torque_margin=50.0, motor_gain=20.0)),
+):
+    fleet = physics.MujocoFleet(GEOM, 1, params=params)
+    fleet.command_wheels(GEOM.inverse(step_twist)[None, :])
+    t, vy = [], []
+    for _ in range(round(0.8 / fleet.timestep)):
+        fleet.step(fleet.timestep)
+        t.append(fleet.time)
+        vy.append(fleet.body_twists()[0, 1])
+    ax.plot(t, vy, label=label)
+ax.axhline(step_twist[1], color="k", ls="--", lw=0.8, label="commanded")
+ax.set_xlabel("time (s)")
+ax.set_ylabel("body vy (m/s)")
+ax.set_title("Sideways step response")
+ax.legend()
+fig.tight_layout()
+fig.savefig(OUT / "step_response.png", dpi=120)
+plt.show()
+
+# %% [markdown]
+# ## 5. A closed loop and the real-time factor
+#
+# Each robot is driven to a goal 0.5 m away by a proportional law on world velocities, mapped
+# to wheels with the world-frame inverse kinematics (Eq. 7) and a heading hold, sampled every
+# 0.05 s. This is the skeleton into which the formation law plugs. The real-time factor is
+# simulated seconds per wall-clock second on this machine.
+
+# %%
+sizes = (1, 4) if FAST else (1, 4, 16)
+t_final = 1.0 if FAST else 4.0
+logs = {}
+for n in sizes:
+    cols = int(np.ceil(np.sqrt(n)))
+    poses0 = np.array([[1.2 * (k % cols), 1.2 * (k // cols), 0.0] for k in range(n)])
+    goal = poses0[:, :2] + [0.4, -0.3]
+    fleet = physics.MujocoFleet(GEOM, n, poses0)
+
+    def control(t, poses, goal=goal):
+        rates = np.clip(-2.0 * (poses[:, :2] - goal), -0.5, 0.5)
+        world = np.column_stack([rates, -2.0 * poses[:, 2]])
+        return GEOM.inverse_world(poses[:, 2], world)
+
+    start = time.perf_counter()
+    log = physics.run_closed_loop(fleet, control, t_final=t_final)
+    logs[n] = (log, goal)
+    err = np.linalg.norm(log.poses[-1, :, :2] - goal, axis=1).max()
+    print(
+        f"{n:2d} robots: real-time factor {log.real_time_factor:6.2f}, "
+        f"final position error {1e3 * err:.1f} mm"
+    )
+
+log, goal = logs[4]
+fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+for i in range(log.poses.shape[1]):
+    (line,) = axes[0].plot(log.poses[:, i, 0], log.poses[:, i, 1], label=f"robot {i + 1}")
+    axes[0].plot(*goal[i], "x", color=line.get_color())
+axes[0].set_aspect("equal")
+axes[0].set_xlabel("x (m)")
+axes[0].set_ylabel("y (m)")
+axes[0].set_title("4 robots to goals (x)")
+axes[0].legend(fontsize=8)
+axes[1].plot(log.t, log.wheels_commanded[:, 0, :], "--", lw=1)
+axes[1].set_prop_cycle(None)
+axes[1].plot(log.t, log.wheels_measured[:, 0, :], lw=1, label=[f"wheel {i}" for i in range(1, 5)])
+axes[1].legend(fontsize=8, title="wheels 1/4 and 2/3 coincide", title_fontsize=8)
+axes[1].set_xlabel("time (s)")
+axes[1].set_ylabel("robot 1 wheel speed (rad/s)")
+axes[1].set_title("robot 1: commanded (dashed) and measured")
+fig.tight_layout()
+fig.savefig(OUT / "closed_loop.png", dpi=120)
+plt.show()
