@@ -113,3 +113,126 @@ def equilibrium(
         law_mod.signed_areas(formation, positions),
         speed,
     )
+
+
+@dataclass(frozen=True)
+class Stability:
+    """Linear analysis of the closed loop at an equilibrium.
+
+    Attributes
+    ----------
+    system : control.StateSpace
+        dz/dt = A z + B w, y = z: states x_i, y_i (m), theta_i (rad); inputs are velocity
+        disturbances on every state (m/s, rad/s).
+    eigenvalues : ndarray, 1/s (real: the law is a gradient flow, A's position block is -Hessian)
+    zero_modes : int, eigenvalues with |lambda| < ZERO_TOL (rigid translations and rotation)
+    slowest_rate, fastest_rate : float, 1/s, smallest and largest |lambda| of the position modes
+    max_control_period : float, s, the zero-order-hold period below which the sampled loop is
+        locally stable: 2 / (largest |lambda| of all modes, heading hold included)
+    """
+
+    system: object
+    eigenvalues: np.ndarray
+    zero_modes: int
+    slowest_rate: float
+    fastest_rate: float
+    max_control_period: float
+
+    @property
+    def predicted_settling_time(self) -> float:
+        """ln(1 / 0.02) / slowest_rate, s: a 2 % decay of the slowest position mode."""
+        return float(np.log(1.0 / 0.02) / self.slowest_rate)
+
+
+ZERO_TOL = 1e-8  # 1/s: eigenvalues below this are the rigid-motion zero modes
+
+
+def state_names(n: int) -> list[str]:
+    """Names of the closed-loop states in :class:`formation.simulate.ClosedLoop` order."""
+    return (
+        [f"x{i + 1}" for i in range(n)]
+        + [f"y{i + 1}" for i in range(n)]
+        + [f"theta{i + 1}" for i in range(n)]
+    )
+
+
+def linearize(
+    formation: Formation,
+    positions,
+    law: str = "printed",
+    potential: str = "quadratic",
+    heading_gain: float = 2.0,
+):
+    """The closed loop's Jacobian at ``positions`` (CasADi AD) as a ``control.ss`` object."""
+    import control
+
+    from formation.simulate import ClosedLoop, LoopOptions
+    from formation.scenarios import DEFAULT_GEOMETRY
+
+    loop = ClosedLoop(
+        formation,
+        DEFAULT_GEOMETRY,
+        LoopOptions(law=law, potential=potential, heading_gain=heading_gain),
+    )
+    p = law_mod.check_positions(formation, positions)
+    z0 = np.concatenate([p[:, 0], p[:, 1], np.zeros(formation.n_robots)])
+    z = ca.SX.sym("z", loop.n_states)
+    a = np.array(ca.Function("A", [z], [ca.jacobian(loop.rhs_continuous(z), z)])(z0))
+    names = state_names(formation.n_robots)
+    eye = np.eye(loop.n_states)
+    return control.ss(
+        a,
+        eye,
+        eye,
+        0 * eye,
+        states=names,
+        outputs=names,
+        inputs=[f"w_{s}" for s in names],
+        name=f"{law} law at equilibrium",
+    )
+
+
+def stability(
+    formation: Formation,
+    guess,
+    law: str = "printed",
+    potential: str = "quadratic",
+    heading_gain: float = 2.0,
+) -> Stability:
+    """Equilibrium from ``guess``, then its linearisation, modes and largest safe ZOH period.
+
+    The sampled-data loop holds each robot's command for a period T. Linearised, the single
+    integrator gives z_{k+1} = (I + T A) z_k, stable iff |1 + T lambda| < 1 for every non-zero
+    (real, negative) eigenvalue: T < 2 / max |lambda|.
+    """
+    e = equilibrium(formation, guess, law, potential)
+    sys_ = linearize(formation, e.positions, law, potential, heading_gain)
+    eig = np.sort(np.linalg.eigvals(sys_.A).real)
+    n = formation.n_robots
+    position_eig = np.sort(np.linalg.eigvals(sys_.A[: 2 * n, : 2 * n]).real)
+    moving = np.abs(position_eig)[np.abs(position_eig) > ZERO_TOL]
+    return Stability(
+        sys_,
+        eig,
+        int(np.sum(np.abs(eig) < ZERO_TOL)),
+        float(moving.min()),
+        float(moving.max()),
+        float(2.0 / np.abs(eig).max()),
+    )
+
+
+def sampled_spectral_radius(system, period: float) -> float:
+    """Spectral radius of the ZOH loop, from ``control.c2d`` of the integrator plant.
+
+    The plant dz/dt = v is discretised with ``control.c2d`` (zero-order hold); the held command
+    is the linearised law v_k = A z_k, so the loop matrix is Ad + Bd A. Zero modes excluded.
+    """
+    import control
+
+    n = system.nstates
+    plant = control.ss(np.zeros((n, n)), np.eye(n), np.eye(n), np.zeros((n, n)))
+    discrete = control.c2d(plant, period, method="zoh")
+    loop = discrete.A + discrete.B @ system.A
+    eig = np.linalg.eigvals(loop)
+    moving = np.abs(eig - 1.0) > ZERO_TOL * period
+    return float(np.abs(eig[moving]).max())

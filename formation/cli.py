@@ -1,4 +1,4 @@
-"""The ``formation`` command line: scenarios, simulate, equilibrium, design.
+"""The ``formation`` command line: scenarios, simulate, equilibrium, stability, design.
 
 Every command prints a readable table, or JSON with ``--json``. A user error (unknown name, bad
 value, a run that cannot be done) prints one line ``formation: error: ...`` and exits 2.
@@ -13,7 +13,7 @@ import sys
 import numpy as np
 
 from formation import design
-from formation.analysis import EquilibriumError, equilibrium
+from formation.analysis import EquilibriumError, equilibrium, stability
 from formation.errors import FormationError, StateError, UnknownNameError
 from formation.law import LAWS, POTENTIALS
 from formation.scenarios import SCENARIOS, get_scenario
@@ -120,6 +120,34 @@ def cmd_equilibrium(args) -> dict:
     return out
 
 
+def cmd_stability(args) -> dict:
+    s = get_scenario(args.name)
+    st = stability(s.formation, s.desired_shape, args.law)
+    out = {
+        "scenario": s.name,
+        "law": args.law,
+        "zero_modes": st.zero_modes,
+        "eigenvalues": [float(v) for v in st.eigenvalues],
+        "slowest_rate": st.slowest_rate,
+        "fastest_rate": st.fastest_rate,
+        "max_control_period": st.max_control_period,
+    }
+    if not args.json:
+        print(
+            _table(
+                f"{s.name}, {args.law} law: linearisation at the equilibrium",
+                [
+                    ("zero modes (rigid motions)", str(st.zero_modes)),
+                    ("slowest rate [1/s]", f"{st.slowest_rate:.4f}"),
+                    ("fastest rate [1/s]", f"{st.fastest_rate:.4f}"),
+                    ("max control period (ZOH) [s]", f"{st.max_control_period:.5f}"),
+                    ("eigenvalues [1/s]", " ".join(f"{v:.3f}" for v in st.eigenvalues)),
+                ],
+            )
+        )
+    return out
+
+
 def cmd_design(args) -> dict:
     k = design.k_for_length(args.distance, args.delta, args.potential)
     out = {"distance": args.distance, "delta": args.delta, "potential": args.potential, "k": k}
@@ -162,6 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-wheel-speed", type=_positive, default=None, help="saturation, rad/s")
     p.add_argument("--engine", choices=("kinematic", "mujoco"), default="kinematic")
     p = add("equilibrium", cmd_equilibrium, "solve for a scenario's steady state")
+    p.add_argument("name")
+    p.add_argument("--law", choices=LAWS, default="printed")
+    p = add("stability", cmd_stability, "linearise at the equilibrium: modes, safe period")
     p.add_argument("name")
     p.add_argument("--law", choices=LAWS, default="printed")
     p = add("design", cmd_design, "the edge parameter k for a wanted edge length")
