@@ -166,8 +166,8 @@ def linearize(
     """The closed loop's Jacobian at ``positions`` (CasADi AD) as a ``control.ss`` object."""
     import control
 
-    from formation.simulate import ClosedLoop, LoopOptions
     from formation.scenarios import DEFAULT_GEOMETRY
+    from formation.simulate import ClosedLoop, LoopOptions
 
     loop = ClosedLoop(
         formation,
