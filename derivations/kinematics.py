@@ -160,9 +160,9 @@ def findings() -> list[dict]:
         },
         {
             "equation": "Eq. 2",
-            "status": "derived and equal" if eq2_from_layout else "inconsistent",
-            "evidence": "rigid-body velocity of wheels at (+L2,+L1), (+L2,-L1), (-L2,+L1), "
-            "(-L2,-L1): L1 is the lateral, L2 the longitudinal offset",
+            "status": "used as given (layout read off it)" if eq2_from_layout else "inconsistent",
+            "evidence": "it is the rigid-body velocity of wheels at (+L2,+L1), (+L2,-L1), "
+            "(-L2,+L1), (-L2,-L1): L1 is the lateral, L2 the longitudinal offset",
         },
         {
             "equation": "Eq. 3",
@@ -184,8 +184,9 @@ def findings() -> list[dict]:
             if eq5_shape == (4, 4) and eq5_fixed_equal
             else "inconsistent",
             "evidence": f"printed matrix is {eq5_shape[0]}x{eq5_shape[1]} for a 3-vector twist; "
-            "row 3 duplicates row 1; deleting it gives exactly pinv(Eq. 4 / R) "
-            "(input: wheel angular speeds in rad/s, hence R/4)",
+            "row 3 duplicates row 1; deleting it gives exactly pinv(Eq. 4 / R), whose input "
+            "is wheel angular speeds (rad/s); applied to the rim speeds v_i of Eq. 3-4 "
+            "(m/s), as printed, the factor would be 1/4, not R/4",
         },
         {
             "equation": "Eq. 6",

@@ -1,0 +1,197 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+# ---
+
+# %% [markdown]
+# # Errata: every numbered equation of the paper, checked
+#
+# Each row below is computed when this report runs: the statuses come from sympy identities in
+# `derivations/kinematics.py` (Eq. 1-7) and `derivations/potentials.py` (Eq. 8-17), the text
+# errata and the parameter values from `derivations/errata.py`, which evaluates the paper's
+# numbers with `formation.design`. Nothing in a table is typed in by hand; if a derivation
+# changes, the table changes with it. Statuses:
+#
+# - **derived and equal**: derived from the equations before it, and identical to the print;
+# - **used as given**: a definition, nothing to derive;
+# - **typo, corrected form**: wrong as printed, the package uses the corrected form;
+# - **inconsistent with Eq. N, both implemented**: two equations disagree; the package offers
+#   both under a named option.
+
+# %%
+import os
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from IPython.display import Markdown, display
+
+from derivations import errata
+from formation import design
+from formation._generated import potentials as gen
+from formation._mathns import NUMPY
+
+FAST = os.environ.get("FORMATION_FAST", "0") == "1"  # nothing here is slow; kept for symmetry
+OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/errata"))
+OUT.mkdir(parents=True, exist_ok=True)
+E1, E2 = errata.EXPERIMENTS
+
+# %% [markdown]
+# ## 1. The equations
+#
+# One row per numbered equation, followed by the errata found in the prose around it
+# (rows with a parenthesis).
+
+# %%
+rows = errata.all_findings()
+display(Markdown(errata.markdown_table(rows, ["equation", "status", "evidence", "package uses"])))
+
+# %% [markdown]
+# ### What each erratum means, and what the package does
+#
+# **Eq. 2, the wheel layout.** The paper says only that L1 and L2 are "the distance between
+# wheel axis and body center". Matching Eq. 2 with the velocity of a point of a rigid body fixes
+# wheel 1 front-left, 2 front-right, 3 rear-left, 4 rear-right, with **L1 the lateral** and
+# **L2 the longitudinal** offset. `MecanumGeometry(l1=..., l2=...)` uses that meaning.
+#
+# **Eq. 5, the forward kinematics.** The printed matrix is 4x4 although the twist
+# (v_x, v_y, w_z) has three entries; its third row repeats the first. Deleting it gives exactly
+# the pseudo-inverse of Eq. 4 / R. There is a second slip: Eq. 5 multiplies the same rim speeds
+# v_i (m/s) as Eq. 3-4 by R/4, which is only right if v_i are wheel *angular* speeds (rad/s);
+# for rim speeds the factor is 1/4. The package uses angular speeds, in rad/s, throughout
+# (`MecanumGeometry.inverse` returns them, `forward` takes them).
+#
+# **Eq. 7.** The text says it comes from "replacing Eq. 5 in Eq. 6"; it is Eq. 4 composed with
+# the *inverse* of Eq. 6. The printed matrix is right.
+#
+# **Eq. 13 against Eq. 8.** Eq. 13, |l| = delta + k acsch(sqrt(k)), is the minimiser of
+# coth((r - delta)/k) + r, a *linear* attraction, not of Eq. 8's r^2 / 2. The two stationarity
+# conditions differ by r - 1, so they agree only for 1 m edges. The package implements both:
+# `potential="quadratic"` is Eq. 8 as printed (the default), `potential="linear"` is the form
+# Eq. 13 belongs to; `design.equilibrium_length` and `design.k_for_length` handle either.
+#
+# **Eq. 13, the text.** "Collision avoidance [...] if the delta parameter is strictly greater
+# than the distance" is reversed: the barrier coth((|l| - delta)/k) is +infinity only when
+# |l| approaches delta *from above*; below delta it goes to -infinity, and gradient descent pulls
+# the robots into the singularity. Avoidance needs every edge longer than delta at the start.
+# The package refuses positions with an edge at or inside delta (`SafetyDistanceError`).
+#
+# **Eq. 14-16 against Eq. 12.** The text says the robots move along P_dot = -dV/dP_i, but Eq. 12
+# counts every edge twice (in V_i and V_j) and every triangle three times (in V_Ti, V_Tj,
+# V_Tk), and Eq. 16 drops the 1/2 of dS/dP_i = J (P_j - P_k) / 2. So -dV/dP_i is
+# 2 U_N + 3/2 U_T, not U_N + U_T: the printed law is the gradient of a different potential
+# (each edge once, each triangle's K_T (S - S*)^2 once). The finite-difference row above
+# recomputes this from Eq. 12 summed robot by robot. `formation.control(law="printed")` is the
+# print (the default), `law="gradient"` is the exact gradient of Eq. 12. Both descend a
+# potential, so both are stable; they weigh the area term against the edges differently.
+#
+# **Eq. 16's index and T_i.** The sum in Eq. 16 runs over (i, j) in T_i, and T_i is defined
+# before Eq. 10 as {(i, j) | (i, j, k) in T}; but the summand needs P_k, which such a pair does
+# not determine. Eq. 10 sums over (j, k) in T_i, which is what is meant. The package lists each
+# oriented triplet once and lets it act on all three of its vertices.
+
+# %% [markdown]
+# ## 2. The parameter values
+#
+# Section 4 gives, for experiment 1, "edge distance 1" with k = 0.85175781,
+# S* = -0.43301 m^2, delta = 0.5 m, alpha = 1, K_T = 5, and for experiment 2 "an increase on the
+# distance" with k = 8.5175781, S* = -4.3301 m^2, delta = 1.0 m, alpha = 1, K_T = 1.5. alpha
+# multiplies the whole edge tension and K_T only the area term, so neither moves the rest length
+# of a single edge; the rows below are single-edge equilibria.
+
+# %%
+params = errata.parameter_findings()
+display(Markdown(errata.markdown_table(params, ["experiment", "quantity", "value", "how"])))
+
+
+# %%
+def value(experiment, quantity):
+    (row,) = [r for r in params if r["experiment"] == experiment and r["quantity"] == quantity]
+    return row["number"]
+
+
+k_02, k_diff, _ = value(E1.name, "k for 1 m at delta = 0.2 m (Eq. 13)")
+_, bisect_step = value(E1.name, "printed k as a bisection midpoint")
+c_k, area_ratio, c_delta = value(E2.name, "ratios to experiment 1: k, S*, delta")
+c_area = np.sqrt(area_ratio)
+display(
+    Markdown(
+        f"""
+**Experiment 1.** S* = {E1.s_star} m^2 is an equilateral triangle of side
+{value(E1.name, "side implied by S*"):.6f} m, as stated. But k = {E1.k} at delta = {E1.delta} m
+rests an edge at {value(E1.name, "edge length from k (quadratic)"):.4f} m under Eq. 8 and
+{value(E1.name, "edge length from k (linear)"):.4f} m under Eq. 13; the k that gives 1 m is
+{value(E1.name, "k for the stated 1 m (quadratic)"):.6f} for both (they agree at 1 m). The
+printed k is Eq. 13's k for a 1 m edge with **delta = 0.2 m**: the delta that makes it give
+1 m is {value(E1.name, "delta that makes k give the stated 1 m (linear)"):.7f} m. It is so to
+five digits, not eight: the exact k is {k_02:.8f}, {abs(k_diff):.2g} larger. The printed digits
+equal midpoint {bisect_step} of a bisection on [0.8, 0.9], which fits a bisection stopped early
+(a reading, not a proof).
+
+**Experiment 2.** S* = {E2.s_star} m^2 is {area_ratio:g} times experiment 1's, so the triangles
+have side {value(E2.name, "side implied by S*"):.5f} m. k is {c_k:g} times experiment 1's and
+delta {c_delta:g} times. Scaling every length by c scales k and delta by c and areas by
+c^2, so the three ratios ask for c = {c_k:g}, {c_area:.4g} and {c_delta:g}: there is no single
+scale. Nor would
+one help: Eq. 8 and Eq. 13 are not scale-invariant (the ratio row is not 1). The printed k gives
+{value(E2.name, "edge length from k (quadratic)"):.4f} m (Eq. 8) or
+{value(E2.name, "edge length from k (linear)"):.4f} m (Eq. 13), against the
+{value(E2.name, "side implied by S*"):.4f} m that S* implies; that side would need
+k = {value(E2.name, "k for the S* side (quadratic)"):.4f} (Eq. 8) or
+{value(E2.name, "k for the S* side (linear)"):.4f} (Eq. 13).
+
+**What the package does.** Scenarios reproducing the paper keep its numbers as printed;
+`design.k_for_length` and `design.design_from_shape` give the k that makes a wanted shape an
+exact equilibrium for either attraction.
+"""
+    )
+)
+
+# %% [markdown]
+# ## 3. The single-edge tension at the paper's parameters
+#
+# phi(r) - V_min for one edge (alpha = 1), with the quadratic attraction of Eq. 8 and the linear
+# one of Eq. 13, at each experiment's k and delta. Dots mark each form's rest length; the dashed
+# line is the intended length (1 m, and the side S* implies for experiment 2), the grey band the
+# region inside the safety distance.
+
+# %%
+fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+intended = {E1.name: E1.stated_edge, E2.name: value(E2.name, "side implied by S*")}
+source = {E1.name: "stated", E2.name: "side S* implies"}
+styles = {
+    "quadratic": ("C0", "Eq. 8 as printed: coth + r²/2"),
+    "linear": ("C1", "Eq. 13: coth + r"),
+}
+for ax, e in zip(axes, errata.EXPERIMENTS):
+    r_max = 1.5 * max(intended[e.name], design.equilibrium_length(e.k, e.delta, "linear"))
+    r = np.linspace(e.delta + 1e-3, r_max, 800)
+    for p, (color, label) in styles.items():
+        tension = getattr(gen, f"edge_tension_{p}")
+        v_min = design.vmin(e.k, e.delta, p)
+        phi = tension(NUMPY, r, 0.0 * r, e.k, e.delta, 1.0, v_min)
+        r_star = design.equilibrium_length(e.k, e.delta, p)
+        ax.plot(r, phi, color=color, label=label)
+        ax.plot([r_star], [0.0], "o", color=color, label=f"rest length {r_star:.4f} m")
+    ax.axvline(
+        intended[e.name],
+        color="k",
+        ls="--",
+        lw=1,
+        label=f"intended {intended[e.name]:.4f} m ({source[e.name]})",
+    )
+    ax.axvspan(0.0, e.delta, color="0.85", label=f"|l| ≤ δ = {e.delta:g} m")
+    ax.set_xlim(0.0, r[-1])
+    ax.set_ylim(-0.2, 3.0)
+    ax.set_xlabel("edge length |l_ij| (m)")
+    ax.set_ylabel("φ(|l_ij|) − V_min (paper units, α = 1)")
+    ax.set_title(f"{e.name}: k = {e.k}, δ = {e.delta:g} m")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+fig.suptitle("Single-edge tension at the paper's parameters")
+fig.tight_layout()
+fig.savefig(OUT / "edge_tension.png", dpi=130)
+plt.show()
