@@ -220,3 +220,72 @@ axes[1].set_title("robot 1: commanded (dashed) and measured")
 fig.tight_layout()
 fig.savefig(OUT / "closed_loop.png", dpi=120)
 plt.show()
+
+# %% [markdown]
+# ## 6. The paper's experiments in MuJoCo against the kinematic loop
+#
+# `physics.simulate_mujoco` runs a scenario with the package's own closed loop: every 0.05 s
+# (the CoppeliaSim step the paper ran on) the poses are read from MuJoCo and the wheel commands
+# come from the *same* CasADi function as the kinematic simulator (control law, heading hold,
+# Eq. 7, saturation). Both engines use a 10 rad/s (0.5 m/s) wheel-speed limit: unsaturated,
+# the kinematic sampled-data loop of paper-1 diverges at 0.05 s (see the stability report),
+# while MuJoCo's torque-capped servos saturate by themselves. Solid: MuJoCo; dashed: CasADi.
+
+# %%
+from formation.analysis import equilibrium  # noqa: E402
+from formation.scenarios import get_scenario  # noqa: E402
+from formation.simulate import LoopOptions, simulate  # noqa: E402
+
+names = (
+    ("paper-1", "paper-1-designed")
+    if FAST
+    else ("paper-1", "paper-2", "paper-1-designed", "paper-2-designed")
+)
+horizon = 4.0 if FAST else 15.0
+options = LoopOptions(control_period=0.05, max_wheel_speed=10.0)
+rows = []
+fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.8), squeeze=False)
+for ax, name in zip(axes[0], names):
+    s = get_scenario(name)
+    phys = physics.simulate_mujoco(s, horizon, options)
+    kin = simulate(s.formation, s.initial_poses, horizon, geometry=s.geometry, options=options)
+    eq = equilibrium(s.formation, s.desired_shape)
+    for e, label in enumerate(s.formation.edge_names()):
+        (line,) = ax.plot(phys.time, phys.edge_lengths[:, e], lw=1.2, label=f"edge {label}")
+        ax.plot(kin.time, kin.edge_lengths[:, e], "--", lw=1, color=line.get_color())
+    ax.axhline(s.desired_lengths[0], color="k", lw=0.8, ls=":", label="desired")
+    ax.set_title(name)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("edge length (m)")
+    rows.append(
+        (
+            name,
+            1e3 * np.abs(phys.edge_lengths[-1] - kin.edge_lengths[-1]).max(),
+            1e3 * np.abs(phys.edge_lengths[-1] - eq.edge_lengths).max(),
+            phys.settling_time,
+            kin.settling_time,
+            np.abs(phys.wheel_speeds).max(),
+            phys.min_pair_distance.min(),
+        )
+    )
+axes[0][0].legend(fontsize=7)
+fig.tight_layout()
+fig.savefig(OUT / "paper_experiments_mujoco.png", dpi=120)
+plt.show()
+print(
+    "| scenario | MuJoCo - CasADi final edge (mm) | MuJoCo - equilibrium (mm) | "
+    "settling MuJoCo (s) | settling CasADi (s) | peak wheel (rad/s) | min pair (m) |"
+)
+print("|---|---|---|---|---|---|---|")
+for r in rows:
+    print(
+        f"| {r[0]} | {r[1]:.2f} | {r[2]:.2f} | {r[3]:.2f} | {r[4]:.2f} | {r[5]:.1f} | {r[6]:.3f} |"
+    )
+
+# %% [markdown]
+# Reading the table: MuJoCo ends within about 1.5 mm of the kinematic equilibrium in every
+# experiment, so the law works on robots with rollers, contacts and friction. Where the CasADi
+# sampled-data loop disagrees by centimetres (paper-2-designed), it is the kinematic loop that
+# has not settled: its linearisation allows at most 2 / max|lambda| = 47.8 ms
+# (`formation stability paper-2-designed`), below the 50 ms period, so it keeps oscillating
+# inside the saturation; MuJoCo's servos and inertia damp that oscillation.
