@@ -5,7 +5,7 @@ Robots". Every formula comes from the sympy derivations in ``derivations/`` thro
 generated code in ``formation._generated``; nothing here imports sympy.
 """
 
-from formation import design
+from formation import design, plots
 from formation.errors import (
     FormationError,
     SafetyDistanceError,
@@ -26,6 +26,7 @@ __all__ = [
     "UnknownNameError",
     "control",
     "design",
+    "plots",
     "edge_lengths",
     "potential",
     "signed_areas",

@@ -16,6 +16,8 @@ Both are gradient flows: the printed law descends :func:`potential` with ``law="
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import casadi as ca
 import numpy as np
 
@@ -141,14 +143,19 @@ def control(formation: Formation, positions, law: str = "printed", potential: st
     return np.stack([ux, uy], axis=-1)
 
 
+@lru_cache(maxsize=256)
+def _vmin(k: tuple, delta: float, potential: str) -> np.ndarray:
+    from formation.design import vmin  # design imports law's siblings only; no cycle at import
+
+    return np.atleast_1d(vmin(np.array(k), delta, potential))
+
+
 def potential(formation: Formation, positions, law: str = "gradient", potential: str = "quadratic"):
     """The scalar that ``control(..., law)`` descends: Eq. 12 for ``law="gradient"``.
 
     For ``law="printed"`` it is sum_edges alpha (phi - V_min) + sum_triangles K_T (S - S*)^2,
     the function whose negative gradient is Eq. 14-16 as printed. Numpy or CasADi input.
     """
-    from formation.design import vmin  # design imports law's siblings only; no cycle at import
-
     check_choice("law", law, LAWS)
     check_choice("potential", potential, POTENTIALS)
     if not is_casadi(positions):
@@ -162,7 +169,7 @@ def potential(formation: Formation, positions, law: str = "gradient", potential:
         param(formation.k),
         formation.delta,
         param(formation.alpha),
-        param(vmin(formation.k, formation.delta, potential)),
+        param(_vmin(tuple(formation.k), formation.delta, potential)),
     )
     a, b, c = formation.triplet_index
     tri = gen.triplet_tension(

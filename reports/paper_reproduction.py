@@ -1,0 +1,377 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+# ---
+
+# %% [markdown]
+# # Reproducing the paper's experiments (Sec. 4, Fig. 2-7)
+#
+# The paper drives four mecanum robots into a rhombus of two equilateral triangles sharing the
+# 1-3 diagonal, twice:
+#
+# * **experiment 1** (Fig. 2-4): k = 0.85175781, S* = -0.43301, delta = 0.5, alpha = 1,
+#   K_T = 5, aiming at 1 m edges; the paper reports edges "close to 1 with a small error";
+# * **experiment 2** (Fig. 5-7): k = 8.5175781, S* = -4.3301, delta = 1, alpha = 1,
+#   K_T = 1.5, a bigger rhombus (S* is the area of an equilateral triangle of side sqrt(10) m)
+#   with "less error".
+#
+# Both are the scenarios `paper-1` and `paper-2` of `formation.scenarios`. The paper gives no
+# initial positions and no robot dimensions; the scenarios fix and document both. For each
+# experiment this report shows the paper's three figures plus the wheel speeds, then compares
+# three choices of law and gains:
+#
+# * **printed**: Eq. 14-16 exactly as printed;
+# * **gradient**: the exact negative gradient of Eq. 12 (= 2 U_N + 3/2 U_T, see the errata);
+# * **designed**: the printed law with k and S* from `formation.design.design_from_shape`, so
+#   the wanted rhombus is an exact equilibrium.
+#
+# Every number in the text below is computed in the cell that prints it.
+# Set `FORMATION_FAST=1` for the short version the test suite runs.
+
+# %%
+import base64
+import os
+from pathlib import Path
+
+import numpy as np
+from IPython.display import HTML, Image, Markdown, display
+
+from formation import design, plots
+from formation.analysis import equilibrium
+from formation.scenarios import get_scenario
+from formation.simulate import LoopOptions, SimulationError, simulate
+
+FAST = os.environ.get("FORMATION_FAST") == "1"
+OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/paper_reproduction"))
+OUT.mkdir(parents=True, exist_ok=True)
+T_FINAL = 3.0 if FAST else 30.0  # s; the paper's runs settle "under 15 seconds"
+T_COPPELIA = 8.0 if FAST else 30.0  # s; saturated runs are slower (and cheap: 0.05 s steps)
+RATE = 100.0  # recorded samples per second (the transients last well under a second)
+PAPER_SETTLING = 15.0  # s, the paper's claim
+DPI = 120
+GIF_FRAMES = 80
+LAW_CASES = {  # case name -> (scenario suffix, law)
+    "printed": ("", "printed"),
+    "gradient": ("", "gradient"),
+    "designed": ("-designed", "printed"),
+}
+COPPELIA = LoopOptions(law="printed", max_wheel_speed=10.0, control_period=0.05)
+
+
+def show(fig, name: str) -> Path:
+    """Save ``fig`` as OUT/name.png and display the saved file."""
+    path = OUT / f"{name}.png"
+    fig.savefig(path, dpi=DPI)
+    display(Image(filename=str(path)))
+    return path
+
+
+def run(name: str, options: LoopOptions, t_final: float = T_FINAL):
+    """Simulate scenario ``name`` with ``options`` over ``t_final`` s."""
+    s = get_scenario(name)
+    n = None if options.control_period else int(round(RATE * t_final)) + 1
+    return simulate(s.formation, s.initial_poses, t_final, options=options, n_samples=n)
+
+
+def window(results, floor: float = 1.0) -> float:
+    """Time span worth plotting: four settling times, at least ``floor`` s, at most the run."""
+    ts = results.settling_time
+    span = 4.0 * ts if np.isfinite(ts) else results.time[-1]
+    return float(min(results.time[-1], max(floor, np.ceil(span * 2) / 2)))
+
+
+def fmt(x, digits: int = 4) -> str:
+    return f"{x:.{digits}f}"
+
+
+print(f"fast mode: {FAST}; horizon {T_FINAL} s; figures in {OUT}")
+
+# %% [markdown]
+# ## Simulations
+#
+# Continuous control (CVODES, tolerances 1e-10), the law unsaturated: the idealised setting of
+# the paper's equations. Each case also gets its predicted equilibrium, solved from U(P) = 0
+# without simulating (`formation.analysis.equilibrium`, started at the desired shape).
+
+# %%
+RUNS, EQUILIBRIA, SCEN = {}, {}, {}
+for exp in ("paper-1", "paper-2"):
+    for case, (suffix, law) in LAW_CASES.items():
+        s = get_scenario(exp + suffix)
+        SCEN[exp, case] = s
+        RUNS[exp, case] = run(s.name, LoopOptions(law=law))
+        EQUILIBRIA[exp, case] = equilibrium(s.formation, s.desired_shape, law)
+for (exp, case), r in RUNS.items():
+    print(
+        f"{exp:8s} {case:9s} settling {r.settling_time:6.3f} s, converged {r.converged()}, "
+        f"peak wheel speed {np.abs(r.wheel_speeds).max():7.1f} rad/s, "
+        f"peak speed {np.linalg.norm(r.world_velocities, axis=-1).max():6.2f} m/s"
+    )
+
+
+# %%
+def comparison_table(exp: str) -> str:
+    """Markdown: desired vs predicted equilibrium vs simulated final edges and areas."""
+    s0 = SCEN[exp, "printed"]
+    f = s0.formation
+    cols = [f"l {n} [m]" for n in f.edge_names()] + [f"S {n} [m^2]" for n in f.triplet_names()]
+    head = "| case | " + " | ".join(cols) + " | max edge error | settling [s] |"
+    rows = [head, "|" + " --- |" * (len(cols) + 3)]
+    want = np.concatenate([s0.desired_lengths, s0.desired_areas])
+    rows.append("| desired | " + " | ".join(fmt(v) for v in want) + " | | |")
+    for case in LAW_CASES:
+        e, r = EQUILIBRIA[exp, case], RUNS[exp, case]
+        for what, lengths, areas, ts in (
+            ("predicted equilibrium", e.edge_lengths, e.signed_areas, None),
+            (
+                f"simulated, t = {r.time[-1]:g} s",
+                r.edge_lengths[-1],
+                r.signed_areas[-1],
+                r.settling_time,
+            ),
+        ):
+            err = np.max(np.abs(lengths / s0.desired_lengths - 1.0))
+            cells = [fmt(v) for v in np.concatenate([lengths, areas])]
+            settle = "" if ts is None else f"{ts:.2f}"
+            rows.append(
+                f"| {case}: {what} | " + " | ".join(cells) + f" | {100 * err:.2f} % | {settle} |"
+            )
+    return "\n".join(rows)
+
+
+def figures(exp: str, case: str, tag: str, results=None) -> None:
+    """The paper's three figures and the wheel speeds of one run."""
+    r = RUNS[exp, case] if results is None else results
+    s = SCEN[exp, case]
+    t_show = window(r)
+    fig = plots.plot_positions(r, desired=s.desired_shape)
+    fig.axes[0].set_title(f"{tag}: initial (hollow) and final (filled) positions")
+    show(fig, f"{tag}_positions")
+    fig = plots.plot_velocities(r, t_max=t_show)
+    fig.axes[0].set_title(f"{tag}: body velocities of each robot")
+    show(fig, f"{tag}_velocities")
+    fig = plots.plot_edge_lengths(
+        r, desired=s.desired_lengths, t_max=t_show, predicted=EQUILIBRIA[exp, case].edge_lengths
+    )
+    fig.axes[0].set_title(f"{tag}: edge lengths (first {t_show:g} s of {r.time[-1]:g} s)")
+    show(fig, f"{tag}_edge_lengths")
+    fig = plots.plot_wheel_speeds(r, t_max=t_show)
+    fig.suptitle(f"{tag}: wheel speeds")
+    show(fig, f"{tag}_wheel_speeds")
+
+
+# %% [markdown]
+# ## Experiment 1: the 1 m rhombus (paper Fig. 2-4)
+#
+# The law as printed with the paper's parameters. The time axes show the transient; the run
+# itself covers the whole horizon, and its last sample is what the table calls "final".
+
+# %%
+figures("paper-1", "printed", "exp1_printed")
+
+# %%
+display(Markdown(comparison_table("paper-1")))
+
+# %% [markdown]
+# ### Why the paper saw a "small error"
+
+# %%
+f1 = SCEN["paper-1", "printed"].formation
+k1, d1 = float(f1.k[0]), f1.delta
+r1, e1 = RUNS["paper-1", "printed"], EQUILIBRIA["paper-1", "printed"]
+single = design.equilibrium_length(k1, d1)
+k1_designed = float(SCEN["paper-1", "designed"].formation.k[0])
+s1_designed = float(SCEN["paper-1", "designed"].formation.s_star[0])
+side_from_area = np.sqrt(4 * abs(float(f1.s_star[0])) / np.sqrt(3))
+display(
+    Markdown(f"""
+* The edge term alone: one edge with k = {k1} at delta = {d1:g} m rests at
+  **{single:.4f} m** (the minimiser of Eq. 8, `design.equilibrium_length`), not at 1 m.
+  (With the linear attraction that Eq. 13 solves it would be
+  {design.equilibrium_length(k1, d1, "linear"):.4f} m; the paper's k gives
+  {design.equilibrium_length(k1, 0.2, "linear"):.4f} m only under Eq. 13 with delta = 0.2 m.)
+* The area term: S* = {float(f1.s_star[0])} m^2 is the signed area of an equilateral triangle
+  of side **{side_from_area:.4f} m**.
+* The two terms disagree, so the equilibrium is a compromise: the sides settle at
+  **{r1.edge_lengths[-1, 0]:.4f} m** and the 1-3 diagonal at **{r1.edge_lengths[-1, 4]:.4f} m**
+  (predicted without simulation: {e1.edge_lengths[0]:.4f} m and {e1.edge_lengths[4]:.4f} m),
+  areas {r1.signed_areas[-1, 0]:.4f} m^2 instead of {float(f1.s_star[0])} m^2. The edge errors
+  of {100 * (r1.edge_lengths[-1, 0] - 1):.1f} % (sides) and
+  {100 * (r1.edge_lengths[-1, 4] - 1):.1f} % (diagonal) are the "small error" of Fig. 4; the
+  shape is no longer a pair of equilateral triangles either (diagonal/side =
+  {r1.edge_lengths[-1, 4] / r1.edge_lengths[-1, 0]:.4f}).
+* The exact gradient weighs the edge term by 2 and the area term by 3/2, shifting the
+  compromise towards the edges' own length: sides
+  {RUNS["paper-1", "gradient"].edge_lengths[-1, 0]:.4f} m, diagonal
+  {RUNS["paper-1", "gradient"].edge_lengths[-1, 4]:.4f} m.
+* Design removes the conflict: `design_from_shape` picks k = {k1_designed:.8f} (the k
+  whose single-edge minimiser is exactly 1 m at delta = {d1:g} m) and
+  S* = {s1_designed:.6f} m^2. Then every term is at
+  its own minimum at the rhombus, and the run ends at edges
+  {", ".join(f"{v:.6f}" for v in RUNS["paper-1", "designed"].edge_lengths[-1])} m
+  (largest error {np.abs(RUNS["paper-1", "designed"].edge_lengths[-1] - 1).max():.1e} m).
+""")
+)
+
+# %% [markdown]
+# ## Experiment 2: the bigger rhombus (paper Fig. 5-7)
+
+# %%
+figures("paper-2", "printed", "exp2_printed")
+
+# %%
+display(Markdown(comparison_table("paper-2")))
+
+# %%
+f2 = SCEN["paper-2", "printed"].formation
+k2, d2 = float(f2.k[0]), f2.delta
+r2 = RUNS["paper-2", "printed"]
+want2 = SCEN["paper-2", "printed"].desired_lengths[0]
+err1 = np.abs(r1.edge_lengths[-1] / SCEN["paper-1", "printed"].desired_lengths - 1).max()
+err2 = np.abs(r2.edge_lengths[-1] / SCEN["paper-2", "printed"].desired_lengths - 1).max()
+display(
+    Markdown(f"""
+* Here the conflict points the other way: one edge with k = {k2} at delta = {d2:g} m rests at
+  **{design.equilibrium_length(k2, d2):.4f} m**, shorter than the side
+  **{want2:.4f} m** implied by S* = {float(f2.s_star[0])} m^2. The sides settle at
+  {r2.edge_lengths[-1, 0]:.4f} m ({100 * (r2.edge_lengths[-1, 0] / want2 - 1):+.1f} %) and the
+  diagonal at {r2.edge_lengths[-1, 4]:.4f} m
+  ({100 * (r2.edge_lengths[-1, 4] / want2 - 1):+.1f} %).
+* The largest relative edge error is {100 * err2:.1f} % against {100 * err1:.1f} % in
+  experiment 1, which agrees with the paper's remark that the second experiment converged with
+  less error. The error is a property of the gains, not of the simulator: the predicted
+  equilibrium matches the simulation to the digits shown.
+* With designed gains (k = {SCEN["paper-2", "designed"].formation.k[0]:.6f}) the run ends at
+  {", ".join(f"{v:.6f}" for v in RUNS["paper-2", "designed"].edge_lengths[-1])} m.
+""")
+)
+
+# %% [markdown]
+# ## Settling time against the paper's "under 15 seconds"
+#
+# Settling time: the first time after which every edge stays within 2 % of its final length.
+# Unsaturated, the law is very fast and needs wheel speeds no real motor delivers. The last two
+# columns show why a physical run (the paper's CoppeliaSim experiment) is much slower.
+
+# %%
+rows = [
+    "| experiment | case | settling [s] | < 15 s | peak wheel speed [rad/s] "
+    "| peak robot speed [m/s] | closest pair [m] (delta) |",
+    "|" + " --- |" * 7,
+]
+for (exp, case), r in RUNS.items():
+    ts = r.settling_time
+    rows.append(
+        f"| {exp} | {case} | {ts:.2f} | {'yes' if ts < PAPER_SETTLING else 'no'} | "
+        f"{np.abs(r.wheel_speeds).max():.0f} | "
+        f"{np.linalg.norm(r.world_velocities, axis=-1).max():.2f} | "
+        f"{r.min_pair_distance.min():.3f} ({r.formation.delta:g}) |"
+    )
+display(Markdown("\n".join(rows)))
+
+# %% [markdown]
+# ## A CoppeliaSim-like run: saturated wheels, 0.05 s control period
+#
+# CoppeliaSim runs the controller on its simulation step (0.05 s by default) and its motors
+# have a speed limit. Here every robot's four wheel commands are scaled together so that the
+# largest is at most 10 rad/s (0.5 m/s rim speed with R = 0.05 m, direction of motion kept),
+# and the commands are held for 0.05 s (zero-order hold).
+
+# %%
+COP = {}
+for exp in ("paper-1", "paper-2"):
+    COP[exp] = run(exp, COPPELIA, T_COPPELIA)
+    RUNS[exp, "coppelia"] = COP[exp]
+    SCEN[exp, "coppelia"] = SCEN[exp, "printed"]
+    EQUILIBRIA[exp, "coppelia"] = EQUILIBRIA[exp, "printed"]
+    r, c = RUNS[exp, "printed"], COP[exp]
+    print(
+        f"{exp}: settling {c.settling_time:.2f} s (unsaturated continuous "
+        f"{r.settling_time:.2f} s); final edges {np.round(c.edge_lengths[-1], 4)} m "
+        f"(continuous {np.round(r.edge_lengths[-1], 4)} m); peak wheel speed "
+        f"{np.abs(c.wheel_speeds).max():.2f} rad/s; closest pair "
+        f"{c.min_pair_distance.min():.3f} m"
+    )
+
+# %%
+figures("paper-1", "coppelia", "exp1_coppelia")
+
+# %%
+figures("paper-2", "coppelia", "exp2_coppelia")
+
+# %% [markdown]
+# The same 0.05 s period without saturation:
+
+# %%
+SAMPLED = {}
+for exp in ("paper-1", "paper-2"):
+    try:
+        r = run(exp, LoopOptions(law="printed", control_period=0.05))
+        SAMPLED[exp] = f"converges (settling {r.settling_time:.2f} s)"
+        print(
+            f"{exp}: no divergence; settling {r.settling_time:.2f} s, peak wheel speed "
+            f"{np.abs(r.wheel_speeds).max():.0f} rad/s, closest pair "
+            f"{r.min_pair_distance.min():.3f} m (delta {r.formation.delta:g} m)"
+        )
+    except SimulationError as err:
+        SAMPLED[exp] = "diverges"
+        print(f"{exp}: SimulationError: {err}")
+
+# %%
+c1, c2 = COP["paper-1"], COP["paper-2"]
+shift = max(
+    np.abs(COP[exp].edge_lengths[-1] - RUNS[exp, "printed"].edge_lengths[-1]).max() for exp in COP
+)
+same = (
+    "unchanged: saturation scales each robot's velocity but keeps its direction, so the "
+    "equilibria are those of the unsaturated law and the hold does not move them (final "
+    f"edges differ from the continuous run by at most {shift:.1e} m)."
+    if shift < 1e-3 and c1.converged() and c2.converged()
+    else f"not yet reached at the end of this {T_COPPELIA:g} s horizon (final edges still "
+    f"differ from the continuous run by {shift:.1e} m)."
+)
+display(
+    Markdown(f"""
+With saturation the transient stretches to {c1.settling_time:.2f} s (experiment 1) and
+{c2.settling_time:.2f} s (experiment 2), still under the paper's 15 s, and the final shape is
+{same}
+Unsaturated, the law's initial wheel speeds
+({np.abs(RUNS["paper-1", "printed"].wheel_speeds).max():.0f} and
+{np.abs(RUNS["paper-2", "printed"].wheel_speeds).max():.0f} rad/s) come with a time
+scale comparable to the 0.05 s hold: without saturation the sampled loop of experiment 1
+{SAMPLED["paper-1"]} and that of experiment 2 {SAMPLED["paper-2"]}. A real robot, or
+CoppeliaSim, runs the paper's gains at a 0.05 s step only because its motors saturate.
+""")
+)
+
+# %% [markdown]
+# ## Animations
+#
+# One GIF per experiment (the title gives the simulated time; frames are evenly spaced over
+# the transient, not real-time). Fast mode writes only one small GIF.
+
+# %%
+GIFS = (
+    [("paper-1", "coppelia", "exp1_coppelia")]
+    if FAST
+    else [
+        ("paper-1", "printed", "exp1_printed"),
+        ("paper-2", "printed", "exp2_printed"),
+        ("paper-1", "coppelia", "exp1_coppelia"),
+        ("paper-2", "coppelia", "exp2_coppelia"),
+    ]
+)
+for exp, case, tag in GIFS:
+    r = RUNS[exp, case]
+    t_gif = min(r.time[-1], max(0.5, 1.5 * r.settling_time))  # the motion, little standstill
+    path = plots.animate(r, OUT / f"{tag}.gif", t_max=t_gif, max_frames=20 if FAST else GIF_FRAMES)
+    print(f"wrote {path} ({path.stat().st_size / 1e3:.0f} kB)")
+    # an <img> data URI, because nbconvert's HTML export drops image/gif outputs
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    display(HTML(f'<img src="data:image/gif;base64,{data}" alt="{tag}" width="400">'))
+
+# %%
+print("figures:", ", ".join(sorted(p.name for p in OUT.iterdir())))

@@ -1,0 +1,109 @@
+"""Figures: every plot function returns a labelled Figure with one line per robot/edge/wheel."""
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+from PIL import Image
+
+from formation import plots
+from formation.scenarios import get_scenario
+from formation.simulate import LoopOptions, simulate
+
+T_FINAL = 2.0  # s: long enough for the unsaturated paper-1 run to settle (~0.25 s)
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return get_scenario("paper-1")
+
+
+@pytest.fixture(scope="module")
+def run(scenario):
+    return simulate(scenario.formation, scenario.initial_poses, T_FINAL, n_samples=81)
+
+
+@pytest.fixture(scope="module")
+def saturated(scenario):
+    options = LoopOptions(max_wheel_speed=10.0)
+    return simulate(
+        scenario.formation, scenario.initial_poses, T_FINAL, options=options, n_samples=81
+    )
+
+
+def _line_labels(ax):
+    return [line.get_label() for line in ax.get_lines()]
+
+
+def test_plot_positions_draws_edges_trajectories_and_safety_circles(run, scenario):
+    fig = plots.plot_positions(run, desired=scenario.desired_shape)
+    assert isinstance(fig, Figure)
+    (ax,) = fig.axes
+    f = run.formation
+    # edges at start, end and of the desired shape + per robot: trajectory, start, end marker
+    assert len(ax.get_lines()) == 3 * len(f.edges) + 3 * f.n_robots
+    assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]"
+    circles = [p for p in ax.patches if hasattr(p, "radius")]
+    assert len(circles) == f.n_robots
+    assert all(c.radius == pytest.approx(f.delta) for c in circles)
+    np.testing.assert_allclose([c.center for c in circles], run.positions[-1])
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert f"safety distance delta = {f.delta:g} m" in legend
+    texts = [t.get_text() for t in ax.texts]
+    assert sorted(texts) == sorted(2 * list(f.labels))  # each robot labelled at start and end
+
+
+def test_plot_positions_into_given_axes(run):
+    fig = Figure()
+    ax = fig.subplots()
+    assert plots.plot_positions(run, ax=ax) is fig
+
+
+def test_plot_velocities_three_axes_with_units(run):
+    fig = plots.plot_velocities(run)
+    assert len(fig.axes) == 3
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    assert labels == ["vx [m/s]", "vy [m/s]", "wz [rad/s]"]
+    assert fig.axes[-1].get_xlabel() == "time [s]"
+    for k, ax in enumerate(fig.axes):
+        robots = [line for line in ax.get_lines() if line.get_label().startswith("robot")]
+        assert [line.get_label() for line in robots] == ["robot 1", "robot 2", "robot 3", "robot 4"]
+        np.testing.assert_allclose(robots[0].get_ydata(), run.twists[:, 0, k])
+
+
+def test_plot_edge_lengths_names_desired_and_settling(run, scenario):
+    fig = plots.plot_edge_lengths(run, desired=scenario.desired_lengths)
+    (ax,) = fig.axes
+    labels = _line_labels(ax)
+    for name in run.formation.edge_names():
+        assert any(label.startswith(f"edge {name} ") for label in labels)
+    assert "desired 1 m" in labels  # all five desired lengths are 1 m: one dashed line
+    assert any(label.startswith("settling time") for label in labels)
+    assert "[m]" in ax.get_ylabel() and ax.get_xlabel() == "time [s]"
+
+
+def test_plot_edge_lengths_window(run):
+    fig = plots.plot_edge_lengths(run, t_max=0.5)
+    x = fig.axes[0].get_lines()[0].get_xdata()
+    assert x.max() <= 0.5 and len(x) < len(run.time)
+    with pytest.raises(ValueError, match="t_max"):
+        plots.plot_edge_lengths(run, t_max=-1.0)
+
+
+def test_plot_wheel_speeds_one_axes_per_robot_and_saturation(saturated):
+    fig = plots.plot_wheel_speeds(saturated)
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(axes) == saturated.formation.n_robots
+    for r, ax in enumerate(axes):
+        wheels = [line for line in ax.get_lines() if line.get_label().startswith("wheel")]
+        assert len(wheels) == 4
+        np.testing.assert_allclose(wheels[2].get_ydata(), saturated.wheel_speeds[:, r, 2])
+        assert "[rad/s]" in ax.get_ylabel()
+        limits = [line for line in ax.get_lines() if not line.get_label().startswith("wheel")]
+        assert sorted(line.get_ydata()[0] for line in limits) == [-10.0, 10.0]
+
+
+def test_animate_writes_multi_frame_gif(run, tmp_path):
+    path = plots.animate(run, tmp_path / "sub" / "run.gif", max_frames=6, t_max=1.0)
+    with Image.open(path) as im:
+        assert im.format == "GIF"
+        assert im.n_frames == 6
