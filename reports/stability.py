@@ -1,0 +1,101 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+# ---
+
+# %% [markdown]
+# # Linear analysis: convergence rate and the largest safe control period
+#
+# `formation.analysis.stability` solves for the equilibrium, linearises the closed loop there
+# (CasADi Jacobian, returned as a `control.ss` object) and reads off the modes. The law is a
+# gradient flow, so the eigenvalues are real and non-positive: three are zero (two
+# translations and one rotation of the whole formation), four are the heading holds
+# (-2 1/s), the rest set the convergence rate. With a zero-order hold of period T the
+# linearised loop is z_{k+1} = (I + T A) z_k, stable iff T < 2 / max|lambda|.
+
+# %%
+import os
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from IPython.display import Markdown, display
+from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+from formation.analysis import sampled_spectral_radius, stability
+from formation.scenarios import SCENARIOS, get_scenario
+
+FAST = os.environ.get("FORMATION_FAST", "0") == "1"
+OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/stability"))
+OUT.mkdir(parents=True, exist_ok=True)
+
+rows = [
+    "| scenario | law | zero modes | slowest rate (1/s) | fastest rate (1/s) | "
+    "max control period (ms) | rho(ZOH) at 50 ms |",
+    "|---|---|---|---|---|---|---|",
+]
+for name, s in SCENARIOS.items():
+    for law in ("printed", "gradient"):
+        st = stability(s.formation, s.desired_shape, law)
+        rho = sampled_spectral_radius(st.system, 0.05)
+        rows.append(
+            f"| {name} | {law} | {st.zero_modes} | {st.slowest_rate:.3f} | "
+            f"{st.fastest_rate:.2f} | {1e3 * st.max_control_period:.1f} | {rho:.3f} |"
+        )
+display(Markdown("\n".join(rows)))
+
+# %% [markdown]
+# A spectral radius above 1 at 50 ms means the paper's CoppeliaSim step is locally unstable
+# for that case; just below 1 means it is stable with little margin. `control.c2d` of the
+# integrator plant gives the same radius as the 2 / max|lambda| rule (tested).
+#
+# ## Gain maps
+# How the slowest rate (convergence) and the largest safe period change with one parameter at
+# a time, around paper-1 with the printed law.
+
+# %%
+base = get_scenario("paper-1")
+n = 6 if FAST else 15
+sweeps = {
+    "K_T (area gain)": ("k_t", np.geomspace(0.5, 50, n)),
+    "alpha (edge gain)": ("alpha", np.geomspace(0.25, 4, n)),
+    "delta (safety distance) [m]": ("delta", np.linspace(0.0, 0.8, n)),
+    "k (edge parameter) [m]": ("k", np.geomspace(0.2, 2.0, n)),
+}
+fig, axes = plt.subplots(2, 4, figsize=(15, 6), sharey="row")
+for col, (label, (field, values)) in enumerate(sweeps.items()):
+    slow, period = [], []
+    for v in values:
+        f = base.formation.with_params(**{field: v})
+        st = stability(f, base.desired_shape)
+        slow.append(st.slowest_rate)
+        period.append(1e3 * st.max_control_period)
+    axes[0, col].plot(values, slow, "o-")
+    axes[1, col].plot(values, period, "o-", color="C1")
+    axes[1, col].axhline(50, color="k", ls="--", lw=1, label="paper's 50 ms step")
+    axes[1, col].set_xlabel(label)
+    if field in ("k_t", "alpha", "k"):
+        for ax in axes[:, col]:
+            ax.set_xscale("log")
+            ax.xaxis.set_major_formatter(ScalarFormatter())
+            ax.xaxis.set_minor_formatter(NullFormatter())
+    paper_value = {"k_t": 5.0, "alpha": 1.0, "delta": 0.5, "k": 0.85175781}[field]
+    for ax in axes[:, col]:
+        ax.axvline(paper_value, color="grey", lw=0.8, ls=":")
+        ax.grid(alpha=0.3)
+axes[0, 0].set_ylabel("slowest rate [1/s]")
+axes[1, 0].set_ylabel("max control period [ms]")
+axes[1, 0].legend(fontsize=8)
+fig.suptitle("paper-1, printed law: one parameter varied (dotted: the paper's value)")
+fig.tight_layout()
+fig.savefig(OUT / "gain_maps.png", dpi=120)
+plt.show()
+
+# %% [markdown]
+# Every parameter of the paper sits near the 50 ms line: raising K_T, alpha or delta above the
+# paper's values, or k beyond about 1 m, pushes the largest safe period below the CoppeliaSim
+# step, while the convergence rate changes far less. The paper's gains are therefore about as
+# large as a 20 Hz loop allows; faster convergence needs a faster loop.
