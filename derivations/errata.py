@@ -67,7 +67,9 @@ EXPERIMENTS = (
 
 def equilateral_side(s_star: float) -> float:
     """Side (m) of the equilateral triangle whose area is |S*| = sqrt(3)/4 s^2 (S* in m^2)."""
-    return float(np.sqrt(4.0 * abs(s_star) / np.sqrt(3.0)))
+    from formation import design
+
+    return design.equilateral_side(s_star)
 
 
 def delta_for_length(k: float, length: float, potential: str = "quadratic") -> float:

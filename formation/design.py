@@ -136,6 +136,14 @@ def equilateral_area(side: float, clockwise: bool = True) -> float:
     return -area if clockwise else area
 
 
+def equilateral_side(area: float) -> float:
+    """Inverse of :func:`equilateral_area`: side (m) of the equilateral triangle of |area| m^2."""
+    area = abs(float(area))
+    if not (np.isfinite(area) and area > 0):
+        raise ValueError(f"area must be finite and non-zero, got {area!r}")
+    return float(np.sqrt(4.0 * area / np.sqrt(3.0)))
+
+
 def signed_area(pi, pj, pk) -> float:
     """Eq. 17 signed area of the triangle (P_i, P_j, P_k), m^2 (> 0 counter-clockwise)."""
     (xi, yi), (xj, yj), (xk, yk) = (np.asarray(p, dtype=float) for p in (pi, pj, pk))

@@ -185,7 +185,7 @@ r1, e1 = RUNS["paper-1", "printed"], EQUILIBRIA["paper-1", "printed"]
 single = design.equilibrium_length(k1, d1)
 k1_designed = float(SCEN["paper-1", "designed"].formation.k[0])
 s1_designed = float(SCEN["paper-1", "designed"].formation.s_star[0])
-side_from_area = np.sqrt(4 * abs(float(f1.s_star[0])) / np.sqrt(3))
+side_from_area = design.equilateral_side(float(f1.s_star[0]))
 display(
     Markdown(f"""
 * The edge term alone: one edge with k = {k1} at delta = {d1:g} m rests at

@@ -55,6 +55,13 @@ def test_the_papers_k_values_do_not_give_the_stated_distances():
     assert design.equilibrium_length(8.5175781, 1.0, "quadratic") == pytest.approx(2.74819, 1e-5)
 
 
+def test_equilateral_side_inverts_the_area():
+    assert design.equilateral_side(-0.4330127018922193) == pytest.approx(1.0, rel=1e-15)
+    assert design.equilateral_side(design.equilateral_area(np.sqrt(10))) == pytest.approx(
+        np.sqrt(10), rel=1e-15
+    )
+
+
 def test_vmin_is_the_minimum_of_the_bracket():
     k, delta = 0.85175781, 0.5
     r = np.linspace(delta + 0.05, 5, 20001)
