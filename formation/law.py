@@ -34,7 +34,9 @@ _EDGE_TENSION = {"quadratic": gen.edge_tension_quadratic, "linear": gen.edge_ten
 
 
 def check_positions(formation: Formation, positions) -> np.ndarray:
-    """Validate robot positions: shape (N, 2), finite, every edge longer than delta.
+    """Validate robot positions: shape (..., N, 2), finite, every edge longer than delta.
+
+    Leading dimensions are a batch of independent formations (e.g. Monte Carlo runs).
 
     Raises
     ------
@@ -44,22 +46,29 @@ def check_positions(formation: Formation, positions) -> np.ndarray:
         A pair of neighbours is at or inside the safety distance, where Eq. 8 is undefined.
     """
     p = np.asarray(positions, dtype=float)
-    if p.shape != (formation.n_robots, 2):
+    if p.shape[-2:] != (formation.n_robots, 2):
         raise StateError(
             f"positions must have shape ({formation.n_robots}, 2) (x, y in m per "
-            f"robot), got {p.shape}"
+            f"robot), or (..., {formation.n_robots}, 2) for a batch; got {p.shape}"
         )
+    where = ""
     if not np.all(np.isfinite(p)):
-        bad = sorted({formation.labels[i] for i in np.nonzero(~np.isfinite(p))[0]})
-        raise StateError(f"positions of robots {', '.join(bad)} are NaN or inf")
+        bad_at = np.argwhere(~np.isfinite(p))[0]
+        where = f" (batch item {tuple(int(v) for v in bad_at[:-2])})" if p.ndim > 2 else ""
+        bad = sorted({formation.labels[k] for k in np.nonzero(~np.isfinite(p))[-2]})
+        raise StateError(f"positions of robots {', '.join(bad)} are NaN or inf{where}")
     i, j = formation.edge_index
-    lengths = np.hypot(*(p[i] - p[j]).T)
-    inside = np.nonzero(lengths <= formation.delta)[0]
-    if inside.size:
-        e = inside[np.argmin(lengths[inside])]
+    d = p[..., i, :] - p[..., j, :]
+    lengths = np.hypot(d[..., 0], d[..., 1])
+    if np.any(lengths <= formation.delta):
+        flat = np.argmin(np.where(lengths <= formation.delta, lengths, np.inf))
+        at = np.unravel_index(flat, lengths.shape)
+        e = int(at[-1])
+        if p.ndim > 2:
+            where = f" in batch item {tuple(int(v) for v in at[:-1])}"
         raise SafetyDistanceError(
             f"robots {formation.labels[i[e]]} and {formation.labels[j[e]]} are "
-            f"{lengths[e]:.4g} m apart, at or inside the safety distance delta = "
+            f"{lengths[at]:.4g} m apart{where}, at or inside the safety distance delta = "
             f"{formation.delta:g} m where Eq. 8 is undefined; start them further apart"
         )
     return p
@@ -82,33 +91,51 @@ def _namespace(positions):
         return CASADI, x, y, ca.DM, gather, scatter
 
     def scatter(index, values, n):
-        return np.bincount(index, weights=values, minlength=n)
+        """Sum ``values`` (..., E) into robots (..., n); one bincount for the whole batch."""
+        if values.ndim == 1:
+            return np.bincount(index, weights=values, minlength=n)
+        lead = values.shape[:-1]
+        count = int(np.prod(lead))
+        flat = (np.arange(count)[:, None] * n + index[None, :]).ravel()
+        return np.bincount(flat, weights=values.ravel(), minlength=count * n).reshape(*lead, n)
 
-    return NUMPY, positions[:, 0], positions[:, 1], np.asarray, (lambda v, idx: v[idx]), scatter
+    def gather(v, index):
+        return v[..., index]
+
+    return NUMPY, positions[..., 0], positions[..., 1], np.asarray, gather, scatter
 
 
-def control(formation: Formation, positions, law: str = "printed", potential: str = "quadratic"):
+def control(
+    formation: Formation,
+    positions,
+    law: str = "printed",
+    potential: str = "quadratic",
+    validate: bool = True,
+):
     """Eq. 14: the commanded world velocity P_dot_i of every robot.
 
     Parameters
     ----------
     formation : Formation
-    positions : array_like (N, 2) or CasADi (N, 2)
-        Robot positions x, y in m.
+    positions : array_like (N, 2) or (..., N, 2), or CasADi (N, 2)
+        Robot positions x, y in m; numpy leading dimensions are a batch.
     law : {"printed", "gradient"}
         Eq. 14-16 as printed, or the exact -dV/dP_i of Eq. 12 (see module doc).
     potential : {"quadratic", "linear"}
         Attraction 1/2 |l|^2 (Eq. 8 as printed) or |l| (the form Eq. 13 solves).
+    validate : bool
+        Check numpy positions with :func:`check_positions` (default). Integrators that probe
+        trial states pass False and get NaN or huge values there instead of an exception.
 
     Returns
     -------
-    ndarray (N, 2) or CasADi (N, 2)
+    ndarray (..., N, 2) or CasADi (N, 2)
         Velocities in m/s. Numpy inputs are validated with :func:`check_positions`.
     """
     check_choice("law", law, LAWS)
     check_choice("potential", potential, POTENTIALS)
     if not is_casadi(positions):
-        positions = check_positions(formation, positions)
+        positions = check_positions(formation, positions) if validate else positions
     m, x, y, param, gather, scatter = _namespace(positions)
     n = formation.n_robots
     i, j = formation.edge_index
@@ -154,7 +181,8 @@ def potential(formation: Formation, positions, law: str = "gradient", potential:
     """The scalar that ``control(..., law)`` descends: Eq. 12 for ``law="gradient"``.
 
     For ``law="printed"`` it is sum_edges alpha (phi - V_min) + sum_triangles K_T (S - S*)^2,
-    the function whose negative gradient is Eq. 14-16 as printed. Numpy or CasADi input.
+    the function whose negative gradient is Eq. 14-16 as printed. Numpy (N, 2) gives a float,
+    a batch (..., N, 2) an array (...); CasADi input gives a CasADi scalar.
     """
     check_choice("law", law, LAWS)
     check_choice("potential", potential, POTENTIALS)
@@ -187,7 +215,8 @@ def potential(formation: Formation, positions, law: str = "gradient", potential:
     w_tri = gen.EQ16_OVER_TENSION_GRADIENT * gen.TRIPLET_WEIGHT[law]
     if m is CASADI:
         return w_edge * ca.sum1(edge) + w_tri * ca.sum1(tri)
-    return float(w_edge * np.sum(edge) + w_tri * np.sum(tri))
+    total = w_edge * np.sum(edge, axis=-1) + w_tri * np.sum(tri, axis=-1)
+    return float(total) if np.ndim(total) == 0 else total
 
 
 def signed_areas(formation: Formation, positions):

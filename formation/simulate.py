@@ -108,9 +108,7 @@ class Results:
         f, p = self.formation, self.positions
         self.edge_lengths = law_mod.edge_lengths(f, p)
         self.signed_areas = law_mod.signed_areas(f, p)
-        self.potential = np.array(
-            [law_mod.potential(f, q, self.options.law, self.options.potential) for q in p]
-        )
+        self.potential = law_mod.potential(f, p, self.options.law, self.options.potential)
         pairs = [law_mod.min_pair_distance(q) for q in p]
         self.min_pair_distance = np.array([d for d, _ in pairs])
         self.closest_pair = np.array([ij for _, ij in pairs])

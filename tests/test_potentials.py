@@ -210,3 +210,25 @@ def test_non_finite_and_unsafe_positions_raise(paper1):
         fm.potential(paper1, p[:3])
     with pytest.raises(fm.UnknownNameError, match="unknown law 'exact'"):
         fm.control(paper1, p, law="exact")
+
+
+def test_batched_control_equals_one_at_a_time(rng):
+    f = rhombus()
+    batch = np.stack([[spread_positions(rng) for _ in range(3)] for _ in range(2)])  # (2, 3, 4, 2)
+    for law in fm.LAWS:
+        u = fm.control(f, batch, law)
+        assert u.shape == batch.shape
+        v = fm.potential(f, batch, law)
+        assert v.shape == (2, 3)
+        for a in range(2):
+            for b in range(3):
+                np.testing.assert_allclose(u[a, b], fm.control(f, batch[a, b], law), rtol=1e-14)
+                assert v[a, b] == pytest.approx(fm.potential(f, batch[a, b], law), rel=1e-14)
+
+
+def test_batched_errors_name_the_batch_item(rng):
+    f = rhombus()
+    batch = np.stack([spread_positions(rng) for _ in range(5)])
+    batch[3, 1] = batch[3, 0] + [0.1, 0.0]
+    with pytest.raises(fm.SafetyDistanceError, match=r"in batch item \(3,\)"):
+        fm.control(f, batch)
