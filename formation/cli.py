@@ -1,4 +1,4 @@
-"""The ``formation`` command line: scenarios, simulate, equilibrium, stability, design.
+"""The ``formation`` command line: scenarios, simulate, equilibrium, stability, sweep, design.
 
 Every command prints a readable table, or JSON with ``--json``. A user error (unknown name, bad
 value, a run that cannot be done) prints one line ``formation: error: ...`` and exits 2.
@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -26,6 +27,8 @@ USER_ERRORS = (
     SimulationError,
     EquilibriumError,
     ValueError,
+    ImportError,  # an optional extra is missing (mujoco, dask, pyarrow): the message says which
+    OSError,  # cannot write --out, or reach --scheduler
 )
 
 
@@ -148,6 +151,54 @@ def cmd_stability(args) -> dict:
     return out
 
 
+def cmd_sweep(args) -> dict:
+    from formation.sweep import SweepSpec, run_sweep
+
+    spec = SweepSpec(
+        args.name, runs=args.runs, seed=args.seed, law=args.law, t_final=args.t_final or 30.0
+    )
+    if args.out and Path(args.out).suffix not in (".csv", ".parquet"):
+        raise ValueError(
+            f"--out {args.out!r}: the table format is chosen by the suffix, use .csv or .parquet"
+        )
+    client = None
+    if args.scheduler:
+        from dask.distributed import Client
+
+        client = Client(args.scheduler)
+    try:
+        table = run_sweep(
+            spec,
+            client=client,
+            workers=args.workers,
+            progress=sys.stderr.isatty() and not args.json,
+        )
+    finally:
+        if client is not None:
+            client.close()
+    out = {
+        "scenario": spec.scenario,
+        "runs": table.rows,
+        "seed": spec.seed,
+        "law": spec.law,
+        "outcomes": {
+            o: int(np.sum(table.columns["outcome"] == o))
+            for o in ("desired", "mirrored", "other", "not converged")
+        },
+        "runs_closer_than_delta": int(
+            np.sum(table.columns["min_pair_distance"] < get_scenario(spec.scenario).formation.delta)
+        ),
+        "median_settling_time": float(np.nanmedian(table.columns["settling_time"])),
+    }
+    if args.out:
+        out["table"] = str(table.write(args.out))
+    if not args.json:
+        print(table.summary())
+        if args.out:
+            print(f"table written to {out['table']}")
+    return out
+
+
 def cmd_design(args) -> dict:
     k = design.k_for_length(args.distance, args.delta, args.potential)
     out = {"distance": args.distance, "delta": args.delta, "potential": args.potential, "k": k}
@@ -195,6 +246,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("stability", cmd_stability, "linearise at the equilibrium: modes, safe period")
     p.add_argument("name")
     p.add_argument("--law", choices=LAWS, default="printed")
+    p = add("sweep", cmd_sweep, "many random starts: outcome table and summary")
+    p.add_argument("name")
+    p.add_argument("--runs", type=int, default=100, help="number of random starts")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--law", choices=LAWS, default="printed")
+    p.add_argument("--t-final", type=_positive, default=None, help="horizon, s (default 30)")
+    p.add_argument("--out", default=None, help="table file: .csv or .parquet")
+    p.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
+    p.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
     p = add("design", cmd_design, "the edge parameter k for a wanted edge length")
     p.add_argument("--distance", type=_positive, required=True, help="wanted edge length, m")
     p.add_argument("--delta", type=_non_negative, required=True, help="safety distance, m")
