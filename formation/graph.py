@@ -162,14 +162,16 @@ class Formation:
                 f"robots {', '.join(missing)} are in no triplet; every robot "
                 "must belong to at least one triangle (paper, Sec. 3)"
             )
+        neighbours: list[list[int]] = [[] for _ in range(self.n_robots)]
+        for i, j in self.edges:
+            neighbours[i].append(j)
+            neighbours[j].append(i)
         reached, frontier = {0}, [0]
         while frontier:
-            v = frontier.pop()
-            for i, j in self.edges:
-                for a, b in ((i, j), (j, i)):
-                    if a == v and b not in reached:
-                        reached.add(b)
-                        frontier.append(b)
+            for b in neighbours[frontier.pop()]:
+                if b not in reached:
+                    reached.add(b)
+                    frontier.append(b)
         if len(reached) != self.n_robots:
             cut = [self._name(i) for i in range(self.n_robots) if i not in reached]
             raise FormationError(

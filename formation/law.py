@@ -12,6 +12,12 @@ sparse selection product (CasADi). Laws, by name:
 
 Both are gradient flows: the printed law descends :func:`potential` with ``law="printed"``
 (sum of edge tensions plus sum of K_T (S - S*)^2), the exact law descends Eq. 12.
+
+Extension (not in the paper): ``avoid_radius=R_s`` adds the proximity barrier of
+``derivations/proximity.py`` between every pair of robots that is *not* an edge and is closer
+than R_s, to both :func:`control` and :func:`potential`. It is weighted like an edge term
+(``EDGE_WEIGHT[law]``: once for the printed law, twice for Eq. 12, where it sits in V_i and
+V_j), so each law stays the exact gradient flow of its potential.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ import casadi as ca
 import numpy as np
 
 from formation._generated import potentials as gen
+from formation._generated import proximity as prox
 from formation._mathns import CASADI, NUMPY, is_casadi
 from formation.errors import SafetyDistanceError, StateError, check_choice
 from formation.graph import Formation
@@ -74,6 +81,74 @@ def check_positions(formation: Formation, positions) -> np.ndarray:
     return p
 
 
+def non_neighbour_pairs(formation: Formation) -> tuple[np.ndarray, np.ndarray]:
+    """Arrays (i, j), i < j, of every pair of robots that is not an edge (0-based)."""
+    edges = {frozenset(e) for e in formation.edges}
+    pairs = [
+        (a, b)
+        for a in range(formation.n_robots)
+        for b in range(a + 1, formation.n_robots)
+        if frozenset((a, b)) not in edges
+    ]
+    arr = np.asarray(pairs, dtype=int).reshape(-1, 2)
+    return arr[:, 0], arr[:, 1]
+
+
+def _avoid_settings(formation: Formation, radius, gain, width) -> tuple[float, float, float]:
+    """Validated (R_s, alpha_p, k_p) of the proximity barrier; k_p defaults to the median k."""
+    width = float(np.median(formation.k)) if width is None else width
+    radius, gain, width = (float(v) for v in (radius, gain, width))
+    if not (np.isfinite(radius) and radius > formation.delta):
+        raise ValueError(
+            f"avoid_radius must be a sensing radius > delta = {formation.delta:g} m, got {radius!r}"
+        )
+    for name, value in (("avoid_gain", gain), ("avoid_width", width)):
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive number, got {value!r}")
+    return radius, gain, width
+
+
+def check_pair_distances(formation: Formation, positions) -> None:
+    """Raise SafetyDistanceError if a non-neighbour pair is at or inside delta.
+
+    Only needed with the proximity barrier, which (like Eq. 8 on edges) is undefined there.
+    """
+    p = np.asarray(positions, dtype=float)
+    a, b = non_neighbour_pairs(formation)
+    if a.size == 0:
+        return
+    d = np.linalg.norm(p[..., a, :] - p[..., b, :], axis=-1)
+    if np.any(d <= formation.delta):
+        at = np.unravel_index(int(np.argmin(d)), d.shape)
+        e = int(at[-1])
+        where = f" in batch item {tuple(int(v) for v in at[:-1])}" if p.ndim > 2 else ""
+        raise SafetyDistanceError(
+            f"robots {formation.labels[a[e]]} and {formation.labels[b[e]]} (not neighbours) "
+            f"are {d[at]:.4g} m apart{where}, at or inside delta = {formation.delta:g} m where "
+            "the proximity barrier is undefined; start them further apart"
+        )
+
+
+def _proximity_terms(formation, m, x, y, gather, kernel, settings):
+    """Kernel outputs on every non-neighbour pair, zeroed for pairs at or beyond R_s."""
+    a, b = non_neighbour_pairs(formation)
+    radius, gain, width = settings
+    dx = gather(x, a) - gather(x, b)
+    dy = gather(y, a) - gather(y, b)
+    if m is CASADI:
+        inside = ca.sqrt(dx**2 + dy**2) < radius
+        out = kernel(m, dx, dy, width, formation.delta, gain, radius)
+        outs = out if isinstance(out, tuple) else (out,)
+        masked = tuple(ca.if_else(inside, v, 0.0) for v in outs)
+    else:
+        inside = np.hypot(dx, dy) < radius
+        with np.errstate(all="ignore"):  # pairs beyond R_s or at r = 0 are masked out below
+            out = kernel(m, dx, dy, width, formation.delta, gain, radius)
+        outs = out if isinstance(out, tuple) else (out,)
+        masked = tuple(np.where(inside, v, 0.0) for v in outs)
+    return a, b, masked if isinstance(out, tuple) else masked[0]
+
+
 def _namespace(positions):
     """(m, x, y, as_param, scatter) for numpy (N, 2) arrays or CasADi (N, 2) matrices."""
     if is_casadi(positions):
@@ -111,6 +186,9 @@ def control(
     law: str = "printed",
     potential: str = "quadratic",
     validate: bool = True,
+    avoid_radius: float | None = None,
+    avoid_gain: float = 1.0,
+    avoid_width: float | None = None,
 ):
     """Eq. 14: the commanded world velocity P_dot_i of every robot.
 
@@ -126,16 +204,30 @@ def control(
     validate : bool
         Check numpy positions with :func:`check_positions` (default). Integrators that probe
         trial states pass False and get NaN or huge values there instead of an exception.
+    avoid_radius : float or None
+        Sensing radius R_s (> delta), m. If given, add the proximity barrier (extension, see
+        ``derivations/proximity.py``) between every non-neighbour pair closer than R_s.
+        None (default): the paper's law, barrier on edges only.
+    avoid_gain : float
+        Barrier gain alpha_p (> 0) of the proximity term.
+    avoid_width : float or None
+        Barrier width k_p (> 0), m; default the median edge parameter k of the formation.
 
     Returns
     -------
     ndarray (..., N, 2) or CasADi (N, 2)
-        Velocities in m/s. Numpy inputs are validated with :func:`check_positions`.
+        Velocities in m/s. Numpy inputs are validated with :func:`check_positions` (and, with
+        the proximity barrier, :func:`check_pair_distances`).
     """
     check_choice("law", law, LAWS)
     check_choice("potential", potential, POTENTIALS)
+    avoid = None
+    if avoid_radius is not None:
+        avoid = _avoid_settings(formation, avoid_radius, avoid_gain, avoid_width)
     if not is_casadi(positions):
         positions = check_positions(formation, positions) if validate else positions
+        if validate and avoid is not None:
+            check_pair_distances(formation, positions)
     m, x, y, param, gather, scatter = _namespace(positions)
     n = formation.n_robots
     i, j = formation.edge_index
@@ -165,6 +257,11 @@ def control(
     for vertex, fxv, fyv in zip((a, b, c), forces[0::2], forces[1::2]):
         ux = ux + w_tri * scatter(vertex, fxv, n)
         uy = uy + w_tri * scatter(vertex, fyv, n)
+    if avoid is not None:
+        pa, pb, (px, py) = _proximity_terms(formation, m, x, y, gather, prox.proximity_force, avoid)
+        if pa.size:
+            ux = ux + w_edge * (scatter(pa, px, n) - scatter(pb, px, n))
+            uy = uy + w_edge * (scatter(pa, py, n) - scatter(pb, py, n))
     if m is CASADI:
         return ca.horzcat(ux, uy)
     return np.stack([ux, uy], axis=-1)
@@ -177,17 +274,32 @@ def _vmin(k: tuple, delta: float, potential: str) -> np.ndarray:
     return np.atleast_1d(vmin(np.array(k), delta, potential))
 
 
-def potential(formation: Formation, positions, law: str = "gradient", potential: str = "quadratic"):
+def potential(
+    formation: Formation,
+    positions,
+    law: str = "gradient",
+    potential: str = "quadratic",
+    avoid_radius: float | None = None,
+    avoid_gain: float = 1.0,
+    avoid_width: float | None = None,
+):
     """The scalar that ``control(..., law)`` descends: Eq. 12 for ``law="gradient"``.
 
     For ``law="printed"`` it is sum_edges alpha (phi - V_min) + sum_triangles K_T (S - S*)^2,
     the function whose negative gradient is Eq. 14-16 as printed. Numpy (N, 2) gives a float,
-    a batch (..., N, 2) an array (...); CasADi input gives a CasADi scalar.
+    a batch (..., N, 2) an array (...); CasADi input gives a CasADi scalar. ``avoid_radius``,
+    ``avoid_gain`` and ``avoid_width`` add the proximity barrier exactly as in :func:`control`
+    (EDGE_WEIGHT[law] x the sum of psi over non-neighbour pairs closer than R_s).
     """
     check_choice("law", law, LAWS)
     check_choice("potential", potential, POTENTIALS)
+    avoid = None
+    if avoid_radius is not None:
+        avoid = _avoid_settings(formation, avoid_radius, avoid_gain, avoid_width)
     if not is_casadi(positions):
         positions = check_positions(formation, positions)
+        if avoid is not None:
+            check_pair_distances(formation, positions)
     m, x, y, param, gather, _ = _namespace(positions)
     i, j = formation.edge_index
     edge = _EDGE_TENSION[potential](
@@ -213,9 +325,16 @@ def potential(formation: Formation, positions, law: str = "gradient", potential:
     )
     w_edge = gen.EDGE_WEIGHT[law]
     w_tri = gen.EQ16_OVER_TENSION_GRADIENT * gen.TRIPLET_WEIGHT[law]
+    pairs = None
+    if avoid is not None:
+        pa, _, pairs = _proximity_terms(formation, m, x, y, gather, prox.proximity_tension, avoid)
+        pairs = pairs if pa.size else None
     if m is CASADI:
-        return w_edge * ca.sum1(edge) + w_tri * ca.sum1(tri)
+        total = w_edge * ca.sum1(edge) + w_tri * ca.sum1(tri)
+        return total if pairs is None else total + w_edge * ca.sum1(pairs)
     total = w_edge * np.sum(edge, axis=-1) + w_tri * np.sum(tri, axis=-1)
+    if pairs is not None:
+        total = total + w_edge * np.sum(pairs, axis=-1)
     return float(total) if np.ndim(total) == 0 else total
 
 
@@ -235,11 +354,25 @@ def edge_lengths(formation: Formation, positions) -> np.ndarray:
     return np.linalg.norm(p[..., i, :] - p[..., j, :], axis=-1)
 
 
-def min_pair_distance(positions) -> tuple[float, tuple[int, int]]:
-    """Smallest distance over *all* pairs of robots (neighbours or not), and that pair (0-based)."""
+def min_pair_distance(positions):
+    """Smallest distance over *all* pairs of robots (neighbours or not), and that pair.
+
+    Parameters
+    ----------
+    positions : array_like (N, 2) or (..., N, 2)
+
+    Returns
+    -------
+    distance : float, or ndarray (...) for a batch, m
+    pair : (i, j) 0-based with i < j, or ndarray (..., 2) for a batch
+    """
     p = np.asarray(positions, dtype=float)
-    d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1)
-    d[np.diag_indices(len(p))] = np.inf
-    flat = int(np.argmin(d))
-    a, b = divmod(flat, len(p))
-    return float(d[a, b]), (min(a, b), max(a, b))
+    ia, ib = np.triu_indices(p.shape[-2], 1)
+    d = p[..., ia, :] - p[..., ib, :]
+    dist = np.hypot(d[..., 0], d[..., 1])
+    k = np.argmin(dist, axis=-1)
+    best = np.take_along_axis(dist, k[..., None], axis=-1)[..., 0]
+    pair = np.stack([ia[k], ib[k]], axis=-1)
+    if p.ndim == 2:
+        return float(best), (int(pair[0]), int(pair[1]))
+    return best, pair

@@ -109,9 +109,7 @@ class Results:
         self.edge_lengths = law_mod.edge_lengths(f, p)
         self.signed_areas = law_mod.signed_areas(f, p)
         self.potential = law_mod.potential(f, p, self.options.law, self.options.potential)
-        pairs = [law_mod.min_pair_distance(q) for q in p]
-        self.min_pair_distance = np.array([d for d, _ in pairs])
-        self.closest_pair = np.array([ij for _, ij in pairs])
+        self.min_pair_distance, self.closest_pair = law_mod.min_pair_distance(p)
 
     @property
     def positions(self) -> np.ndarray:
@@ -272,11 +270,10 @@ def simulate(
     geometry = geometry or DEFAULT_GEOMETRY
     if not (np.isfinite(t_final) and t_final > 0):
         raise ValueError(f"t_final must be a positive time in s, got {t_final!r}")
-    loop = ClosedLoop(formation, geometry, options)
-    z0 = loop.initial_state(initial_poses)
-    loop = ClosedLoop(
-        formation, geometry, options, heading_reference=loop.poses_of(z0[None])[0, :, 2]
-    )
+    poses = np.asarray(initial_poses, dtype=float)
+    heading = poses[:, 2] if poses.ndim == 2 and poses.shape[-1] == 3 else None
+    loop = ClosedLoop(formation, geometry, options, heading_reference=heading)
+    z0 = loop.initial_state(poses)
     cvodes = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000, "show_eval_warnings": False}
     if options.control_period is None:
         n_samples = n_samples or int(round(20 * t_final)) + 1

@@ -232,3 +232,19 @@ def test_batched_errors_name_the_batch_item(rng):
     batch[3, 1] = batch[3, 0] + [0.1, 0.0]
     with pytest.raises(fm.SafetyDistanceError, match=r"in batch item \(3,\)"):
         fm.control(f, batch)
+
+
+def test_min_pair_distance_batched_equals_brute_force(rng):
+    from formation.law import min_pair_distance
+
+    batch = rng.normal(size=(6, 5, 2))
+    dist, pair = min_pair_distance(batch)
+    for b in range(6):
+        brute = min(
+            (np.linalg.norm(batch[b, i] - batch[b, j]), (i, j))
+            for i in range(5)
+            for j in range(i + 1, 5)
+        )
+        assert dist[b] == pytest.approx(brute[0], rel=1e-15)
+        assert tuple(pair[b]) == brute[1]
+        assert min_pair_distance(batch[b]) == (pytest.approx(brute[0], rel=1e-15), brute[1])

@@ -1,0 +1,70 @@
+"""Closed-loop benchmarks: one rhombus run and a Monte Carlo of rhombus runs."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from benchmarks.reference import simulate_reference, wheel_level_rhs
+from formation.scenarios import get_scenario
+from formation.simulate import simulate
+from formation.sweep import SweepSpec, random_starts, run_sweep
+
+
+def _best(fn, repeat=3):
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def rhombus() -> None:
+    s = get_scenario("paper-1")
+    n = 601  # 30 s at 20 Hz
+    poses = s.initial_poses
+    t_ref, ref = _best(lambda: simulate_reference(s.formation, poses, 30.0, s.geometry, n), 1)
+    t_ours, ours = _best(lambda: simulate(s.formation, poses, 30.0, n_samples=n))
+    err = np.abs(ours.poses - ref).max()
+    z0 = np.concatenate([poses[:, 0], poses[:, 1], poses[:, 2]])
+    np.testing.assert_allclose(
+        wheel_level_rhs(0, z0, s.formation, s.geometry)[:8],
+        np.concatenate(ours.world_velocities[0].T),
+        rtol=1e-9,
+    )
+    print("rhombus, 30 s, wheel-level loop (paper-1, printed law)")
+    print(f"  SciPy RK45 + Python loops (reference): {t_ref:8.3f} s")
+    print(
+        f"  formation.simulate (CasADi CVODES)   : {t_ours:8.3f} s   "
+        f"speed-up {t_ref / t_ours:6.1f}x   max pose difference {err:.1e}"
+    )
+
+
+def monte_carlo(runs: int = 2000, reference_runs: int = 10) -> None:
+    s = get_scenario("paper-1")
+    spec = SweepSpec("paper-1", runs=runs, seed=11)
+    t_ours, table = _best(lambda: run_sweep(spec), 1)
+    starts = random_starts(s, runs, 11)
+    t0 = time.perf_counter()
+    worst = 0.0
+    for r in range(reference_runs):
+        poses = np.column_stack([starts[r], np.zeros(4)])
+        ref = simulate_reference(s.formation, poses, 30.0, s.geometry, 3001)
+        lengths = np.linalg.norm(
+            ref[-1, [0, 1, 2, 3, 0], :2] - ref[-1, [1, 2, 3, 0, 2], :2], axis=1
+        )
+        ours = [table.columns[f"edge_{e}"][r] for e in s.formation.edge_names()]
+        worst = max(worst, np.abs(lengths - ours).max())
+    per_ref = (time.perf_counter() - t0) / reference_runs
+    print(f"Monte Carlo, {runs} rhombus runs over 30 s, 0.01 s grid, 2 processes")
+    print(
+        f"  SciPy RK45 per run (reference, {reference_runs} runs): {per_ref * 1e3:8.1f} ms/run "
+        f"= {1 / per_ref:8.1f} runs/s"
+    )
+    print(
+        f"  formation.sweep (batched DOP853)         : {t_ours / runs * 1e3:8.2f} ms/run "
+        f"= {runs / t_ours:8.1f} runs/s   speed-up {per_ref * runs / t_ours:6.1f}x"
+    )
+    print(f"  final edge lengths vs reference: max difference {worst:.1e} m")

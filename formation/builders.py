@@ -1,0 +1,611 @@
+"""Formations of any size: regular polygons, triangular-lattice patches, any point set.
+
+Every builder returns a :class:`Blueprint` -- a validated :class:`~formation.graph.Formation`
+plus the desired positions it was designed for -- and can be unpacked as a pair::
+
+    formation, positions = regular_polygon(6)
+
+The parameters are designed as in :func:`formation.design.design_from_shape`: k_ij is the
+edge parameter whose equilibrium length (Eq. 8 stationarity, or Eq. 13 for the linear
+attraction) is the desired edge length, and S*_ijk is the signed area of the desired triangle,
+so the desired shape is an exact equilibrium of both laws ("printed" and "gradient"). For large
+formations k is computed once per distinct edge length (same floats in, same k out), and the
+areas are evaluated in one vectorised call of the same generated Eq. 17 kernel.
+
+Every builder also checks rigidity (:func:`check_rigid`): the triangles must form one piece in
+which consecutive triangles share an edge. Such a framework is rigid in the plane (each
+triangle is rigid and two rigid bodies sharing two distinct points move as one), so the desired
+shape is determined, up to a rigid motion, by its edge lengths.
+
+Triplet orientation: ``orientation="ccw"`` (default) lists every triangle counter-clockwise,
+S* > 0; ``"cw"`` lists it clockwise, S* < 0, the paper's convention for its rhombus.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import Delaunay, QhullError, cKDTree
+
+from formation import design
+from formation._generated import potentials as gen
+from formation._mathns import NUMPY
+from formation.errors import FormationError, check_choice
+from formation.graph import Formation
+
+ORIENTATIONS = ("ccw", "cw")
+POLYGON_TRIANGULATIONS = ("zigzag", "fan")
+#: a triangle whose |area| is below this times its longest side squared counts as flat.
+FLAT_TOL = 1e-10
+#: largest formation for which :func:`is_rigid` runs the dense rank test by itself.
+RANK_TEST_MAX_ROBOTS = 300
+_MAX_NAMES = 8
+
+
+# --- the return type ----------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Blueprint:
+    """A designed formation and the desired positions at which it is an exact equilibrium.
+
+    Unpacks as ``formation, positions = blueprint``.
+
+    Attributes
+    ----------
+    formation : Formation
+        Validated graph with designed k (per edge) and S* (per triplet).
+    positions : ndarray (N, 2)
+        Desired positions, m (read-only). Any rigid motion of them is an equilibrium too.
+    """
+
+    formation: Formation
+    positions: np.ndarray
+
+    def __post_init__(self):
+        p = np.array(self.positions, dtype=float)
+        if p.shape != (self.formation.n_robots, 2):
+            raise FormationError(
+                f"positions must have shape ({self.formation.n_robots}, 2), got {p.shape}"
+            )
+        p.setflags(write=False)
+        object.__setattr__(self, "positions", p)
+
+    def __iter__(self) -> Iterator:
+        yield self.formation
+        yield self.positions
+
+    @property
+    def n_robots(self) -> int:
+        """Number of robots N."""
+        return self.formation.n_robots
+
+    @property
+    def edge_lengths(self) -> np.ndarray:
+        """Desired length of every edge, m, in the order of ``formation.edges``."""
+        i, j = self.formation.edge_index
+        return np.hypot(*(self.positions[i] - self.positions[j]).T)
+
+    @property
+    def signed_areas(self) -> np.ndarray:
+        """Desired signed area of every triplet (= S*), m^2."""
+        return _signed_areas(self.positions, np.asarray(self.formation.triplets, dtype=int))
+
+    def poses(self, heading: float = 0.0) -> np.ndarray:
+        """Poses (N, 3) x (m), y (m), theta (rad) at the desired positions, one heading."""
+        return np.column_stack([self.positions, np.full(self.n_robots, float(heading))])
+
+
+# --- builders -----------------------------------------------------------------------------------
+def regular_polygon(
+    n: int,
+    side: float = 1.0,
+    centre: bool = False,
+    *,
+    triangulation: str = "zigzag",
+    orientation: str = "ccw",
+    delta: float | None = None,
+    alpha: float | Sequence[float] = 1.0,
+    k_t: float | Sequence[float] = 1.0,
+    potential: str = "quadratic",
+) -> Blueprint:
+    """n robots on a circle, numbered counter-clockwise, side 1-2 horizontal at the bottom.
+
+    Without a centre robot the polygon is triangulated by its sides and n - 3 diagonals
+    (E = 2n - 3 edges, n - 2 triangles). Every triangulation of a regular polygon has the same
+    smallest angle, pi/n (each has an "ear", a triangle of two consecutive sides), so the choice
+    is about load: the default ``"zigzag"`` strip (triangles (1, 2, n), (2, n, n-1),
+    (2, 3, n-1), ...) gives every robot at most 4 neighbours and 3 triplets for any n, while
+    ``"fan"`` (triangles (1, i, i+1)) makes robot 1 a hub with n - 1 neighbours and n - 2
+    triplets, whose command sums all of them. With ``centre=True`` robot n + 1 sits at the
+    centre, joined to every rim robot (spokes) besides the rim sides: E = 2n edges and n
+    triangles (centre, i, i+1).
+
+    Parameters
+    ----------
+    n : int
+        Robots on the rim, >= 3.
+    side : float
+        Side length, m.
+    centre : bool
+        Add a centre robot (index n, label n + 1).
+    triangulation : {"zigzag", "fan"}
+        Used without a centre robot.
+    orientation : {"ccw", "cw"}
+        Triplet orientation: S* > 0 or S* < 0.
+    delta : float, optional
+        Safety distance, m; default half the shortest desired edge.
+    alpha, k_t : float or sequence
+        Per edge / per triplet gains, as in :class:`~formation.graph.Formation`.
+    potential : {"quadratic", "linear"}
+        Attraction that k is designed for.
+
+    Returns
+    -------
+    Blueprint
+    """
+    check_choice("triangulation", triangulation, POLYGON_TRIANGULATIONS)
+    if not isinstance(n, int | np.integer) or n < 3:
+        raise FormationError(f"a regular polygon needs an integer n >= 3 robots, got {n!r}")
+    side = _positive("side", side)
+    radius = side / (2.0 * np.sin(np.pi / n))
+    angles = -np.pi / 2 - np.pi / n + 2.0 * np.pi * np.arange(n) / n
+    positions = radius * np.column_stack([np.cos(angles), np.sin(angles)])
+    if centre:
+        positions = np.vstack([positions, [0.0, 0.0]])
+        rim = np.arange(n)
+        triangles = np.column_stack([np.full(n, n), rim, (rim + 1) % n])
+    elif triangulation == "fan":
+        i = np.arange(1, n - 1)
+        triangles = np.column_stack([np.zeros(n - 2, dtype=int), i, i + 1])
+    else:
+        order = np.zeros(n, dtype=int)  # 0, 1, n-1, 2, n-2, 3, ...
+        order[1::2] = np.arange(1, n // 2 + 1)
+        order[2::2] = n - np.arange(1, (n - 1) // 2 + 1)
+        triangles = np.column_stack([order[:-2], order[1:-1], order[2:]])
+    return _blueprint(
+        positions,
+        triangles,
+        orientation=orientation,
+        delta=delta,
+        alpha=alpha,
+        k_t=k_t,
+        potential=potential,
+    )
+
+
+def triangular_lattice(
+    n_robots: int,
+    spacing: float = 1.0,
+    *,
+    orientation: str = "ccw",
+    delta: float | None = None,
+    alpha: float | Sequence[float] = 1.0,
+    k_t: float | Sequence[float] = 1.0,
+    potential: str = "quadratic",
+) -> Blueprint:
+    """A compact, roughly hexagonal patch of the triangular lattice with exactly n_robots robots.
+
+    Robot 1 is at the origin; the others are the lattice points nearest to it, ring by ring
+    (in order of distance, then of angle counter-clockwise from +x), so the patch grows as a
+    hexagon-like disc for any n >= 3. Edges join nearest neighbours (distance ``spacing``);
+    triplets are all unit triangles. This order always gives a valid rigid triangulated disc
+    (V - E + F = 1): every lattice point at distance >= sqrt(3) spacing has two adjacent
+    neighbours strictly closer to the origin (the two lattice directions either side of the way
+    back are within 60 degrees of it, and a step u from p is closer when the angle is below
+    acos(1 / (2 |p|)) >= 73 degrees), which are already placed and already share a triangle
+    (its third corner is closer still); the first ring is filled around the origin in angular
+    order. The sweep n = 3..1499 was checked (V - E + F = 1, all rigid). Everything is
+    vectorised (integer axial coordinates, one dense index grid); no distance search is needed.
+
+    Parameters
+    ----------
+    n_robots : int
+        Number of robots N >= 3.
+    spacing : float
+        Lattice spacing = every desired edge length, m.
+    orientation, delta, alpha, k_t, potential
+        As in :func:`regular_polygon`.
+
+    Returns
+    -------
+    Blueprint
+    """
+    if not isinstance(n_robots, int | np.integer) or n_robots < 3:
+        raise FormationError(
+            f"a lattice patch needs an integer n_robots >= 3 (one triangle), got {n_robots!r}"
+        )
+    spacing = _positive("spacing", spacing)
+    rho = int(np.ceil(np.sqrt(n_robots * np.sqrt(3.0) / (2.0 * np.pi)))) + 2
+    half = 2 * rho + 1  # the axial box |q|, |r| <= half holds the disc of radius rho + margin
+    q, r = (a.ravel() for a in np.meshgrid(np.arange(-half, half + 1), np.arange(-half, half + 1)))
+    norm = q * q + q * r + r * r  # squared distance in units of spacing^2 (Eisenstein norm)
+    keep = norm <= rho * rho
+    q, r, norm = q[keep], r[keep], norm[keep]
+    x, y = q + 0.5 * r, (np.sqrt(3.0) / 2.0) * r
+    angle = np.mod(np.arctan2(y, x), 2.0 * np.pi)
+    order = np.lexsort((angle, norm))[:n_robots]
+    q, r = q[order], r[order]
+    positions = spacing * np.column_stack([q + 0.5 * r, (np.sqrt(3.0) / 2.0) * r])
+
+    size = 2 * half + 3
+    grid = np.full((size, size), -1, dtype=np.int64)
+    grid[q + half + 1, r + half + 1] = np.arange(n_robots)
+
+    def at(dq: int, dr: int) -> np.ndarray:
+        return grid[q + dq + half + 1, r + dr + half + 1]
+
+    me = np.arange(n_robots)
+    edges = [np.column_stack([me, at(dq, dr)]) for dq, dr in ((1, 0), (0, 1), (-1, 1))]
+    edges = np.concatenate(edges)
+    edges = edges[edges[:, 1] >= 0]
+    up = np.column_stack([me, at(1, 0), at(0, 1)])  # lower-left corner is robot `me`
+    down = np.column_stack([me, at(0, 1), at(-1, 1)])  # bottom corner is robot `me`
+    triangles = np.concatenate([up, down])
+    triangles = triangles[np.all(triangles >= 0, axis=1)]
+    return _blueprint(
+        positions,
+        triangles,
+        edges=edges,
+        orientation=orientation,
+        delta=delta,
+        alpha=alpha,
+        k_t=k_t,
+        potential=potential,
+    )
+
+
+def from_positions(
+    positions,
+    *,
+    min_angle: float = 0.0,
+    orientation: str = "ccw",
+    delta: float | None = None,
+    alpha: float | Sequence[float] = 1.0,
+    k_t: float | Sequence[float] = 1.0,
+    potential: str = "quadratic",
+    labels: Sequence[str] | None = None,
+) -> Blueprint:
+    """A formation for any desired positions: their Delaunay triangulation.
+
+    Edges are the triangle sides, triplets the triangles (re-oriented to ``orientation``).
+    Sliver triangles -- smallest angle below ``min_angle`` degrees, and always flat ones
+    (|area| < FLAT_TOL x longest side^2, e.g. from nearly collinear points on the hull) -- are
+    dropped, thinnest first, whenever the rest stays valid: every robot still in a triangle
+    and the triangles still one edge-connected (rigid) piece. Edges that only belonged to a
+    dropped triangle go with it. A sliver that cannot be dropped is kept (a flat one then
+    raises, see :func:`check_rigid`).
+
+    Parameters
+    ----------
+    positions : array_like (N, 2)
+        Desired positions, m; N >= 3, distinct, not all on one line.
+    min_angle : float
+        Sliver threshold, degrees (0: drop only flat triangles).
+    orientation, delta, alpha, k_t, potential
+        As in :func:`regular_polygon`.
+    labels : sequence of str, optional
+        Robot names for messages and figures.
+
+    Returns
+    -------
+    Blueprint
+
+    Raises
+    ------
+    FormationError
+        Fewer than 3 robots, non-finite, duplicate or collinear positions.
+    """
+    p = np.array(positions, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise FormationError(f"positions must have shape (N, 2) (x, y in m), got {p.shape}")
+    names = tuple(labels) if labels is not None else tuple(str(i + 1) for i in range(len(p)))
+    if len(names) != len(p):
+        raise FormationError(f"labels has {len(names)} names for {len(p)} robots")
+    if len(p) < 3:
+        raise FormationError(
+            f"a formation needs at least 3 robots (one triangle), got {len(p)} positions"
+        )
+    bad = np.nonzero(~np.all(np.isfinite(p), axis=1))[0]
+    if bad.size:
+        raise FormationError(f"positions of robots {_names(names, bad)} are NaN or inf")
+    centred = p - p.mean(axis=0)
+    scale = float(np.abs(centred).max())
+    close = sorted(cKDTree(p).query_pairs(1e-9 * max(scale, 1.0)))
+    if close:
+        a, b = close[0]
+        raise FormationError(
+            f"robots {names[a]} and {names[b]} have the same desired position "
+            f"({p[a, 0]:g}, {p[a, 1]:g}) m; give every robot its own place"
+        )
+    sv = np.linalg.svd(centred, compute_uv=False)
+    if sv[1] <= 1e-10 * sv[0]:
+        raise FormationError(
+            f"all {len(p)} desired positions lie on one line, so they span no triangle; "
+            "move at least one robot off the line"
+        )
+    try:
+        triangles = Delaunay(p).simplices.astype(np.int64)
+    except QhullError as err:  # pragma: no cover - degenerate inputs are caught above
+        first = str(err).strip().splitlines()[0]
+        raise FormationError(f"cannot triangulate the desired positions: {first}") from None
+    triangles = _drop_slivers(p, triangles, float(min_angle))
+    return _blueprint(
+        p,
+        triangles,
+        orientation=orientation,
+        delta=delta,
+        alpha=alpha,
+        k_t=k_t,
+        potential=potential,
+        labels=names,
+    )
+
+
+# --- rigidity -----------------------------------------------------------------------------------
+def triangle_components(n_robots: int, triplets) -> tuple[int, np.ndarray]:
+    """Group triangles into pieces connected through shared edges.
+
+    Parameters
+    ----------
+    n_robots : int
+    triplets : array_like (T, 3)
+        Robot indices of the triangles.
+
+    Returns
+    -------
+    count : int
+        Number of pieces.
+    piece : ndarray (T,)
+        Piece 0..count-1 of every triangle; piece 0 holds the first triangle.
+    """
+    t = np.sort(np.asarray(triplets, dtype=np.int64).reshape(-1, 3), axis=1)
+    m = len(t)
+    if m == 0:
+        return 0, np.zeros(0, dtype=int)
+    sides = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [0, 2]]])
+    _, side_id = np.unique(sides[:, 0] * n_robots + sides[:, 1], return_inverse=True)
+    size = m + int(side_id.max()) + 1
+    rows = np.tile(np.arange(m), 3)
+    graph = coo_matrix((np.ones(3 * m), (rows, m + side_id.ravel())), shape=(size, size))
+    _, label = connected_components(graph, directed=False)
+    _, first, piece = np.unique(label[:m], return_index=True, return_inverse=True)
+    rank = np.argsort(np.argsort(first))  # number pieces in order of first appearance
+    return len(first), rank[piece.ravel()]
+
+
+def rigidity_rank(formation: Formation, positions) -> tuple[int, int]:
+    """Rank of the rigidity matrix of the edges at ``positions``, and the rigid value 2N - 3.
+
+    Dense SVD: O(E N^2) time, meant for N up to a few hundred robots.
+    """
+    p = np.asarray(positions, dtype=float)
+    n = formation.n_robots
+    i, j = formation.edge_index
+    d = p[i] - p[j]
+    rows = np.arange(len(i))
+    matrix = np.zeros((len(i), 2 * n))
+    matrix[rows, 2 * i], matrix[rows, 2 * i + 1] = d[:, 0], d[:, 1]
+    matrix[rows, 2 * j], matrix[rows, 2 * j + 1] = -d[:, 0], -d[:, 1]
+    return int(np.linalg.matrix_rank(matrix)), 2 * n - 3
+
+
+def is_rigid(formation: Formation, positions, *, method: str = "auto") -> bool:
+    """Whether the formation's edges hold the desired shape rigidly in the plane.
+
+    Parameters
+    ----------
+    formation : Formation
+    positions : array_like (N, 2)
+        Desired positions, m.
+    method : {"auto", "triangles", "rank"}
+        ``"triangles"``: the triplets form one edge-connected piece of non-flat triangles
+        (sufficient for rigidity, O(T log T), any size). ``"rank"``: the rigidity matrix has
+        rank 2N - 3 (infinitesimal rigidity; necessary and sufficient, dense, small N only).
+        ``"auto"``: triangles, then the rank test if that fails and N <= RANK_TEST_MAX_ROBOTS
+        (extra edges outside the triangles can brace a framework too).
+
+    Returns
+    -------
+    bool
+        ``False`` from ``"triangles"`` (or ``"auto"`` on a large formation) means "not shown
+        rigid", not "flexible".
+    """
+    check_choice("method", method, ("auto", "triangles", "rank"))
+    if method == "rank":
+        rank, wanted = rigidity_rank(formation, positions)
+        return rank == wanted
+    if _rigidity_problem(formation, positions) is None:
+        return True
+    if method == "auto" and formation.n_robots <= RANK_TEST_MAX_ROBOTS:
+        return is_rigid(formation, positions, method="rank")
+    return False
+
+
+def check_rigid(formation: Formation, positions) -> None:
+    """Raise :class:`FormationError` saying what to change unless the triangles are rigid.
+
+    The test is that of ``is_rigid(..., method="triangles")``; every builder calls it.
+    """
+    problem = _rigidity_problem(formation, positions)
+    if problem is not None:
+        raise FormationError(problem)
+
+
+def _rigidity_problem(formation: Formation, positions) -> str | None:
+    p = np.asarray(positions, dtype=float)
+    tri = np.asarray(formation.triplets, dtype=np.int64)
+    names = formation.labels
+    area = np.abs(_signed_areas(p, tri))
+    longest = np.max(np.stack([_side(p, tri, a, b) for a, b in ((0, 1), (1, 2), (2, 0))]), 0)
+    flat = np.nonzero(area <= FLAT_TOL * longest**2)[0]
+    if flat.size:
+        t = tri[flat[0]]
+        return (
+            f"triplet {'-'.join(names[v] for v in t)} is flat: its robots are (nearly) "
+            "collinear at the desired positions, so its area cannot hold the shape; move one "
+            f"of them off the line or drop that triangle ({flat.size} flat in all)"
+        )
+    count, piece = triangle_components(formation.n_robots, tri)
+    if count <= 1:
+        return None
+    verts = [set(tri[piece == c].ravel().tolist()) for c in range(count)]
+    adjacency = formation._adjacency
+    for c in range(1, count):
+        shared = verts[0] & verts[c]
+        if len(shared) == 1:
+            (v,) = shared
+            a = next(u for u in sorted(verts[0] - {v}) if frozenset((u, v)) in adjacency)
+            b = next(u for u in sorted(verts[c] - {v}) if frozenset((u, v)) in adjacency)
+            return (
+                f"the triangles through robots {_names(names, verts[0])} and those through "
+                f"robots {_names(names, verts[c])} meet only at robot {names[v]}, a hinge they "
+                f"can turn about; add a triangle across it, e.g. edge {names[a]}-{names[b]} "
+                f"and triplet ({names[a]}, {names[v]}, {names[b]})"
+            )
+    for c in range(1, count):
+        links = [(a, b) for a in sorted(verts[0]) for b in sorted(verts[c] - verts[0])]
+        links = [(a, b) for a, b in links if frozenset((a, b)) in adjacency]
+        if len(links) == 1:
+            ((a, b),) = links
+            n0 = next(u for u in sorted(verts[0] - {a}) if frozenset((u, a)) in adjacency)
+            return (
+                f"robots {names[a]}, {names[b]} are only joined by one edge: the triangles "
+                f"through robots {_names(names, verts[0])} and those through robots "
+                f"{_names(names, verts[c])} can turn about it; add a triangle on it, e.g. edge "
+                f"{names[n0]}-{names[b]} and triplet ({names[n0]}, {names[a]}, {names[b]})"
+            )
+    pieces = "; ".join(f"robots {_names(names, v)}" for v in verts[:4])
+    more = f" and {count - 4} more" if count > 4 else ""
+    return (
+        f"the triangles fall into {count} pieces that share no edge ({pieces}{more}), so the "
+        "pieces can move against each other; add triangles (edges and triplets) so that "
+        "every piece shares an edge of a common triangle with the next"
+    )
+
+
+# --- helpers ------------------------------------------------------------------------------------
+def _positive(name: str, value) -> float:
+    value = float(value)
+    if not (np.isfinite(value) and value > 0):
+        raise FormationError(f"{name} must be a finite length > 0 m, got {value!r}")
+    return value
+
+
+def _names(names: Sequence[str], indices) -> str:
+    idx = sorted(int(i) for i in indices)
+    shown = ", ".join(names[i] for i in idx[:_MAX_NAMES])
+    return shown + (f", ... ({len(idx)} robots)" if len(idx) > _MAX_NAMES else "")
+
+
+def _side(p: np.ndarray, tri: np.ndarray, a: int, b: int) -> np.ndarray:
+    return np.hypot(*(p[tri[:, a]] - p[tri[:, b]]).T)
+
+
+def _signed_areas(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Eq. 17 per triangle: the kernel of :func:`formation.design.signed_area`, vectorised."""
+    a, b, c = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
+    out = gen.eq17_signed_area(NUMPY, a[:, 0], a[:, 1], b[:, 0], b[:, 1], c[:, 0], c[:, 1])
+    return np.asarray(out, dtype=float).reshape(len(tri))
+
+
+def _min_angles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Smallest interior angle of every triangle, degrees."""
+    out = np.full(len(tri), np.inf)
+    for k in range(3):
+        o, u, v = p[tri[:, k]], p[tri[:, (k + 1) % 3]], p[tri[:, (k + 2) % 3]]
+        e1, e2 = u - o, v - o
+        cross = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+        out = np.minimum(out, np.degrees(np.arctan2(cross, np.sum(e1 * e2, axis=1))))
+    return out
+
+
+def _drop_slivers(p: np.ndarray, tri: np.ndarray, min_angle: float) -> np.ndarray:
+    if not (np.isfinite(min_angle) and 0.0 <= min_angle < 60.0):
+        raise FormationError(
+            f"min_angle must be in [0, 60) degrees (no triangle has all angles above 60), "
+            f"got {min_angle!r}"
+        )
+    area = np.abs(_signed_areas(p, tri))
+    longest = np.max(np.stack([_side(p, tri, a, b) for a, b in ((0, 1), (1, 2), (2, 0))]), 0)
+    angles = _min_angles(p, tri)
+    slivers = np.nonzero((angles < min_angle) | (area <= FLAT_TOL * longest**2))[0]
+    if slivers.size == 0:
+        return tri
+    keep = np.ones(len(tri), dtype=bool)
+    cover = np.bincount(tri.ravel(), minlength=len(p))
+    t = np.sort(tri, axis=1)
+    sides = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [0, 2]]])
+    _, side_id = np.unique(sides[:, 0] * len(p) + sides[:, 1], return_inverse=True)
+    side_id = side_id.reshape(3, len(tri)).T  # (T, 3) side ids of every triangle
+    uses = np.bincount(side_id.ravel())  # kept triangles on every side
+    for s in slivers[np.argsort(angles[slivers], kind="stable")]:
+        if np.any(cover[tri[s]] <= 1):
+            continue  # a robot would be left without a triangle
+        keep[s] = False
+        # a triangle sharing an edge with at most one other is a leaf: dropping it cannot
+        # split the rest, so the global connectivity test is only needed otherwise
+        if np.sum(uses[side_id[s]] - 1) <= 1 or triangle_components(len(p), tri[keep])[0] == 1:
+            cover[tri[s]] -= 1
+            uses[side_id[s]] -= 1
+        else:
+            keep[s] = True
+    return tri[keep]
+
+
+def _blueprint(
+    positions: np.ndarray,
+    triangles: np.ndarray,
+    *,
+    edges: np.ndarray | None = None,
+    orientation: str,
+    delta: float | None,
+    alpha,
+    k_t,
+    potential: str,
+    labels: Sequence[str] | None = None,
+) -> Blueprint:
+    """Orient, design k and S* for ``positions``, validate, check rigidity."""
+    check_choice("orientation", orientation, ORIENTATIONS)
+    check_choice("potential", potential, design.POTENTIALS)
+    p = np.asarray(positions, dtype=float)
+    n = len(p)
+    tri = np.asarray(triangles, dtype=np.int64).reshape(-1, 3).copy()
+    area = _signed_areas(p, tri)
+    flip = area < 0 if orientation == "ccw" else area > 0
+    tri[flip] = tri[flip][:, [0, 2, 1]]
+    if edges is None:
+        sides = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+        edges = np.unique(np.sort(sides, axis=1), axis=0)
+    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    lengths = np.hypot(*(p[edges[:, 0]] - p[edges[:, 1]]).T)  # as design_from_shape
+    shortest = int(np.argmin(lengths))
+    if delta is None:
+        delta = 0.5 * float(lengths[shortest])
+    delta = float(delta)
+    if not (np.isfinite(delta) and 0.0 <= delta < lengths[shortest]):
+        a, b = edges[shortest]
+        name = labels or [str(v + 1) for v in range(n)]
+        raise FormationError(
+            f"delta = {delta!r} m must be >= 0 and below the shortest desired edge, "
+            f"{lengths[shortest]:.6g} m between robots {name[a]} and {name[b]}; choose a "
+            "smaller safety distance (default: half the shortest edge)"
+        )
+    unique, where = np.unique(lengths, return_inverse=True)
+    k = np.atleast_1d(design.k_for_length(unique, delta, potential))[where.ravel()]
+    s_star = _signed_areas(p, tri)
+    formation = Formation(
+        n,
+        edges.tolist(),
+        tri.tolist(),
+        k=k,
+        s_star=s_star,
+        delta=delta,
+        alpha=alpha,
+        k_t=k_t,
+        labels=labels,
+    )
+    check_rigid(formation, p)
+    return Blueprint(formation, p)
