@@ -8,6 +8,7 @@ import sympy as sp
 
 from derivations import kinematics as kin
 from derivations import potentials as pot
+from derivations import proximity as prox
 from derivations.codegen import Kernel, module_source
 
 OUT_DIR = Path(__file__).resolve().parent.parent / "formation" / "_generated"
@@ -198,6 +199,44 @@ def constants() -> dict:
     }
 
 
+PROXIMITY_INPUTS = [
+    (pot.dx, "x component of l_ij = P_i - P_j for a non-neighbour pair, m"),
+    (pot.dy, "y component of l_ij = P_i - P_j for a non-neighbour pair, m"),
+    (prox.k_p, "barrier width k_p (> 0), m"),
+    (pot.delta, "safety distance delta, m"),
+    (prox.alpha_p, "barrier gain alpha_p (> 0)"),
+    (prox.r_s, "sensing radius R_s (> delta), m"),
+]
+PROXIMITY_NOTE = [
+    "Valid for delta < |l_ij| < R_s; the caller sets it to 0 for |l_ij| >= R_s, where the",
+    "value, slope and curvature of psi all vanish (derivations/proximity.py).",
+]
+
+
+def proximity_kernels() -> list[Kernel]:
+    """Extension: the non-neighbour proximity barrier psi of :mod:`derivations.proximity`."""
+    force = prox.proximity_force()
+    return [
+        Kernel(
+            "proximity_tension",
+            "psi(|l|) = alpha_p (g - 2nd-order Taylor of g at R_s), g = coth((|l|-delta)/k_p).",
+            PROXIMITY_INPUTS,
+            [("tension", stable(prox.proximity_tension()), "pair potential psi (>= 0)")],
+            PROXIMITY_NOTE,
+        ),
+        Kernel(
+            "proximity_force",
+            "-d psi(|P_i - P_j|)/dP_i: the push on robot i away from j (robot j gets minus).",
+            PROXIMITY_INPUTS,
+            [
+                ("fx", stable(force[0]), "x push on robot i, m/s"),
+                ("fy", stable(force[1]), "y push on robot i, m/s"),
+            ],
+            PROXIMITY_NOTE,
+        ),
+    ]
+
+
 def generated_files() -> dict[str, str]:
     """File name -> exact text of every generated module."""
     return {
@@ -210,6 +249,11 @@ def generated_files() -> dict[str, str]:
             "Potentials and control-law terms, paper Eq. 8-17.",
             potential_kernels(),
             constants(),
+        ),
+        "proximity.py": module_source(
+            "proximity.py",
+            "Non-neighbour proximity barrier (extension of paper Eq. 8).",
+            proximity_kernels(),
         ),
     }
 

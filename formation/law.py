@@ -132,6 +132,8 @@ def check_pair_distances(formation: Formation, positions) -> None:
 def _proximity_terms(formation, m, x, y, gather, kernel, settings):
     """Kernel outputs on every non-neighbour pair, zeroed for pairs at or beyond R_s."""
     a, b = non_neighbour_pairs(formation)
+    if a.size == 0:  # complete graph: every pair is an edge
+        return a, b, None
     radius, gain, width = settings
     dx = gather(x, a) - gather(x, b)
     dy = gather(y, a) - gather(y, b)
@@ -327,8 +329,7 @@ def potential(
     w_tri = gen.EQ16_OVER_TENSION_GRADIENT * gen.TRIPLET_WEIGHT[law]
     pairs = None
     if avoid is not None:
-        pa, _, pairs = _proximity_terms(formation, m, x, y, gather, prox.proximity_tension, avoid)
-        pairs = pairs if pa.size else None
+        _, _, pairs = _proximity_terms(formation, m, x, y, gather, prox.proximity_tension, avoid)
     if m is CASADI:
         total = w_edge * ca.sum1(edge) + w_tri * ca.sum1(tri)
         return total if pairs is None else total + w_edge * ca.sum1(pairs)
