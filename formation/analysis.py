@@ -52,7 +52,11 @@ class Equilibrium:
 
 
 def equilibrium(
-    formation: Formation, guess, law: str = "printed", potential: str = "quadratic"
+    formation: Formation,
+    guess,
+    law: str = "printed",
+    potential: str = "quadratic",
+    law_options: dict | None = None,
 ) -> Equilibrium:
     """Solve U(P) = 0 from ``guess`` (N, 2), fixing translation and rotation to the guess's.
 
@@ -63,6 +67,8 @@ def equilibrium(
         Initial positions, m; the end of a short simulation or the desired shape.
     law, potential : str
         As in :func:`formation.law.control`.
+    law_options : dict, optional
+        Extra keyword arguments of :func:`formation.law.control` (e.g. ``avoid_radius``).
 
     Raises
     ------
@@ -75,7 +81,8 @@ def equilibrium(
     ref = guess - centre
     p = ca.SX.sym("p", n, 2)
     lam = ca.SX.sym("lam", 3)
-    u = law_mod.control(formation, p, law, potential)
+    opts = law_options or {}
+    u = law_mod.control(formation, p, law, potential, **opts)
     rel = p - ca.repmat(ca.DM(centre).T, n, 1)
     gauge = ca.vertcat(
         ca.sum1(rel).T / n,  # centroid stays at the guess's
@@ -99,7 +106,7 @@ def equilibrium(
         ) from None
     positions = sol[: 2 * n].reshape(2, n).T
     try:
-        speed = float(np.abs(law_mod.control(formation, positions, law, potential)).max())
+        speed = float(np.abs(law_mod.control(formation, positions, law, potential, **opts)).max())
     except StateError as err:
         raise EquilibriumError(f"Newton left the admissible region: {err}") from None
     if speed > 1e-9:
@@ -162,6 +169,7 @@ def linearize(
     law: str = "printed",
     potential: str = "quadratic",
     heading_gain: float = 2.0,
+    law_options: dict | None = None,
 ):
     """The closed loop's Jacobian at ``positions`` (CasADi AD) as a ``control.ss`` object."""
     import control
@@ -172,7 +180,9 @@ def linearize(
     loop = ClosedLoop(
         formation,
         DEFAULT_GEOMETRY,
-        LoopOptions(law=law, potential=potential, heading_gain=heading_gain),
+        LoopOptions(
+            law=law, potential=potential, heading_gain=heading_gain, law_options=law_options or {}
+        ),
     )
     p = law_mod.check_positions(formation, positions)
     z0 = np.concatenate([p[:, 0], p[:, 1], np.zeros(formation.n_robots)])
@@ -198,6 +208,7 @@ def stability(
     law: str = "printed",
     potential: str = "quadratic",
     heading_gain: float = 2.0,
+    law_options: dict | None = None,
 ) -> Stability:
     """Equilibrium from ``guess``, then its linearisation, modes and largest safe ZOH period.
 
@@ -205,8 +216,8 @@ def stability(
     integrator gives z_{k+1} = (I + T A) z_k, stable iff |1 + T lambda| < 1 for every non-zero
     (real, negative) eigenvalue: T < 2 / max |lambda|.
     """
-    e = equilibrium(formation, guess, law, potential)
-    sys_ = linearize(formation, e.positions, law, potential, heading_gain)
+    e = equilibrium(formation, guess, law, potential, law_options)
+    sys_ = linearize(formation, e.positions, law, potential, heading_gain, law_options)
     eig = np.sort(np.linalg.eigvals(sys_.A).real)
     n = formation.n_robots
     position_eig = np.sort(np.linalg.eigvals(sys_.A[: 2 * n, : 2 * n]).real)

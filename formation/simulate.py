@@ -53,6 +53,9 @@ class LoopOptions:
         First-order motor lag, s (None: ideal motors).
     control_period : float or None
         Zero-order-hold period, s (None: continuous control).
+    law_options : dict
+        Extra keyword arguments of :func:`formation.law.control`, e.g. ``{"avoid_radius": 1.0}``
+        for the proximity barrier between non-neighbours.
     """
 
     law: str = "printed"
@@ -61,6 +64,7 @@ class LoopOptions:
     max_wheel_speed: float | None = None
     motor_time_constant: float | None = None
     control_period: float | None = None
+    law_options: dict = field(default_factory=dict)
 
     def __post_init__(self):
         check_choice("law", self.law, law_mod.LAWS)
@@ -108,7 +112,8 @@ class Results:
         f, p = self.formation, self.positions
         self.edge_lengths = law_mod.edge_lengths(f, p)
         self.signed_areas = law_mod.signed_areas(f, p)
-        self.potential = law_mod.potential(f, p, self.options.law, self.options.potential)
+        o = self.options
+        self.potential = law_mod.potential(f, p, o.law, o.potential, **o.law_options)
         self.min_pair_distance, self.closest_pair = law_mod.min_pair_distance(p)
 
     @property
@@ -136,9 +141,8 @@ class Results:
 
     def converged(self, speed_tol: float = 1e-4) -> bool:
         """True if every robot's final commanded speed is below ``speed_tol`` (m/s)."""
-        u = law_mod.control(
-            self.formation, self.positions[-1], self.options.law, self.options.potential
-        )
+        o = self.options
+        u = law_mod.control(self.formation, self.positions[-1], o.law, o.potential, **o.law_options)
         return bool(np.abs(u).max() < speed_tol)
 
 
@@ -182,7 +186,7 @@ class ClosedLoop:
         """Law -> world rates -> Eq. 7 wheel commands -> saturation. (4N,) robot-major."""
         x, y, theta = self._pose(z)
         o = self.options
-        u = law_mod.control(self.formation, ca.horzcat(x, y), o.law, o.potential)
+        u = law_mod.control(self.formation, ca.horzcat(x, y), o.law, o.potential, **o.law_options)
         thetadot = -o.heading_gain * (theta - ca.DM(self.heading_reference))
         rates = ca.horzcat(u, thetadot).T  # (3, N)
         w = self.geometry.inverse_world(theta.T, rates)  # (4, N)

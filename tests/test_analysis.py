@@ -86,3 +86,17 @@ def test_stability_cli_json(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["zero_modes"] == 3 and out["slowest_rate"] > 0 and out["fastest_rate"] > 0
     assert out["max_control_period"] == pytest.approx(2 / max(abs(v) for v in out["eigenvalues"]))
+
+
+def test_law_options_reach_the_equilibrium_linearisation_and_simulation():
+    """With the proximity barrier the desired rhombus (2-4 at 2.06 m > R_s) is unchanged."""
+    s = get_scenario("paper-1")
+    opts = {"avoid_radius": 1.0}
+    plain = equilibrium(s.formation, s.desired_shape)
+    barrier = equilibrium(s.formation, s.desired_shape, law_options=opts)
+    np.testing.assert_allclose(barrier.edge_lengths, plain.edge_lengths, atol=1e-12)
+    st = stability(s.formation, s.desired_shape, law_options=opts)
+    assert st.zero_modes == 3
+    squeezed = np.column_stack([s.desired_shape * [1.0, 0.3], np.zeros(4)])  # 2-4 at 0.52 m
+    r = simulate(s.formation, squeezed, 3.0, options=LoopOptions(law_options=opts))
+    assert r.min_pair_distance.min() > s.formation.delta
