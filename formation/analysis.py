@@ -247,3 +247,99 @@ def sampled_spectral_radius(system, period: float) -> float:
     eig = np.linalg.eigvals(loop)
     moving = np.abs(eig - 1.0) > ZERO_TOL * period
     return float(np.abs(eig[moving]).max())
+
+
+def sampled_loop_matrix(
+    formation: Formation,
+    positions,
+    period: float,
+    law: str = "printed",
+    potential: str = "quadratic",
+    heading_gain: float = 2.0,
+    motor_time_constant: float | None = None,
+    law_options: dict | None = None,
+) -> np.ndarray:
+    """The linearised zero-order-hold loop z_{k+1} = (Phi + Gamma K) z_k at an equilibrium.
+
+    The plant is the wheel-level loop of :class:`formation.simulate.ClosedLoop` with the wheel
+    commands as input (poses, plus wheel speeds with a motor lag); ``control.c2d`` discretises
+    it with a zero-order hold, and K is the Jacobian of the command (law, heading hold, Eq. 7).
+    Without a lag this reduces to I + T A (tested).
+    """
+    import control
+
+    from formation.scenarios import DEFAULT_GEOMETRY
+    from formation.simulate import ClosedLoop, LoopOptions
+
+    opts = LoopOptions(
+        law=law,
+        potential=potential,
+        heading_gain=heading_gain,
+        motor_time_constant=motor_time_constant,
+        law_options=law_options or {},
+    )
+    loop = ClosedLoop(formation, DEFAULT_GEOMETRY, opts)
+    p = law_mod.check_positions(formation, positions)
+    n = formation.n_robots
+    z0 = np.concatenate([p[:, 0], p[:, 1], np.zeros(n), np.zeros(loop.n_states - 3 * n)])
+    z, u = ca.SX.sym("z", loop.n_states), ca.SX.sym("u", 4 * n)
+    rates = loop.rhs_held(z, u)
+    jac = ca.Function(
+        "J",
+        [z, u],
+        [ca.jacobian(rates, z), ca.jacobian(rates, u), ca.jacobian(loop.command_fn(z), z)],
+    )
+    a, b, k = (np.array(m) for m in jac(z0, np.zeros(4 * n)))
+    plant = control.ss(a, b, np.eye(loop.n_states), np.zeros((loop.n_states, 4 * n)))
+    discrete = control.c2d(plant, period, method="zoh")
+    return discrete.A + discrete.B @ k
+
+
+def max_control_period(
+    formation: Formation,
+    guess,
+    law: str = "printed",
+    potential: str = "quadratic",
+    heading_gain: float = 2.0,
+    motor_time_constant: float | None = None,
+    law_options: dict | None = None,
+    upper: float = 1.0,
+) -> float:
+    """Largest ZOH period (s) for which the linearised sampled loop is stable, by bisection.
+
+    The rigid-motion modes (eigenvalue exactly 1) are excluded. With no motor lag the result is
+    2 / max|lambda| of :func:`stability`; a motor lag changes it (reports/stability.py plots it).
+    """
+    e = equilibrium(formation, guess, law, potential, law_options)
+
+    def radius(period):
+        eig = np.linalg.eigvals(
+            sampled_loop_matrix(
+                formation,
+                e.positions,
+                period,
+                law,
+                potential,
+                heading_gain,
+                motor_time_constant,
+                law_options,
+            )
+        )
+        moving = np.abs(eig - 1.0) > 1e-9
+        return float(np.abs(eig[moving]).max())
+
+    # Scan upwards for the *first* unstable period (the stable set need not be an interval),
+    # then refine between the last stable and the first unstable period by bisection.
+    grid = np.geomspace(1e-4, upper, 120)  # 8 % steps; an unstable window must be wider
+    lo = 0.0
+    for period in grid:
+        if radius(period) >= 1.0:
+            hi = period
+            break
+        lo = period
+    else:
+        return float(upper)
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if radius(mid) < 1.0 else (lo, mid)
+    return float(lo)

@@ -99,3 +99,52 @@ plt.show()
 # paper's values, or k beyond about 1 m, pushes the largest safe period below the CoppeliaSim
 # step, while the convergence rate changes far less. The paper's gains are therefore about as
 # large as a 20 Hz loop allows; faster convergence needs a faster loop.
+
+# %% [markdown]
+# ## Wheel level: motor lag and saturation
+#
+# With a first-order motor lag the sampled plant has wheel-speed states too;
+# `analysis.max_control_period(..., motor_time_constant=tau)` discretises the linearised
+# wheel-level plant with `control.c2d` (zero-order hold), closes it with the Jacobian of the
+# command (law, heading hold, Eq. 7) and bisects the period at which the spectral radius
+# reaches 1. Wheel-speed saturation does not act at the equilibrium (commands are zero
+# there), so it leaves the local margin unchanged; its effect is on large transients, where it
+# keeps the 50 ms loop from diverging (see the robustness report).
+
+# %%
+from formation.analysis import max_control_period  # noqa: E402
+
+taus = np.array([0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.1, 0.2]) if not FAST else np.array([0, 0.03])
+fig, ax = plt.subplots(figsize=(6.5, 4))
+lag_rows = [
+    "| scenario | " + " | ".join(f"tau = {t:g} s" for t in taus) + " |",
+    "|---|" + "---|" * len(taus),
+]
+for name in ("paper-1", "paper-2"):
+    s = get_scenario(name)
+    periods = [
+        1e3
+        * max_control_period(
+            s.formation, s.desired_shape, motor_time_constant=(t if t > 0 else None)
+        )
+        for t in taus
+    ]
+    ax.plot(taus, periods, "o-", label=name)
+    lag_rows.append(f"| {name} | " + " | ".join(f"{p:.1f} ms" for p in periods) + " |")
+ax.axhline(50, color="k", ls="--", lw=1, label="paper's 50 ms step")
+ax.set_xlabel("motor time constant tau [s]")
+ax.set_ylabel("max control period [ms]")
+ax.set_title("largest locally stable ZOH period, printed law")
+ax.grid(alpha=0.3)
+ax.legend()
+fig.tight_layout()
+fig.savefig(OUT / "lag_margin.png", dpi=120)
+plt.show()
+display(Markdown("\n".join(lag_rows)))
+
+# %% [markdown]
+# A motor lag *raises* the largest stable period here, and not monotonically: it grows up to
+# a lag of a few tens of ms and falls back towards 2 / max|lambda| for slow motors (the table
+# above is the measurement). The lag spreads each held command over time, so the robots move
+# less within one period than the ideal-motor loop assumes. These margins are local; the
+# nonlinear transient near the barrier needs more (unsaturated paper-1 diverges at 50 ms).

@@ -100,3 +100,44 @@ def test_law_options_reach_the_equilibrium_linearisation_and_simulation():
     squeezed = np.column_stack([s.desired_shape * [1.0, 0.3], np.zeros(4)])  # 2-4 at 0.52 m
     r = simulate(s.formation, squeezed, 3.0, options=LoopOptions(law_options=opts))
     assert r.min_pair_distance.min() > s.formation.delta
+
+
+def test_sampled_margin_without_lag_is_two_over_the_fastest_rate():
+    from formation.analysis import max_control_period
+
+    s = get_scenario("paper-1")
+    st = stability(s.formation, s.desired_shape)
+    assert max_control_period(s.formation, s.desired_shape) == pytest.approx(
+        st.max_control_period, rel=1e-9
+    )
+
+
+def test_motor_lag_margin_brackets_the_nonlinear_loop():
+    from formation.analysis import max_control_period
+
+    s = get_scenario("paper-1")
+    margins = [
+        max_control_period(s.formation, s.desired_shape, motor_time_constant=tau)
+        for tau in (0.01, 0.05)
+    ]
+    # the lag filters the held steps: for the rhombus it *raises* the margin above 2/max|lambda|
+    assert min(margins) > stability(s.formation, s.desired_shape).max_control_period
+    e = equilibrium(s.formation, s.desired_shape)
+    rng = np.random.default_rng(3)
+    start = np.column_stack([e.positions + rng.normal(scale=1e-3, size=(4, 2)), np.zeros(4)])
+    tau = 0.05
+    below = simulate(
+        s.formation,
+        start,
+        30.0,
+        options=LoopOptions(control_period=0.95 * margins[1], motor_time_constant=tau),
+    )
+    error = np.abs(below.edge_lengths - e.edge_lengths).max(axis=1)
+    assert error[-1] < 0.1 * error[0]  # decaying (slowly: the spectral radius is close to 1)
+    with pytest.raises(SimulationError, match="diverged"):
+        simulate(
+            s.formation,
+            start,
+            30.0,
+            options=LoopOptions(control_period=1.05 * margins[1], motor_time_constant=tau),
+        )
