@@ -52,6 +52,53 @@ display(Markdown("\n".join(rows)))
 # for that case; just below 1 means it is stable with little margin. `control.c2d` of the
 # integrator plant gives the same radius as the 2 / max|lambda| rule (tested).
 #
+# ## Predicted against simulated
+# The slowest mode predicts the time a small error needs to shrink to 2 %: ln(50) /
+# slowest rate. Below, each equilibrium is perturbed by 2 % of its size and simulated
+# (continuous loop); then the sampled-data loop is run at 0.95 and 1.05 times the largest
+# safe period from the same perturbed start.
+
+# %%
+from formation.analysis import equilibrium  # noqa: E402
+from formation.simulate import LoopOptions, SimulationError, simulate  # noqa: E402
+
+check = [
+    "| scenario | law | predicted 2 % time (s) | simulated (s) | ZOH at 0.95 T_max | "
+    "ZOH at 1.05 T_max |",
+    "|---|---|---|---|---|---|",
+]
+for name in ("paper-1", "paper-2") if FAST else tuple(SCENARIOS):
+    s = get_scenario(name)
+    for law in ("printed", "gradient"):
+        st = stability(s.formation, s.desired_shape, law)
+        eq = equilibrium(s.formation, s.desired_shape, law)
+        start = np.column_stack([eq.positions * 1.02, np.zeros(4)])
+        run = simulate(s.formation, start, 5.0, options=LoopOptions(law=law), n_samples=2001)
+        err = np.abs(run.edge_lengths - eq.edge_lengths).max(axis=1)
+        t_sim = run.time[np.nonzero(err > 0.02 * err[0])[0][-1] + 1]
+        verdicts = []
+        for factor in (0.95, 1.05):
+            try:
+                zoh = simulate(
+                    s.formation,
+                    start,
+                    20.0,
+                    options=LoopOptions(law=law, control_period=factor * st.max_control_period),
+                )
+                e_end = np.abs(zoh.edge_lengths[-1] - eq.edge_lengths).max()
+                verdicts.append(f"converges (error {e_end:.1e} m)")
+            except SimulationError:
+                verdicts.append("diverges")
+        check.append(
+            f"| {name} | {law} | {st.predicted_settling_time:.3f} | {t_sim:.3f} | "
+            f"{verdicts[0]} | {verdicts[1]} |"
+        )
+display(Markdown("\n".join(check)))
+
+# %% [markdown]
+# The predicted time is an upper bound (faster modes decay sooner); both are far below the
+# paper's "under 15 seconds", which therefore reflects its robots' speed limits, not the law.
+#
 # ## Gain maps
 # How the slowest rate (convergence) and the largest safe period change with one parameter at
 # a time, around paper-1 with the printed law.
