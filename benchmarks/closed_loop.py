@@ -26,6 +26,7 @@ def rhombus() -> None:
     n = 601  # 30 s at 20 Hz
     poses = s.initial_poses
     t_ref, ref = _best(lambda: simulate_reference(s.formation, poses, 30.0, s.geometry, n), 1)
+    t_cold, _ = _best(lambda: simulate(s.formation, poses, 30.0, n_samples=n), 1)  # builds
     t_ours, ours = _best(lambda: simulate(s.formation, poses, 30.0, n_samples=n))
     err = np.abs(ours.poses - ref).max()
     z0 = np.concatenate([poses[:, 0], poses[:, 1], poses[:, 2]])

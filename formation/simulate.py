@@ -234,6 +234,20 @@ class ClosedLoop:
         return np.stack([states[:, :n], states[:, n : 2 * n], states[:, 2 * n : 3 * n]], axis=-1)
 
 
+_LOOPS: dict = {}
+
+
+def _cached_loop(formation, geometry, options, heading) -> ClosedLoop:
+    """Reuse the CasADi functions of a loop already built (sweeps call simulate many times)."""
+    key = (id(formation), geometry, repr(options), heading)
+    hit = _LOOPS.get(key)
+    if hit is None or hit.formation is not formation:  # id() may be reused after collection
+        if len(_LOOPS) > 64:
+            _LOOPS.clear()
+        hit = _LOOPS[key] = ClosedLoop(formation, geometry, options, heading_reference=heading)
+    return hit
+
+
 def simulate(
     formation: Formation,
     initial_poses,
@@ -276,7 +290,7 @@ def simulate(
         raise ValueError(f"t_final must be a positive time in s, got {t_final!r}")
     poses = np.asarray(initial_poses, dtype=float)
     heading = poses[:, 2] if poses.ndim == 2 and poses.shape[-1] == 3 else None
-    loop = ClosedLoop(formation, geometry, options, heading_reference=heading)
+    loop = _cached_loop(formation, geometry, options, None if heading is None else tuple(heading))
     z0 = loop.initial_state(poses)
     cvodes = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000, "show_eval_warnings": False}
     if options.control_period is None:
