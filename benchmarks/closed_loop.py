@@ -38,7 +38,11 @@ def rhombus() -> None:
     print("rhombus, 30 s, wheel-level loop (paper-1, printed law)")
     print(f"  SciPy RK45 + Python loops (reference): {t_ref:8.3f} s")
     print(
-        f"  formation.simulate (CasADi CVODES)   : {t_ours:8.3f} s   "
+        f"  formation.simulate, first call       : {t_cold:8.3f} s   "
+        f"speed-up {t_ref / t_cold:6.1f}x   (builds the CasADi functions)"
+    )
+    print(
+        f"  formation.simulate, functions reused : {t_ours:8.3f} s   "
         f"speed-up {t_ref / t_ours:6.1f}x   max pose difference {err:.1e}"
     )
 
