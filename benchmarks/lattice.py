@@ -23,7 +23,9 @@ def run(n: int, t_final: float = 10.0):
     bp = triangular_lattice(n)
     f = bp.formation
     start = _start(bp)
-    final, *_ = integrate_batch(f, start[None], t_final, dt=t_final, rtol=1e-6, atol=1e-9)
+    final, *_ = integrate_batch(
+        f, start[None], t_final, dt=t_final, rtol=1e-6, atol=1e-9, window=t_final, method="RK23"
+    )
     t_ours = time.perf_counter() - t0
     t0 = time.perf_counter()
     sol = solve_ivp(
@@ -41,7 +43,10 @@ def run(n: int, t_final: float = 10.0):
 
 
 def main(quick: bool = False) -> None:
-    print("triangulated lattice, 10 s horizon, from a perturbed lattice (rtol 1e-6)")
+    print(
+        "triangulated lattice, 10 s horizon, from a perturbed lattice (rtol 1e-6; formation: "
+        "generated kernels + SciPy RK23, reference: hand-written numpy + SciPy RK45)"
+    )
     print("       N   edges   formation (s)   SciPy RK45 + numpy (s)   ratio   |diff| (m)")
     for n in (100, 1000) if quick else (100, 1000, 10000):
         t_ours, t_ref, diff, residual, edges = run(n)

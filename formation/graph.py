@@ -67,6 +67,8 @@ class Formation:
     k_t: float | Sequence[float] = 1.0
     labels: Sequence[str] | None = None
     _adjacency: dict = field(init=False, repr=False)
+    _edge_array: np.ndarray = field(init=False, repr=False)
+    _triplet_array: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         n = self.n_robots
@@ -91,6 +93,14 @@ class Formation:
             )
         set_(self, "delta", float(self.delta))
         self._check_coverage_and_connectivity()
+        # index arrays built once: the law gathers and scatters with them at every evaluation
+        for name, items, width in (
+            ("_edge_array", self.edges, 2),
+            ("_triplet_array", self.triplets, 3),
+        ):
+            arr = np.asarray(items, dtype=np.intp).reshape(-1, width)
+            arr.setflags(write=False)
+            set_(self, name, arr)
 
     # --- validation ---------------------------------------------------------------------------
     def _name(self, i: int) -> str:
@@ -183,13 +193,13 @@ class Formation:
     @property
     def edge_index(self) -> tuple[np.ndarray, np.ndarray]:
         """Arrays (i, j) of edge end points."""
-        e = np.asarray(self.edges, dtype=int).reshape(-1, 2)
+        e = self._edge_array
         return e[:, 0], e[:, 1]
 
     @property
     def triplet_index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Arrays (i, j, k) of triplet vertices."""
-        t = np.asarray(self.triplets, dtype=int).reshape(-1, 3)
+        t = self._triplet_array
         return t[:, 0], t[:, 1], t[:, 2]
 
     def edge_names(self) -> list[str]:

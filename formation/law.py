@@ -26,6 +26,7 @@ from functools import lru_cache
 
 import casadi as ca
 import numpy as np
+from scipy.spatial import cKDTree
 
 from formation._generated import potentials as gen
 from formation._generated import proximity as prox
@@ -355,6 +356,9 @@ def edge_lengths(formation: Formation, positions) -> np.ndarray:
     return np.linalg.norm(p[..., i, :] - p[..., j, :], axis=-1)
 
 
+_DENSE_PAIRS_UP_TO = 64  # robots; beyond this the all-pairs minimum uses a k-d tree
+
+
 def min_pair_distance(positions):
     """Smallest distance over *all* pairs of robots (neighbours or not), and that pair.
 
@@ -368,12 +372,22 @@ def min_pair_distance(positions):
     pair : (i, j) 0-based with i < j, or ndarray (..., 2) for a batch
     """
     p = np.asarray(positions, dtype=float)
-    ia, ib = np.triu_indices(p.shape[-2], 1)
-    d = p[..., ia, :] - p[..., ib, :]
-    dist = np.hypot(d[..., 0], d[..., 1])
-    k = np.argmin(dist, axis=-1)
-    best = np.take_along_axis(dist, k[..., None], axis=-1)[..., 0]
-    pair = np.stack([ia[k], ib[k]], axis=-1)
+    n = p.shape[-2]
+    if n > _DENSE_PAIRS_UP_TO:  # N^2/2 pairs would not fit: nearest neighbours by k-d tree
+        flat = p.reshape(-1, n, 2)
+        best, pair = np.empty(len(flat)), np.empty((len(flat), 2), dtype=int)
+        for b, q in enumerate(flat):
+            dist, nearest = cKDTree(q).query(q, k=2)
+            i = int(np.argmin(dist[:, 1]))
+            best[b], pair[b] = dist[i, 1], sorted((i, int(nearest[i, 1])))
+        best, pair = best.reshape(p.shape[:-2]), pair.reshape(*p.shape[:-2], 2)
+    else:
+        ia, ib = np.triu_indices(n, 1)
+        d = p[..., ia, :] - p[..., ib, :]
+        dist = np.hypot(d[..., 0], d[..., 1])
+        k = np.argmin(dist, axis=-1)
+        best = np.take_along_axis(dist, k[..., None], axis=-1)[..., 0]
+        pair = np.stack([ia[k], ib[k]], axis=-1)
     if p.ndim == 2:
         return float(best), (int(pair[0]), int(pair[1]))
     return best, pair

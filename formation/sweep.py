@@ -134,10 +134,6 @@ def random_starts(
     )
 
 
-def _pair_index(n: int):
-    return np.triu_indices(n, 1)
-
-
 def integrate_batch(
     formation: Formation,
     starts: np.ndarray,
@@ -150,8 +146,13 @@ def integrate_batch(
     speed_tol: float = 1e-10,
     window: float = 1.0,
     law_options: dict | None = None,
+    method: str = "DOP853",
 ):
     """Integrate B independent runs of the single-integrator loop P_dot = U(P).
+
+    ``window`` (s) is how often converged runs are frozen and dropped from the batch; ``method``
+    is a ``scipy.integrate.solve_ivp`` explicit method ("DOP853" default, "RK45" for loose
+    tolerances on large formations).
 
     Returns
     -------
@@ -164,7 +165,6 @@ def integrate_batch(
     p0 = law_mod.check_positions(formation, starts)
     b, n = p0.shape[:2]
     grid = dt * np.arange(int(np.floor(t_final / dt + 1e-9)) + 1)
-    ia, ib = _pair_index(n)
     ei, ej = formation.edge_index
     lengths = np.empty((b, len(grid), len(ei)))
     min_pair = np.full(b, np.inf)
@@ -175,10 +175,8 @@ def integrate_batch(
     def record(run_ids, positions, k0):  # positions (B, K, N, 2) on grid[k0 : k0 + K]
         d = positions[..., ei, :] - positions[..., ej, :]
         lengths[run_ids, k0 : k0 + positions.shape[1]] = np.hypot(d[..., 0], d[..., 1])
-        pd = positions[..., ia, :] - positions[..., ib, :]
-        min_pair[run_ids] = np.minimum(
-            min_pair[run_ids], np.hypot(pd[..., 0], pd[..., 1]).min(axis=(1, 2))
-        )
+        closest, _ = law_mod.min_pair_distance(positions)  # (B, K)
+        min_pair[run_ids] = np.minimum(min_pair[run_ids], closest.min(axis=1))
 
     record(active, state[:, None], 0)
     while start_k < len(grid) - 1 and active.size:
@@ -196,7 +194,7 @@ def integrate_batch(
             rhs,
             (t_eval[0], t_eval[-1]),
             state[active].ravel(),
-            method="DOP853",
+            method=method,
             t_eval=t_eval,
             rtol=rtol,
             atol=atol,
