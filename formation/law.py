@@ -152,6 +152,18 @@ def _proximity_terms(formation, m, x, y, gather, kernel, settings):
     return a, b, masked if isinstance(out, tuple) else masked[0]
 
 
+_DENSE_SCATTER_UP_TO = 64  # robots; batched scatter by one-hot product up to this size
+
+
+@lru_cache(maxsize=256)
+def _one_hot(index_bytes: bytes, n: int) -> np.ndarray:
+    index = np.frombuffer(index_bytes, dtype=np.intp)
+    out = np.zeros((len(index), n))
+    out[np.arange(len(index)), index] = 1.0
+    out.setflags(write=False)
+    return out
+
+
 def _namespace(positions):
     """(m, x, y, as_param, scatter) for numpy (N, 2) arrays or CasADi (N, 2) matrices."""
     if is_casadi(positions):
@@ -169,9 +181,15 @@ def _namespace(positions):
         return CASADI, x, y, ca.DM, gather, scatter
 
     def scatter(index, values, n):
-        """Sum ``values`` (..., E) into robots (..., n); one bincount for the whole batch."""
+        """Sum ``values`` (..., E) into robots (..., n).
+
+        One bincount for a single formation; for a batch of small formations a product with
+        the (E, n) one-hot matrix of ``index``; for a batch of large ones a flat bincount.
+        """
         if values.ndim == 1:
             return np.bincount(index, weights=values, minlength=n)
+        if n <= _DENSE_SCATTER_UP_TO:
+            return values @ _one_hot(index.tobytes(), n)
         lead = values.shape[:-1]
         count = int(np.prod(lead))
         flat = (np.arange(count)[:, None] * n + index[None, :]).ravel()

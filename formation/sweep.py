@@ -82,7 +82,7 @@ class SweepSpec:
     rtol: float = 1e-10
     atol: float = 1e-12
     speed_tol: float = 1e-10
-    chunk_size: int = 500
+    chunk_size: int = 1000
     law_options: dict = field(default_factory=dict)
 
     def __post_init__(self):
