@@ -9,9 +9,10 @@ import sympy as sp
 from derivations import kinematics as kin
 from derivations import potentials as pot
 from derivations import proximity as prox
-from derivations.codegen import Kernel, module_source
+from derivations.codegen import Kernel, module_source, native_source
 
 OUT_DIR = Path(__file__).resolve().parent.parent / "formation" / "_generated"
+NATIVE_LOOPS = Path(__file__).resolve().parent / "native_loops.c"
 
 
 def stable(expr: sp.Expr) -> sp.Expr:
@@ -237,6 +238,15 @@ def proximity_kernels() -> list[Kernel]:
     ]
 
 
+NATIVE_KERNELS = ("edge_force_quadratic", "edge_force_linear", "eq16_triplet_forces")
+
+
+def native_kernels() -> list[Kernel]:
+    """The law's kernels, the same expressions as the Python ones, for formation/native.py."""
+    by_name = {kernel.name: kernel for kernel in potential_kernels()}
+    return [by_name[name] for name in NATIVE_KERNELS]
+
+
 def generated_files() -> dict[str, str]:
     """File name -> exact text of every generated module."""
     return {
@@ -255,6 +265,7 @@ def generated_files() -> dict[str, str]:
             "Non-neighbour proximity barrier (extension of paper Eq. 8).",
             proximity_kernels(),
         ),
+        "native.c": native_source("potentials.py", native_kernels(), NATIVE_LOOPS.read_text()),
     }
 
 

@@ -28,6 +28,7 @@ import casadi as ca
 import numpy as np
 from scipy.spatial import cKDTree
 
+from formation import native
 from formation._generated import potentials as gen
 from formation._generated import proximity as prox
 from formation._mathns import CASADI, NUMPY, is_casadi
@@ -36,6 +37,7 @@ from formation.graph import Formation
 
 LAWS = ("printed", "gradient")
 POTENTIALS = ("quadratic", "linear")
+BACKENDS = ("auto", "native", "numpy")
 
 _EDGE_FORCE = {"quadratic": gen.edge_force_quadratic, "linear": gen.edge_force_linear}
 _EDGE_TENSION = {"quadratic": gen.edge_tension_quadratic, "linear": gen.edge_tension_linear}
@@ -210,6 +212,7 @@ def control(
     avoid_radius: float | None = None,
     avoid_gain: float = 1.0,
     avoid_width: float | None = None,
+    backend: str = "auto",
 ):
     """Eq. 14: the commanded world velocity P_dot_i of every robot.
 
@@ -233,6 +236,11 @@ def control(
         Barrier gain alpha_p (> 0) of the proximity term.
     avoid_width : float or None
         Barrier width k_p (> 0), m; default the median edge parameter k of the formation.
+    backend : {"auto", "native", "numpy"}
+        For numpy input: the compiled kernels of :mod:`formation.native` ("native"), the
+        generated numpy kernels ("numpy"), or native when it is available and the proximity
+        barrier is off ("auto", default). Both give the same values to rounding (tested).
+        Ignored for CasADi input.
 
     Returns
     -------
@@ -242,6 +250,7 @@ def control(
     """
     check_choice("law", law, LAWS)
     check_choice("potential", potential, POTENTIALS)
+    check_choice("backend", backend, BACKENDS)
     avoid = None
     if avoid_radius is not None:
         avoid = _avoid_settings(formation, avoid_radius, avoid_gain, avoid_width)
@@ -249,6 +258,13 @@ def control(
         positions = check_positions(formation, positions) if validate else positions
         if validate and avoid is not None:
             check_pair_distances(formation, positions)
+        if backend == "native" and avoid is not None:
+            raise ValueError(
+                "the compiled kernels have no proximity barrier; use backend='numpy' or 'auto' "
+                "with avoid_radius"
+            )
+        if backend == "native" or (backend == "auto" and avoid is None and native.available()):
+            return native.control(formation, positions, law, potential)
     m, x, y, param, gather, scatter = _namespace(positions)
     n = formation.n_robots
     i, j = formation.edge_index

@@ -134,7 +134,9 @@ def test_barrier_is_zero_beyond_the_radius_and_smooth_across_it(rng):
     gap = np.linalg.norm(p[1] - p[3])
     for law in fm.LAWS:
         beyond = {"avoid_radius": 0.99 * gap}  # the only non-neighbour pair is outside R_s
-        np.testing.assert_array_equal(fm.control(f, p, law, **beyond), fm.control(f, p, law))
+        np.testing.assert_array_equal(
+            fm.control(f, p, law, **beyond), fm.control(f, p, law, backend="numpy")
+        )
         assert fm.potential(f, p, law, **beyond) == fm.potential(f, p, law)
         sym = ca.SX.sym("P", 4, 2)
         ad = ca.Function("g", [sym], [ca.gradient(fm.potential(f, sym, law, **beyond), sym)])

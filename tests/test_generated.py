@@ -14,7 +14,7 @@ def test_regenerating_reproduces_the_committed_files_byte_for_byte():
 
 
 def test_every_generated_file_is_listed():
-    on_disk = {p.name for p in Path(OUT_DIR).glob("*.py")}
+    on_disk = {p.name for p in Path(OUT_DIR).glob("*.py")} | {p.name for p in OUT_DIR.glob("*.c")}
     assert on_disk == set(generated_files())
 
 

@@ -1,0 +1,119 @@
+/* ---- Hand-written assembly loops (derivations/native_loops.c) ---------------------------
+ *
+ * Only bookkeeping lives here: gather the coordinates of an edge or a triangle, call the
+ * generated kernel above, and add its output to the robots. Every formula is in the kernels.
+ * Arrays are C-contiguous; indices are 0-based int64.
+ *
+ * Three passes: gather the coordinates of every edge and triangle of the batch into arrays,
+ * run each kernel over its array in a loop without dependencies (vectorised with `omp simd`
+ * where the C library has vector exp and expm1), and let every robot sum its terms.
+ */
+
+/* On x86-64 with GCC, also compile an AVX2 version, picked at load time on CPUs that have it. */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define FORMATION_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define FORMATION_CLONES
+#endif
+
+/* Grow-only scratch memory of this thread, kept between calls: a fresh allocation per call
+ * is page-faulted in again every time (measured: a quarter to a third of a call's time). */
+static double *scratch(size_t count)
+{
+    static __thread double *memory = NULL;
+    static __thread size_t capacity = 0;
+    if (count > capacity) {
+        double *grown = realloc(memory, sizeof(double) * count);
+        if (!grown) return NULL;
+        memory = grown;
+        capacity = count;
+    }
+    return memory;
+}
+
+/* Eq. 14: velocities (batch, n_robots, 2) of `batch` independent formations sharing one graph.
+ *
+ * positions (batch, n_robots, 2); edges (n_edges, 2) with per-edge k and alpha; triplets
+ * (n_triplets, 3) with per-triplet k_t and s_star. linear != 0 selects the |l| attraction
+ * (edge_force_linear), else 1/2 |l|^2 (edge_force_quadratic). The law is
+ * U = edge_weight * sum edge forces + triplet_weight * sum Eq. 16 forces.
+ *
+ * The sums are gathered, not scattered: robot r adds the forces listed in its incidence rows
+ * edge_start[r] .. edge_start[r+1] of edge_terms (edge e on robot r as 2 e, on its partner as
+ * 2 e + 1, which carries the minus sign) and tri_start[r] .. of tri_terms (3 t + vertex).
+ * Every robot's sum is then a chain of register additions, not of stores to shared memory.
+ * Returns 0, or -1 if scratch memory cannot be allocated.
+ */
+FORMATION_CLONES
+int formation_control(int64_t batch, int64_t n_robots, const double *positions,
+                      int64_t n_edges, const int64_t *edges, const double *k, const double *alpha,
+                      double delta, int32_t linear, double edge_weight, const int64_t *edge_start,
+                      const int64_t *edge_terms, int64_t n_triplets, const int64_t *triplets,
+                      const double *k_t, const double *s_star, double triplet_weight,
+                      const int64_t *tri_start, const int64_t *tri_terms, double *velocities)
+{
+    const int64_t ne = batch * n_edges, nt = batch * n_triplets, stride = 2 * n_robots;
+    double *edge_in = scratch((size_t)(6 * ne + 14 * nt));
+    if (!edge_in) return -1;
+    double *edge_out = edge_in + 4 * ne + 8 * nt;
+    double *dx = edge_in, *dy = dx + ne, *ke = dy + ne, *ae = ke + ne, *tri_in = ae + ne;
+    double *fx = edge_out, *fy = fx + ne, *tri_out = fy + ne;
+    for (int64_t b = 0, q = 0; b < batch; ++b) { /* gather the edge vectors */
+        const double *p = positions + stride * b;
+        for (int64_t e = 0; e < n_edges; ++e, ++q) {
+            const int64_t i = edges[2 * e], j = edges[2 * e + 1];
+            dx[q] = p[2 * i] - p[2 * j];
+            dy[q] = p[2 * i + 1] - p[2 * j + 1];
+            ke[q] = k[e];
+            ae[q] = alpha[e];
+        }
+    }
+    if (linear) {
+#pragma omp simd
+        for (int64_t q = 0; q < ne; ++q)
+            edge_force_linear(dx[q], dy[q], ke[q], delta, ae[q], &fx[q], &fy[q]);
+    } else {
+#pragma omp simd
+        for (int64_t q = 0; q < ne; ++q)
+            edge_force_quadratic(dx[q], dy[q], ke[q], delta, ae[q], &fx[q], &fy[q]);
+    }
+    double *tv[8], *tf[6];
+    for (int c = 0; c < 8; ++c) tv[c] = tri_in + c * nt;
+    for (int c = 0; c < 6; ++c) tf[c] = tri_out + c * nt;
+    for (int64_t b = 0, q = 0; b < batch; ++b) { /* gather the triangle vertices */
+        const double *p = positions + stride * b;
+        for (int64_t t = 0; t < n_triplets; ++t, ++q) {
+            for (int c = 0; c < 3; ++c) {
+                tv[2 * c][q] = p[2 * triplets[3 * t + c]];
+                tv[2 * c + 1][q] = p[2 * triplets[3 * t + c] + 1];
+            }
+            tv[6][q] = k_t[t];
+            tv[7][q] = s_star[t];
+        }
+    }
+#pragma omp simd
+    for (int64_t q = 0; q < nt; ++q)
+        eq16_triplet_forces(tv[0][q], tv[1][q], tv[2][q], tv[3][q], tv[4][q], tv[5][q], tv[6][q],
+                            tv[7][q], &tf[0][q], &tf[1][q], &tf[2][q], &tf[3][q], &tf[4][q],
+                            &tf[5][q]);
+    for (int64_t b = 0; b < batch; ++b) { /* each robot gathers its terms */
+        const double *bfx = fx + b * n_edges, *bfy = fy + b * n_edges;
+        for (int64_t r = 0; r < n_robots; ++r) {
+            double ux = 0.0, uy = 0.0, tx = 0.0, ty = 0.0;
+            for (int64_t s = edge_start[r]; s < edge_start[r + 1]; ++s) {
+                const int64_t e = edge_terms[s] >> 1;
+                const double sign = (edge_terms[s] & 1) ? -1.0 : 1.0;
+                ux += sign * bfx[e];
+                uy += sign * bfy[e];
+            }
+            for (int64_t s = tri_start[r]; s < tri_start[r + 1]; ++s) {
+                const int64_t t = tri_terms[s] / 3, c = tri_terms[s] % 3;
+                tx += tf[2 * c][b * n_triplets + t];
+                ty += tf[2 * c + 1][b * n_triplets + t];
+            }
+            velocities[stride * b + 2 * r] = edge_weight * ux + triplet_weight * tx;
+            velocities[stride * b + 2 * r + 1] = edge_weight * uy + triplet_weight * ty;
+        }
+    }
+    return 0;
+}

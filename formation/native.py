@@ -1,0 +1,197 @@
+"""Compiled control law: ``formation/_generated/native.c`` built once per machine, used by ctypes.
+
+The C file is generated from the same sympy expressions as the Python kernels (``make derive``);
+only the loops that gather edge and triangle coordinates and add the forces to the robots are
+hand-written. It is compiled with the system C compiler (``$CC``, else ``cc``) on first use into
+a cache folder named by the hash of the source and the flags, so every later process loads it
+in milliseconds:
+
+* ``$FORMATION_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/formation``, else ``~/.cache/formation``.
+* ``FORMATION_NATIVE=0`` switches it off; without a working compiler it is off too (one warning),
+  and :func:`formation.law.control` falls back to the numpy kernels, which give the same values
+  to rounding.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+import weakref
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from formation._generated import potentials as gen
+
+SOURCE = Path(__file__).resolve().parent / "_generated" / "native.c"
+# Plain IEEE arithmetic (no -ffast-math); -fno-math-errno lets the compiler treat exp and sqrt
+# as pure functions, and -fopenmp-simd honours the `omp simd` loops (no OpenMP runtime).
+FLAGS = ("-O3", "-std=gnu99", "-fPIC", "-shared", "-fno-math-errno", "-fopenmp-simd")
+
+
+class NativeUnavailable(RuntimeError):
+    """The compiled kernels cannot be built or loaded on this machine."""
+
+
+def cache_dir() -> Path:
+    """Folder holding the compiled library (created on first build)."""
+    if os.environ.get("FORMATION_CACHE_DIR"):
+        return Path(os.environ["FORMATION_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "formation"
+
+
+def _compiler() -> str:
+    cc = os.environ.get("CC") or "cc"
+    if shutil.which(cc) is None:
+        raise NativeUnavailable(f"no C compiler {cc!r} on PATH (set CC, or FORMATION_NATIVE=0)")
+    return cc
+
+
+def build() -> Path:
+    """Compile native.c into the cache folder unless it is there; return the library path.
+
+    The library is written to a temporary name and renamed, so concurrent processes (a pool of
+    sweep workers) never load a half-written file.
+
+    Raises
+    ------
+    NativeUnavailable
+        No compiler, or the compiler failed (its message is included).
+    """
+    source = SOURCE.read_bytes()
+    cc = _compiler()
+    digest = hashlib.sha256(source + " ".join((cc, *FLAGS)).encode()).hexdigest()[:16]
+    target = cache_dir() / f"formation-native-{digest}.so"
+    if target.exists():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
+    os.close(fd)
+    try:
+        run = subprocess.run(
+            [cc, *FLAGS, str(SOURCE), "-o", tmp, "-lm"], capture_output=True, text=True
+        )
+        if run.returncode != 0:
+            raise NativeUnavailable(f"{cc} failed to compile {SOURCE.name}:\n{run.stderr}")
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return target
+
+
+_I64, _F64, _PTR = ctypes.c_int64, ctypes.c_double, ctypes.c_void_p
+
+
+@lru_cache(maxsize=1)
+def _library():
+    """The loaded library, or None (with one warning) if it cannot be built."""
+    if os.environ.get("FORMATION_NATIVE", "1") == "0":
+        return None
+    try:
+        lib = ctypes.CDLL(str(build()))
+    except (NativeUnavailable, OSError) as err:
+        warnings.warn(
+            f"compiled kernels unavailable, using numpy ({err})", RuntimeWarning, stacklevel=3
+        )
+        return None
+    fn = lib.formation_control
+    fn.restype = ctypes.c_int
+    fn.argtypes = [_I64, _I64, _PTR, _I64, _PTR, _PTR, _PTR, _F64, ctypes.c_int32, _F64]
+    fn.argtypes += [_PTR, _PTR, _I64, _PTR, _PTR, _PTR, _F64, _PTR, _PTR, _PTR]
+    return lib
+
+
+def available() -> bool:
+    """True if the compiled kernels are built and loaded (building them if needed)."""
+    return _library() is not None
+
+
+# Per formation: its arrays in the dtypes the C code reads, kept alive with their pointers.
+_ARGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _incidence(items: np.ndarray, n_robots: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR rows: for every robot, the flat slots ``width * item + vertex`` it appears in."""
+    slots = np.arange(items.size, dtype=np.int64)
+    robot = items.ravel()
+    order = np.argsort(robot, kind="stable")
+    start = np.zeros(n_robots + 1, dtype=np.int64)
+    np.cumsum(np.bincount(robot, minlength=n_robots), out=start[1:])
+    return start, slots[order]
+
+
+def _formation_args(formation) -> tuple:
+    args = _ARGS.get(formation)
+    if args is None:
+        n = formation.n_robots
+        edge_start, edge_terms = _incidence(formation._edge_array, n)
+        tri_start, tri_terms = _incidence(formation._triplet_array, n)
+        arrays = (
+            np.ascontiguousarray(formation._edge_array, dtype=np.int64),
+            np.ascontiguousarray(formation.k, dtype=np.float64),
+            np.ascontiguousarray(formation.alpha, dtype=np.float64),
+            edge_start,
+            edge_terms,
+            np.ascontiguousarray(formation._triplet_array, dtype=np.int64),
+            np.ascontiguousarray(formation.k_t, dtype=np.float64),
+            np.ascontiguousarray(formation.s_star, dtype=np.float64),
+            tri_start,
+            tri_terms,
+        )
+        args = (arrays, tuple(a.ctypes.data for a in arrays))
+        _ARGS[formation] = args
+    return args[1]
+
+
+def control(formation, positions: np.ndarray, law: str, potential: str) -> np.ndarray:
+    """Eq. 14 for numpy positions (..., N, 2), like :func:`formation.law.control` (no checks).
+
+    ``law`` and ``potential`` must already be valid names; the caller validates them.
+
+    Raises
+    ------
+    NativeUnavailable
+        If the library is not available (check :func:`available` first).
+    """
+    lib = _library()
+    if lib is None:
+        raise NativeUnavailable("compiled kernels are not available; use formation.law.control")
+    p = np.ascontiguousarray(positions, dtype=np.float64)
+    out = np.empty_like(p)
+    n = formation.n_robots
+    edges, k, alpha, edge_start, edge_terms, triplets, k_t, s_star, tri_start, tri_terms = (
+        _formation_args(formation)
+    )
+    status = lib.formation_control(
+        p.size // (2 * n),
+        n,
+        p.ctypes.data,
+        len(formation.edges),
+        edges,
+        k,
+        alpha,
+        formation.delta,
+        potential == "linear",
+        gen.EDGE_WEIGHT[law],
+        edge_start,
+        edge_terms,
+        len(formation.triplets),
+        triplets,
+        k_t,
+        s_star,
+        gen.TRIPLET_WEIGHT[law],
+        tri_start,
+        tri_terms,
+        out.ctypes.data,
+    )
+    if status != 0:
+        raise MemoryError(f"formation_control could not allocate scratch for {p.shape}")
+    return out

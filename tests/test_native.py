@@ -1,0 +1,140 @@
+"""formation.native: the same values as the numpy and CasADi kernels, and a clean fallback."""
+
+import os
+import subprocess
+import sys
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import formation as fm
+from formation import law, native
+from formation.builders import triangular_lattice
+from formation.errors import UnknownNameError
+from tests.conftest import REL_TOL_SAME_FORMULA, rhombus
+
+pytestmark = pytest.mark.skipif(not native.available(), reason="no C compiler on this machine")
+
+
+def _safe_batch(f, rng, count, spread):
+    p = rng.uniform(-spread, spread, (count, f.n_robots, 2))
+    i, j = f.edge_index
+    ok = np.linalg.norm(p[:, i] - p[:, j], axis=-1).min(axis=1) > f.delta + 0.05
+    return p[ok]
+
+
+def _formations():
+    lattice = triangular_lattice(30)
+    return {
+        "rhombus": rhombus(),
+        "per-edge parameters": rhombus(
+            k=[0.5, 0.9, 1.3, 0.7, 2.0], alpha=[1, 2, 0.5, 1, 3], k_t=[0.0, 4.0], s_star=[1, -2]
+        ),
+        "lattice": lattice.formation,
+    }
+
+
+@pytest.mark.parametrize("name", list(_formations()))
+@pytest.mark.parametrize("law_name", fm.LAWS)
+@pytest.mark.parametrize("potential", law.POTENTIALS)
+def test_native_equals_numpy_kernels_on_batches(rng, name, law_name, potential):
+    f = _formations()[name]
+    p = _safe_batch(f, rng, 64, 1.5 * np.sqrt(f.n_robots))
+    assert len(p) > 5
+    got = law.control(f, p, law_name, potential, backend="native")
+    expected = law.control(f, p, law_name, potential, backend="numpy")
+    scale = np.abs(expected).max()
+    np.testing.assert_allclose(got, expected, rtol=0, atol=REL_TOL_SAME_FORMULA * scale)
+    one = law.control(f, p[3], law_name, potential, backend="native")
+    np.testing.assert_allclose(one, got[3], rtol=0, atol=REL_TOL_SAME_FORMULA * scale)
+
+
+def test_native_equals_casadi(rng):
+    f = rhombus(k=[0.5, 0.9, 1.3, 0.7, 2.0])
+    p = _safe_batch(f, rng, 10, 2.0)[0]
+    sym = ca.SX.sym("p", 4, 2)
+    fun = ca.Function("u", [sym], [law.control(f, sym, "gradient", "linear")])
+    np.testing.assert_allclose(
+        law.control(f, p, "gradient", "linear", backend="native"),
+        np.array(fun(p)),
+        rtol=REL_TOL_SAME_FORMULA,
+        atol=1e-14,
+    )
+
+
+def test_native_long_edges_do_not_overflow():
+    """A 1 km edge: csch^2 underflows to 0, the pull is exactly the attraction -alpha l."""
+    f = fm.Formation(3, [(0, 1), (1, 2), (2, 0)], [(0, 1, 2)], k=0.85, s_star=0.0, delta=0.5)
+    p = np.array([[0.0, 0.0], [1000.0, 0.0], [500.0, 800.0]])
+    u = law.control(f, p, backend="native")
+    assert np.all(np.isfinite(u))
+    np.testing.assert_allclose(u, law.control(f, p, backend="numpy"), rtol=1e-13)
+
+
+def test_auto_backend_uses_numpy_with_the_proximity_barrier(rng):
+    f = rhombus()
+    p = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    auto = law.control(f, p, avoid_radius=2.0)
+    np.testing.assert_array_equal(auto, law.control(f, p, avoid_radius=2.0, backend="numpy"))
+    with pytest.raises(ValueError, match="proximity barrier"):
+        law.control(f, p, avoid_radius=2.0, backend="native")
+    with pytest.raises(UnknownNameError, match="backend"):
+        law.control(f, p, backend="fortran")
+
+
+def test_empty_batch_and_non_contiguous_input(rng):
+    f = rhombus()
+    assert law.control(f, np.zeros((0, 4, 2)), backend="native").shape == (0, 4, 2)
+    p = _safe_batch(f, rng, 40, 2.0)
+    strided = np.asfortranarray(p)[::2]
+    np.testing.assert_array_equal(
+        law.control(f, strided, backend="native"),
+        law.control(f, np.ascontiguousarray(strided), backend="native"),
+    )
+
+
+def _run(code: str, **env) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-W", "always", "-c", code],
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+
+
+CHECK = (
+    "import numpy as np; from formation import law, native; from tests.conftest import rhombus; "
+    "p = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]); "
+    "print(native.available(), law.control(rhombus(), p).sum())"
+)
+
+
+def test_switched_off_or_without_compiler_falls_back_to_numpy(tmp_path):
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {"PYTHONPATH": root, "FORMATION_CACHE_DIR": str(tmp_path)}
+    off = _run(CHECK, FORMATION_NATIVE="0", **env)
+    assert off.stdout.startswith("False") and "Warning" not in off.stderr
+    broken = _run(CHECK, CC="no-such-compiler", **env)
+    assert broken.stdout.startswith("False")
+    assert "compiled kernels unavailable" in broken.stderr and "no-such-compiler" in broken.stderr
+    assert not list(tmp_path.iterdir())
+
+
+def test_library_is_built_once_into_the_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("FORMATION_CACHE_DIR", str(tmp_path))
+    first = native.build()
+    stamp = first.stat().st_mtime_ns
+    assert native.build() == first and first.stat().st_mtime_ns == stamp
+    assert [p.name for p in tmp_path.iterdir()] == [first.name]  # no temporary files left
+
+
+def test_compiler_errors_are_reported(tmp_path, monkeypatch):
+    bad = tmp_path / "native.c"
+    bad.write_text("this is not C\n")
+    monkeypatch.setattr(native, "SOURCE", bad)
+    monkeypatch.setenv("FORMATION_CACHE_DIR", str(tmp_path / "cache"))
+    with pytest.raises(native.NativeUnavailable, match="failed to compile"):
+        native.build()
+    assert not list((tmp_path / "cache").iterdir())
