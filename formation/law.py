@@ -166,16 +166,20 @@ def _one_hot(index_bytes: bytes, n: int) -> np.ndarray:
     return out
 
 
+@lru_cache(maxsize=256)
+def _selection(index_bytes: bytes, n: int) -> ca.DM:
+    """Sparse (n, E) 0/1 matrix that sums E values into the n robots of ``index``."""
+    index = np.frombuffer(index_bytes, dtype=np.intp).tolist()
+    return ca.DM(ca.Sparsity.triplet(n, len(index), index, list(range(len(index)))), 1.0)
+
+
 def _namespace(positions):
     """(m, x, y, as_param, scatter) for numpy (N, 2) arrays or CasADi (N, 2) matrices."""
     if is_casadi(positions):
         x, y = positions[:, 0], positions[:, 1]
 
         def scatter(index, values, n):
-            select = ca.DM(
-                ca.Sparsity.triplet(n, len(index), list(index), list(range(len(index)))), 1.0
-            )
-            return ca.mtimes(select, values)
+            return ca.mtimes(_selection(np.ascontiguousarray(index).tobytes(), n), values)
 
         def gather(v, index):
             return v[[int(t) for t in index]]
@@ -304,6 +308,40 @@ def control(
     return np.stack([ux, uy], axis=-1)
 
 
+def control_function(
+    formation: Formation,
+    law: str = "printed",
+    potential: str = "quadratic",
+    backend: str = "auto",
+    **avoid,
+):
+    """``positions -> velocities`` of :func:`control` for integrators: options checked once.
+
+    The callable skips the position checks (like ``validate=False``) and, with the compiled
+    kernels, the per-call argument conversion. ``avoid`` takes ``avoid_radius``,
+    ``avoid_gain`` and ``avoid_width`` as in :func:`control`.
+    """
+    check_choice("law", law, LAWS)
+    check_choice("potential", potential, POTENTIALS)
+    check_choice("backend", backend, BACKENDS)
+    unknown = set(avoid) - {"avoid_radius", "avoid_gain", "avoid_width"}
+    if unknown:
+        raise TypeError(f"unknown options {sorted(unknown)} of formation.law.control")
+    plain = avoid.get("avoid_radius") is None
+    if backend == "native" or (backend == "auto" and plain and native.available()):
+        if not plain:
+            raise ValueError(
+                "the compiled kernels have no proximity barrier; use backend='numpy' or 'auto' "
+                "with avoid_radius"
+            )
+        return native.bind(formation, law, potential)
+
+    def evaluate(positions):
+        return control(formation, positions, law, potential, False, backend="numpy", **avoid)
+
+    return evaluate
+
+
 @lru_cache(maxsize=256)
 def _vmin(k: tuple, delta: float, potential: str) -> np.ndarray:
     from formation.design import vmin  # design imports law's siblings only; no cycle at import
@@ -390,7 +428,7 @@ def edge_lengths(formation: Formation, positions) -> np.ndarray:
     return np.linalg.norm(p[..., i, :] - p[..., j, :], axis=-1)
 
 
-_DENSE_PAIRS_UP_TO = 64  # robots; beyond this the all-pairs minimum uses a k-d tree
+DENSE_PAIRS_UP_TO = 64  # robots; beyond this the all-pairs minimum uses a k-d tree
 
 
 def min_pair_distance(positions):
@@ -407,7 +445,7 @@ def min_pair_distance(positions):
     """
     p = np.asarray(positions, dtype=float)
     n = p.shape[-2]
-    if n > _DENSE_PAIRS_UP_TO:  # N^2/2 pairs would not fit: nearest neighbours by k-d tree
+    if n > DENSE_PAIRS_UP_TO:  # N^2/2 pairs would not fit: nearest neighbours by k-d tree
         flat = p.reshape(-1, n, 2)
         best, pair = np.empty(len(flat)), np.empty((len(flat), 2), dtype=int)
         for b, q in enumerate(flat):

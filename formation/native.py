@@ -114,7 +114,8 @@ def available() -> bool:
     return _library() is not None
 
 
-# Per formation: its arrays in the dtypes the C code reads, kept alive with their pointers.
+# Per formation: its arrays in the dtypes the C code reads (kept alive here), and the bound
+# evaluators per (law, potential).
 _ARGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
@@ -128,27 +129,79 @@ def _incidence(items: np.ndarray, n_robots: int) -> tuple[np.ndarray, np.ndarray
     return start, slots[order]
 
 
-def _formation_args(formation) -> tuple:
-    args = _ARGS.get(formation)
-    if args is None:
+def _formation_arrays(formation) -> dict:
+    cached = _ARGS.get(formation)
+    if cached is None:
         n = formation.n_robots
         edge_start, edge_terms = _incidence(formation._edge_array, n)
         tri_start, tri_terms = _incidence(formation._triplet_array, n)
-        arrays = (
-            np.ascontiguousarray(formation._edge_array, dtype=np.int64),
-            np.ascontiguousarray(formation.k, dtype=np.float64),
-            np.ascontiguousarray(formation.alpha, dtype=np.float64),
-            edge_start,
-            edge_terms,
-            np.ascontiguousarray(formation._triplet_array, dtype=np.int64),
-            np.ascontiguousarray(formation.k_t, dtype=np.float64),
-            np.ascontiguousarray(formation.s_star, dtype=np.float64),
-            tri_start,
-            tri_terms,
-        )
-        args = (arrays, tuple(a.ctypes.data for a in arrays))
-        _ARGS[formation] = args
-    return args[1]
+        as_int, as_float = (lambda a: np.ascontiguousarray(a, dtype=np.int64)), np.ascontiguousarray
+        arrays = {
+            "edges": as_int(formation._edge_array),
+            "k": as_float(formation.k, dtype=np.float64),
+            "alpha": as_float(formation.alpha, dtype=np.float64),
+            "edge_start": edge_start,
+            "edge_terms": edge_terms,
+            "triplets": as_int(formation._triplet_array),
+            "k_t": as_float(formation.k_t, dtype=np.float64),
+            "s_star": as_float(formation.s_star, dtype=np.float64),
+            "tri_start": tri_start,
+            "tri_terms": tri_terms,
+        }
+        cached = {"arrays": arrays, "bound": {}}
+        _ARGS[formation] = cached
+    return cached
+
+
+def bind(formation, law: str, potential: str):
+    """A callable ``positions (..., N, 2) -> velocities`` for one formation and law, no checks.
+
+    The fastest way to evaluate Eq. 14 repeatedly (integrators): every argument but the
+    positions is converted once. ``law`` and ``potential`` must be valid names.
+
+    Raises
+    ------
+    NativeUnavailable
+        If the library is not available (check :func:`available` first).
+    """
+    lib = _library()
+    if lib is None:
+        raise NativeUnavailable("compiled kernels are not available; use formation.law.control")
+    cached = _formation_arrays(formation)
+    evaluate = cached["bound"].get((law, potential))
+    if evaluate is not None:
+        return evaluate
+    ptr = {name: ctypes.c_void_p(a.ctypes.data) for name, a in cached["arrays"].items()}
+    n = formation.n_robots
+    fixed = (  # the arguments of formation_control between the positions and the output
+        ctypes.c_int64(len(formation.edges)),
+        ptr["edges"],
+        ptr["k"],
+        ptr["alpha"],
+        ctypes.c_double(formation.delta),
+        ctypes.c_int32(potential == "linear"),
+        ctypes.c_double(gen.EDGE_WEIGHT[law]),
+        ptr["edge_start"],
+        ptr["edge_terms"],
+        ctypes.c_int64(len(formation.triplets)),
+        ptr["triplets"],
+        ptr["k_t"],
+        ptr["s_star"],
+        ctypes.c_double(gen.TRIPLET_WEIGHT[law]),
+        ptr["tri_start"],
+        ptr["tri_terms"],
+    )
+    function = lib.formation_control
+
+    def evaluate(positions):
+        p = np.ascontiguousarray(positions, dtype=np.float64)
+        out = np.empty_like(p)
+        if function(p.size // (2 * n), n, p.ctypes.data, *fixed, out.ctypes.data) != 0:
+            raise MemoryError(f"formation_control could not allocate scratch for {p.shape}")
+        return out
+
+    cached["bound"][(law, potential)] = evaluate
+    return evaluate
 
 
 def control(formation, positions: np.ndarray, law: str, potential: str) -> np.ndarray:
@@ -161,37 +214,4 @@ def control(formation, positions: np.ndarray, law: str, potential: str) -> np.nd
     NativeUnavailable
         If the library is not available (check :func:`available` first).
     """
-    lib = _library()
-    if lib is None:
-        raise NativeUnavailable("compiled kernels are not available; use formation.law.control")
-    p = np.ascontiguousarray(positions, dtype=np.float64)
-    out = np.empty_like(p)
-    n = formation.n_robots
-    edges, k, alpha, edge_start, edge_terms, triplets, k_t, s_star, tri_start, tri_terms = (
-        _formation_args(formation)
-    )
-    status = lib.formation_control(
-        p.size // (2 * n),
-        n,
-        p.ctypes.data,
-        len(formation.edges),
-        edges,
-        k,
-        alpha,
-        formation.delta,
-        potential == "linear",
-        gen.EDGE_WEIGHT[law],
-        edge_start,
-        edge_terms,
-        len(formation.triplets),
-        triplets,
-        k_t,
-        s_star,
-        gen.TRIPLET_WEIGHT[law],
-        tri_start,
-        tri_terms,
-        out.ctypes.data,
-    )
-    if status != 0:
-        raise MemoryError(f"formation_control could not allocate scratch for {p.shape}")
-    return out
+    return bind(formation, law, potential)(positions)

@@ -21,6 +21,7 @@ integrator P_dot = U of the paper (tested).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -171,12 +172,42 @@ class ClosedLoop:
         ref = np.zeros(n) if heading_reference is None else np.asarray(heading_reference, float)
         self.heading_reference = ref
         z = ca.SX.sym("z", self.n_states)
-        held = ca.SX.sym("wheel_cmd", 4 * n)  # zero-order-hold commands (sampled-data mode)
         command = self._wheel_commands(z)
         self.command_fn = ca.Function("wheel_commands", [z], [command])
         self.rhs_continuous = ca.Function("rhs", [z], [self._rates(z, command)])
-        self.rhs_held = ca.Function("rhs_held", [z, held], [self._rates(z, held)])
-        self.actual_fn = ca.Function("wheel_actual", [z, held], [self._actual(z, held)])
+        self._integrators: dict = {}  # (grid, tolerances) -> CasADi integrator
+        self._maps: dict = {}  # (function name, samples) -> mapped CasADi function
+
+    # built on first use: continuous runs without a motor lag never need them
+    @cached_property
+    def rhs_held(self) -> ca.Function:
+        """Pose (and motor) rates with the wheel commands as a held input (sampled-data mode)."""
+        z, held = ca.SX.sym("z", self.n_states), ca.SX.sym("wheel_cmd", 4 * self.n)
+        return ca.Function("rhs_held", [z, held], [self._rates(z, held)])
+
+    @cached_property
+    def actual_fn(self) -> ca.Function:
+        """Wheel speeds the motors deliver: the commands, or the lagged motor states."""
+        z, held = ca.SX.sym("z", self.n_states), ca.SX.sym("wheel_cmd", 4 * self.n)
+        return ca.Function("wheel_actual", [z, held], [self._actual(z, held)])
+
+    def continuous_integrator(self, time: np.ndarray, cvodes: dict) -> tuple[ca.Function, dict]:
+        """CVODES over the output grid ``time`` (built once per grid and options) and its DAE."""
+        key = (time[-1], len(time), tuple(sorted(cvodes.items())))
+        hit = self._integrators.get(key)
+        if hit is None:
+            dae = {"x": ca.SX.sym("z", self.n_states)}
+            dae["ode"] = self.rhs_continuous(dae["x"])
+            hit = ca.integrator("loop", "cvodes", dae, 0.0, time[1:], cvodes), dae
+            self._integrators[key] = hit
+        return hit
+
+    def mapped(self, name: str, samples: int) -> ca.Function:
+        """``command_fn`` or ``actual_fn`` evaluated on ``samples`` states at once."""
+        key = (name, samples)
+        if key not in self._maps:
+            self._maps[key] = getattr(self, name).map(samples)
+        return self._maps[key]
 
     def _pose(self, z):
         n = self.n
@@ -296,16 +327,18 @@ def simulate(
     if options.control_period is None:
         n_samples = n_samples or int(round(20 * t_final)) + 1
         time = np.linspace(0.0, t_final, n_samples)
-        dae = {"x": ca.SX.sym("z", loop.n_states)}
-        dae["ode"] = loop.rhs_continuous(dae["x"])
-        states = _integrate(loop, dae, z0, time, cvodes, held=None)
-        commands = np.array(loop.command_fn.map(len(time))(states.T)).T
+        integrator, dae = loop.continuous_integrator(time, cvodes)
+        states = _integrate(loop, integrator, dae, z0, time, cvodes)
+        commands = np.array(loop.mapped("command_fn", len(time))(states.T)).T
     else:
         period = options.control_period
         steps = int(np.floor(t_final / period + 1e-9))
         time = period * np.arange(steps + 1)
         states, commands = _integrate_sampled(loop, z0, period, steps, cvodes)
-    actual = np.array(loop.actual_fn.map(len(time))(states.T, commands.T)).T
+    if loop.lag:
+        actual = np.array(loop.mapped("actual_fn", len(time))(states.T, commands.T)).T
+    else:  # the motors deliver the commands
+        actual = commands
     twists = geometry.forward(actual.reshape(len(time), loop.n, 4))
     return Results(
         formation,
@@ -318,8 +351,7 @@ def simulate(
     )
 
 
-def _integrate(loop, dae, z0, time, cvodes, held):
-    integrator = ca.integrator("loop", "cvodes", dae, 0.0, time[1:], cvodes)
+def _integrate(loop, integrator, dae, z0, time, cvodes):
     try:
         xf = np.array(integrator(x0=z0)["xf"]).T
     except RuntimeError as err:

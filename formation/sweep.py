@@ -32,6 +32,7 @@ from formation.scenarios import Scenario, get_scenario
 from formation.simulate import SETTLING_BAND
 
 OUTCOMES = ("desired", "mirrored", "other", "not converged")
+METHODS = ("DOP853", "RK45", "RK23")  # scipy's explicit adaptive Runge-Kutta methods
 SHAPE_TOL = 1e-3  # m and m^2: a final state this close to an equilibrium counts as reaching it
 
 
@@ -151,13 +152,15 @@ def integrate_batch(
     """Integrate B independent runs of the single-integrator loop P_dot = U(P).
 
     ``window`` (s) is how often converged runs are frozen and dropped from the batch; ``method``
-    is a ``scipy.integrate.solve_ivp`` explicit method ("DOP853" default, "RK45" for loose
-    tolerances on large formations).
+    is one of scipy's explicit solvers in :data:`METHODS` ("DOP853" default, "RK23" for loose
+    tolerances on large formations), run by ``scipy.integrate.solve_ivp``.
 
     Returns
     -------
     final : (B, N, 2) positions at t_final, m
-    edge_lengths : (B, T, E) on the grid 0, dt, ..., m
+    edge_lengths : (B, T, E) float32 on the grid 0, dt, ..., m (single precision halves the
+        memory traffic, 25 % of a sweep's time; for the 2 % settling band it is ample, and
+        exact final lengths come from ``final``). A transposed view of a (B, E, T) array.
     min_pair : (B,) smallest distance over all pairs and grid times, m
     converged : (B,) every robot slower than speed_tol at the end
     """
@@ -166,19 +169,34 @@ def integrate_batch(
     b, n = p0.shape[:2]
     grid = dt * np.arange(int(np.floor(t_final / dt + 1e-9)) + 1)
     ei, ej = formation.edge_index
-    lengths = np.empty((b, len(grid), len(ei)))
+    lengths = np.empty((b, len(ei), len(grid)), dtype=np.float32)  # time last: written by rows
     min_pair = np.full(b, np.inf)
     state = p0.copy()
     active = np.arange(b)
     start_k = 0
+    check_choice("method", method, METHODS)
+    velocity = law_mod.control_function(formation, law, potential, **opts)
 
-    def record(run_ids, positions, k0):  # positions (B, K, N, 2) on grid[k0 : k0 + K]
-        d = positions[..., ei, :] - positions[..., ej, :]
-        lengths[run_ids, k0 : k0 + positions.shape[1]] = np.hypot(d[..., 0], d[..., 1])
-        closest, _ = law_mod.min_pair_distance(positions)  # (B, K)
-        min_pair[run_ids] = np.minimum(min_pair[run_ids], closest.min(axis=1))
+    small = n <= law_mod.DENSE_PAIRS_UP_TO  # all pairs at once; edges are some of them
+    if small:
+        pa, pb = np.triu_indices(n, 1)
+        edge_pair = np.ravel_multi_index((np.minimum(ei, ej), np.maximum(ei, ej)), (n, n))
+        edge_pair = np.searchsorted(np.ravel_multi_index((pa, pb), (n, n)), edge_pair)
 
-    record(active, state[:, None], 0)
+    def record(run_ids, traj, k0):  # traj (B, N, 2, K): the samples grid[k0 : k0 + K]
+        x, y = traj[:, :, 0], traj[:, :, 1]
+        if small:
+            dist = np.hypot(x[:, pa] - x[:, pb], y[:, pa] - y[:, pb])  # (B, pairs, K)
+            lengths[run_ids, :, k0 : k0 + traj.shape[-1]] = dist[:, edge_pair]
+            closest = dist.min(axis=(1, 2))
+        else:
+            lengths[run_ids, :, k0 : k0 + traj.shape[-1]] = np.hypot(
+                x[:, ei] - x[:, ej], y[:, ei] - y[:, ej]
+            )
+            closest = law_mod.min_pair_distance(np.moveaxis(traj, -1, 1))[0].min(axis=1)
+        min_pair[run_ids] = np.minimum(min_pair[run_ids], closest)
+
+    record(active, state[..., None], 0)
     while start_k < len(grid) - 1 and active.size:
         stop_k = min(len(grid) - 1, start_k + max(1, int(round(window / dt))))
         t_eval = grid[start_k : stop_k + 1]
@@ -186,9 +204,7 @@ def integrate_batch(
 
         def rhs(_, y, shape=shape):
             with np.errstate(all="ignore"):  # rejected trial steps may leave the domain
-                return law_mod.control(
-                    formation, y.reshape(shape), law, potential, validate=False, **opts
-                ).ravel()
+                return velocity(y.reshape(shape)).ravel()
 
         sol = solve_ivp(
             rhs,
@@ -201,31 +217,39 @@ def integrate_batch(
         )
         if sol.status != 0 or not np.all(np.isfinite(sol.y)):
             raise RuntimeError(
-                f"DOP853 failed between t = {t_eval[0]:g} and {t_eval[-1]:g} s: {sol.message}"
+                f"{method} failed between t = {t_eval[0]:g} and {t_eval[-1]:g} s: {sol.message}"
             )
-        traj = sol.y.T.reshape(len(t_eval), *shape).transpose(1, 0, 2, 3)
-        record(active, traj[:, 1:], start_k + 1)
-        state[active] = traj[:, -1]
-        speed = np.abs(law_mod.control(formation, state[active], law, potential, **opts))
-        speed = speed.max(axis=(1, 2))
+        traj = sol.y.reshape(*shape, len(t_eval))  # a view: (B, N, 2, K)
+        record(active, traj[..., 1:], start_k + 1)
+        state[active] = traj[..., -1]
+        speed = np.abs(velocity(state[active])).max(axis=(1, 2))
         settled = speed < speed_tol
         if settled.any() and stop_k < len(grid) - 1:  # frozen: the rest of the grid is constant
             done = active[settled]
-            lengths[done, stop_k + 1 :] = lengths[done, stop_k][:, None]
+            lengths[done, :, stop_k + 1 :] = lengths[done, :, stop_k][..., None]
         active = active[~settled]
         start_k = stop_k
+    lengths = lengths.transpose(0, 2, 1)
     speed = np.abs(law_mod.control(formation, state, law, potential, **opts)).max(axis=(1, 2))
     return state, lengths, min_pair, speed < 1e3 * speed_tol
 
 
-def settling_times(grid: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """(B,) first time after which every edge stays within 2 % of its final length, s."""
-    final = lengths[:, -1:, :]
-    outside = np.any(np.abs(lengths - final) > SETTLING_BAND * final, axis=2)  # (B, T)
-    last = len(grid) - 1 - np.argmax(outside[:, ::-1], axis=1)
-    t = grid[np.minimum(last + 1, len(grid) - 1)]
-    t[~outside.any(axis=1)] = grid[0]
-    t[outside[:, -1]] = np.nan
+def settling_times(grid: np.ndarray, lengths: np.ndarray, rows: int = 32) -> np.ndarray:
+    """(B,) first time after which every edge stays within 2 % of its final length, s.
+
+    NaN for a run still outside the band at the last sample. ``rows`` runs are checked at a
+    time, which keeps the temporaries in cache (6x faster than all runs at once, measured).
+    """
+    b, t_count, _ = lengths.shape
+    last = np.full(b, -1)  # last sample outside the band, -1: never
+    for lo in range(0, b, rows):
+        block = lengths[lo : lo + rows]
+        final = block[:, -1:, :]
+        outside = np.any(np.abs(block - final) > SETTLING_BAND * final, axis=2)  # (rows, T)
+        hit = outside.any(axis=1)
+        last[lo : lo + rows] = np.where(hit, t_count - 1 - np.argmax(outside[:, ::-1], axis=1), -1)
+    t = grid[np.minimum(last + 1, t_count - 1)]
+    t[last == t_count - 1] = np.nan
     return t
 
 
@@ -247,8 +271,9 @@ def _run_chunk(spec: SweepSpec, setting: dict, starts: np.ndarray, reference) ->
     )
     grid = spec.dt * np.arange(lengths.shape[1])
     areas = law_mod.signed_areas(f, final)
+    final_lengths = law_mod.edge_lengths(f, final)
     ref_lengths, ref_areas = reference
-    same = np.abs(lengths[:, -1] - ref_lengths).max(axis=1) < SHAPE_TOL
+    same = np.abs(final_lengths - ref_lengths).max(axis=1) < SHAPE_TOL
     desired = same & (np.abs(areas - ref_areas).max(axis=1) < SHAPE_TOL)
     mirrored = same & (np.abs(areas + ref_areas).max(axis=1) < SHAPE_TOL)
     outcome = np.where(desired, "desired", np.where(mirrored, "mirrored", "other"))
@@ -256,10 +281,10 @@ def _run_chunk(spec: SweepSpec, setting: dict, starts: np.ndarray, reference) ->
     return {
         "converged": converged,
         "outcome": outcome,
-        "max_edge_error": np.abs(lengths[:, -1] - scenario.desired_lengths).max(axis=1),
+        "max_edge_error": np.abs(final_lengths - scenario.desired_lengths).max(axis=1),
         "settling_time": settling_times(grid, lengths),
         "min_pair_distance": min_pair,
-        "final_lengths": lengths[:, -1],
+        "final_lengths": final_lengths,
         "final_areas": areas,
     }
 

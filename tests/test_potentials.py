@@ -255,11 +255,11 @@ def test_min_pair_distance_k_d_tree_path_equals_dense(rng):
 
     p = rng.uniform(0, 10, size=(3, 90, 2))  # above the dense limit of 64 robots
     tree_dist, tree_pair = law.min_pair_distance(p)
-    limit = law._DENSE_PAIRS_UP_TO
+    limit = law.DENSE_PAIRS_UP_TO
     try:
-        law._DENSE_PAIRS_UP_TO = 10**6
+        law.DENSE_PAIRS_UP_TO = 10**6
         dense_dist, dense_pair = law.min_pair_distance(p)
     finally:
-        law._DENSE_PAIRS_UP_TO = limit
+        law.DENSE_PAIRS_UP_TO = limit
     np.testing.assert_allclose(tree_dist, dense_dist, rtol=1e-14)
     np.testing.assert_array_equal(tree_pair, dense_pair)

@@ -117,3 +117,44 @@ def test_bad_sweep_input():
     with pytest.raises(KeyError, match="unknown scenario"):
         SweepSpec("nope", runs=3)
     assert main(["sweep", "paper-1", "--runs", "2", "--out", "x.txt"]) == 2
+
+
+def test_settling_times_equal_a_sample_by_sample_scan(rng):
+    from formation.sweep import SETTLING_BAND, settling_times
+
+    grid = 0.1 * np.arange(50)
+    lengths = 1.0 + np.exp(-grid / rng.uniform(0.2, 2.0, (70, 1)))[:, :, None] * rng.normal(
+        size=(70, 1, 3)
+    )
+    lengths[0] = 1.0  # never outside the band: settled at t = 0
+    lengths[1, -1] = 2.0  # outside until the last sample: compared with itself, settles there
+    lengths[2, -1] += 1.0  # a jump at the end: outside up to the sample before
+
+    def by_hand(run):
+        final = run[-1]
+        outside = [
+            k for k in range(len(grid)) if np.any(np.abs(run[k] - final) > SETTLING_BAND * final)
+        ]
+        if not outside:
+            return grid[0]
+        return np.nan if outside[-1] == len(grid) - 1 else grid[outside[-1] + 1]
+
+    expected = [by_hand(run) for run in lengths]
+    np.testing.assert_array_equal(settling_times(grid, lengths, rows=8), expected)
+    assert settling_times(grid, lengths)[0] == 0.0
+
+
+def test_control_function_matches_control_on_every_backend(rng):
+    from formation import law
+
+    f = get_scenario("paper-2-designed").formation
+    p = get_scenario("paper-2-designed").desired_shape + rng.normal(0, 0.05, (4, 2))
+    for backend in ("auto", "numpy"):
+        fn = law.control_function(f, "gradient", "linear", backend=backend)
+        np.testing.assert_allclose(
+            fn(p), law.control(f, p, "gradient", "linear", backend="numpy"), rtol=1e-12
+        )
+    avoid = law.control_function(f, avoid_radius=3.5)
+    np.testing.assert_array_equal(avoid(p), law.control(f, p, avoid_radius=3.5))
+    with pytest.raises(TypeError, match="avoid_raduis"):
+        law.control_function(f, avoid_raduis=1.0)
