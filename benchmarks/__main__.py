@@ -8,7 +8,7 @@ if __name__ == "__main__":
     quick = "--quick" in sys.argv
     kernels.main()
     closed_loop.rhombus()
-    closed_loop.monte_carlo(runs=200 if quick else 2000, reference_runs=3 if quick else 10)
+    closed_loop.monte_carlo(runs=1000 if quick else 10000, reference_runs=3 if quick else 10)
     try:
         from benchmarks import lattice
     except ImportError as err:  # builders not available

@@ -47,23 +47,43 @@ def rhombus() -> None:
     )
 
 
-def monte_carlo(runs: int = 2000, reference_runs: int = 10) -> None:
+def _reference_metrics(f, trajectory, dt):
+    """Final edges, all-pair minimum and 2 % settling time of one (T, N, 3) reference run."""
+    p = trajectory[:, :, :2]
+    i, j = f.edge_index
+    lengths = np.linalg.norm(p[:, i] - p[:, j], axis=-1)  # (T, E)
+    a, b = np.triu_indices(f.n_robots, 1)
+    closest = np.linalg.norm(p[:, a] - p[:, b], axis=-1).min()
+    outside = np.nonzero(np.any(np.abs(lengths - lengths[-1]) > 0.02 * lengths[-1], axis=1))[0]
+    settle = 0.0 if outside.size == 0 else dt * (outside[-1] + 1)
+    return lengths[-1], closest, settle
+
+
+def monte_carlo(runs: int = 10000, reference_runs: int = 10) -> None:
     s = get_scenario("paper-1")
     spec = SweepSpec("paper-1", runs=runs, seed=11)
-    t_ours, table = _best(lambda: run_sweep(spec), 1)
+    t_ours, table = _best(lambda: run_sweep(spec), 2)
     starts = random_starts(s, runs, 11)
     t0 = time.perf_counter()
-    worst = 0.0
+    worst = np.zeros(3)
     for r in range(reference_runs):
         poses = np.column_stack([starts[r], np.zeros(4)])
-        ref = simulate_reference(s.formation, poses, 30.0, s.geometry, 3001)
-        lengths = np.linalg.norm(
-            ref[-1, [0, 1, 2, 3, 0], :2] - ref[-1, [1, 2, 3, 0, 2], :2], axis=1
+        ref = simulate_reference(s.formation, poses, spec.t_final, s.geometry, 3001)
+        lengths, closest, settle = _reference_metrics(s.formation, ref, spec.dt)
+        ours = np.array([table.columns[f"edge_{e}"][r] for e in s.formation.edge_names()])
+        worst = np.maximum(
+            worst,
+            [
+                np.abs(lengths - ours).max(),
+                abs(closest - table.columns["min_pair_distance"][r]),
+                abs(settle - table.columns["settling_time"][r]),
+            ],
         )
-        ours = [table.columns[f"edge_{e}"][r] for e in s.formation.edge_names()]
-        worst = max(worst, np.abs(lengths - ours).max())
     per_ref = (time.perf_counter() - t0) / reference_runs
-    print(f"Monte Carlo, {runs} rhombus runs over 30 s, 0.01 s grid, 2 processes")
+    print(
+        f"Monte Carlo, {runs} rhombus runs over 30 s, 0.01 s grid, 2 processes "
+        "(formation: best of 2 sweeps)"
+    )
     print(
         f"  SciPy RK45 per run (reference, {reference_runs} runs): {per_ref * 1e3:8.1f} ms/run "
         f"= {1 / per_ref:8.1f} runs/s"
@@ -72,4 +92,7 @@ def monte_carlo(runs: int = 2000, reference_runs: int = 10) -> None:
         f"  formation.sweep (batched DOP853)         : {t_ours / runs * 1e3:8.2f} ms/run "
         f"= {runs / t_ours:8.1f} runs/s   speed-up {per_ref * runs / t_ours:6.1f}x"
     )
-    print(f"  final edge lengths vs reference: max difference {worst:.1e} m")
+    print(
+        f"  vs reference (RK45, rtol 1e-10): final edges {worst[0]:.1e} m, all-pair minimum "
+        f"{worst[1]:.1e} m, settling time {worst[2]:.2f} s"
+    )

@@ -1,4 +1,4 @@
-"""Control-law evaluation: generated numpy kernels vs a plain per-edge Python loop (baseline)."""
+"""Control-law evaluation: compiled and numpy kernels vs a plain per-edge Python loop (baseline)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import timeit
 import numpy as np
 
 import formation as fm
+from formation import law, native
 
 
 def python_loop_control(f: fm.Formation, p: np.ndarray) -> np.ndarray:
@@ -44,9 +45,19 @@ def main() -> None:
     np.testing.assert_allclose(fm.control(f, p), python_loop_control(f, p), rtol=1e-10)
     n = 2000
     base = min(timeit.repeat(lambda: python_loop_control(f, p), number=n, repeat=3)) / n
-    ours = min(timeit.repeat(lambda: fm.control(f, p), number=n, repeat=3)) / n
-    print("control law, rhombus, one evaluation")
-    print(f"  python loop baseline : {base * 1e6:8.1f} us")
-    print(
-        f"  formation.control    : {ours * 1e6:8.1f} us   ratio baseline/ours = {base / ours:.2f}"
-    )
+    print("control law, rhombus, one evaluation (validated input)")
+    print(f"  python loop baseline         : {base * 1e6:8.1f} us")
+    backends = ("native", "numpy") if native.available() else ("numpy",)
+    for backend in backends:
+        ours = min(timeit.repeat(lambda b=backend: fm.control(f, p, backend=b), number=n, repeat=3))
+        ours /= n
+        print(
+            f"  formation.control, {backend:6s}    : {ours * 1e6:8.1f} us   "
+            f"ratio baseline/ours = {base / ours:.2f}"
+        )
+    batch = p + np.random.default_rng(0).uniform(-0.05, 0.05, (1000, 4, 2))
+    print("control law, a batch of 1000 rhombi (as in sweeps), one evaluation, no checks")
+    for backend in backends:
+        fn = law.control_function(f, backend=backend)
+        t = min(timeit.repeat(lambda fn=fn: fn(batch), number=200, repeat=3)) / 200
+        print(f"  control_function, {backend:6s}     : {t * 1e6:8.1f} us")

@@ -55,6 +55,8 @@ class NativePrinter(C99CodePrinter):
 
     def _print_Pow(self, expr):
         base, exp = expr.args
+        if exp == 2 and isinstance(base, sp.csch):  # the barrier's csch^2: one expm1, not two
+            return f"formation_csch2({self._print(base.args[0])})"
         if exp == 2:  # a symbol squared is a product; anything else is evaluated once
             b = self._print(base)
             return f"({b}*{b})" if base.is_Symbol else f"formation_square({b})"
@@ -171,6 +173,15 @@ def native_source(derivation: str, kernels: list[Kernel], loops: str) -> str:
         "static inline double formation_coth(double x) { return 1.0 / tanh(x); }",
         "",
         "static inline double formation_square(double x) { return x * x; }",
+        "",
+        "/* csch(x)^2 = 4 q / (1 - q)^2 with q = exp(-2|x|) = 1 + m, m = expm1(-2|x|): exact for",
+        " * small |x| (no cancellation in 1 - q), and for large |x| the absolute error stays",
+        " * below 1e-15 while the value underflows to 0, as formation_csch does. */",
+        "static inline double formation_csch2(double x)",
+        "{",
+        "    const double m = expm1(-2.0 * fabs(x));",
+        "    return 4.0 * (1.0 + m) / (m * m);",
+        "}",
         "",
     ]
     body = [kernel.c_source() for kernel in kernels]

@@ -317,9 +317,10 @@ def control_function(
 ):
     """``positions -> velocities`` of :func:`control` for integrators: options checked once.
 
-    The callable skips the position checks (like ``validate=False``) and, with the compiled
-    kernels, the per-call argument conversion. ``avoid`` takes ``avoid_radius``,
-    ``avoid_gain`` and ``avoid_width`` as in :func:`control`.
+    The callable skips the position checks (like ``validate=False``; states outside the domain
+    give NaN or huge values, without warnings) and, with the compiled kernels, the per-call
+    argument conversion. ``avoid`` takes ``avoid_radius``, ``avoid_gain`` and ``avoid_width``
+    as in :func:`control`.
     """
     check_choice("law", law, LAWS)
     check_choice("potential", potential, POTENTIALS)
@@ -337,7 +338,8 @@ def control_function(
         return native.bind(formation, law, potential)
 
     def evaluate(positions):
-        return control(formation, positions, law, potential, False, backend="numpy", **avoid)
+        with np.errstate(all="ignore"):  # trial states of an integrator may leave the domain
+            return control(formation, positions, law, potential, False, backend="numpy", **avoid)
 
     return evaluate
 

@@ -138,3 +138,15 @@ def test_compiler_errors_are_reported(tmp_path, monkeypatch):
     with pytest.raises(native.NativeUnavailable, match="failed to compile"):
         native.build()
     assert not list((tmp_path / "cache").iterdir())
+
+
+@pytest.mark.parametrize("gap", [1e-7, 1e-3, 0.1, 1.0, 10.0, 30.0, 400.0])
+def test_native_barrier_near_delta_and_far(gap):
+    """csch^2 in C (one expm1) against the numpy csch: relative 1e-12 near delta, where the
+    barrier dominates, and absolute 1e-15 of the force far away, where it underflows."""
+    f = fm.Formation(3, [(0, 1), (1, 2), (2, 0)], [(0, 1, 2)], k=0.85, s_star=0.0, delta=0.5)
+    r = f.delta + gap * 0.85
+    p = np.array([[0.0, 0.0], [r, 0.0], [r / 2, r * np.sqrt(3) / 2]])  # equilateral: all edges r
+    got = law.control(f, p, backend="native")
+    expected = law.control(f, p, backend="numpy")
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-15 * np.abs(expected).max())

@@ -28,12 +28,21 @@ static inline double formation_coth(double x) { return 1.0 / tanh(x); }
 
 static inline double formation_square(double x) { return x * x; }
 
+/* csch(x)^2 = 4 q / (1 - q)^2 with q = exp(-2|x|) = 1 + m, m = expm1(-2|x|): exact for
+ * small |x| (no cancellation in 1 - q), and for large |x| the absolute error stays
+ * below 1e-15 while the value underflows to 0, as formation_csch does. */
+static inline double formation_csch2(double x)
+{
+    const double m = expm1(-2.0 * fabs(x));
+    return 4.0 * (1.0 + m) / (m * m);
+}
+
 /* -d/dP_i of one edge's tension, attraction 1/2 |l|^2 (Eq. 8 as printed); robot j gets minus. */
 static inline void edge_force_quadratic(double dx, double dy, double k, double delta, double alpha, double *fx, double *fy)
 {
     const double _t0 = 1.0/k;
     const double _t1 = sqrt((dx*dx) + (dy*dy));
-    const double _t2 = _t0*formation_square(formation_csch(_t0*(_t1 - delta)))/_t1;
+    const double _t2 = _t0*formation_csch2(_t0*(_t1 - delta))/_t1;
     *fx = -alpha*(-_t2*dx + dx);
     *fy = -alpha*(-_t2*dy + dy);
 }
@@ -45,7 +54,7 @@ static inline void edge_force_linear(double dx, double dy, double k, double delt
     const double _t1 = 1.0/_t0;
     const double _t2 = _t1*dx;
     const double _t3 = 1.0/k;
-    const double _t4 = _t3*formation_square(formation_csch(_t3*(_t0 - delta)));
+    const double _t4 = _t3*formation_csch2(_t3*(_t0 - delta));
     const double _t5 = _t1*dy;
     *fx = -alpha*(-_t2*_t4 + _t2);
     *fy = -alpha*(-_t4*_t5 + _t5);
