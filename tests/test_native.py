@@ -150,3 +150,14 @@ def test_native_barrier_near_delta_and_far(gap):
     got = law.control(f, p, backend="native")
     expected = law.control(f, p, backend="numpy")
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-15 * np.abs(expected).max())
+
+
+def test_batch_paths_agree(rng):
+    """Batches of >= 16 are vectorised across formations, smaller ones flattened: same values."""
+    f = _formations()["per-edge parameters"]
+    p = _safe_batch(f, rng, 200, 2.0)[:40]
+    across = law.control(f, p, "gradient", "linear", backend="native")
+    flat = np.concatenate(
+        [law.control(f, p[i : i + 5], "gradient", "linear") for i in range(0, 40, 5)]
+    )
+    np.testing.assert_allclose(across, flat, rtol=0, atol=1e-13 * np.abs(flat).max())
