@@ -2,9 +2,9 @@
 
 The C file is generated from the same sympy expressions as the Python kernels (``make derive``);
 only the loops that gather edge and triangle coordinates and add the forces to the robots are
-hand-written. It is compiled with the system C compiler (``$CC``, else ``cc``) on first use into
-a cache folder named by the hash of the source and the flags, so every later process loads it
-in milliseconds:
+hand-written. It is compiled with the system C compiler (``$CC``, else ``cc``) on first use
+(about a second) into a cache folder, under a name hashed from the source, the compiler,
+the flags and the machine type, so every later process loads it in milliseconds:
 
 * ``$FORMATION_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/formation``, else ``~/.cache/formation``.
 * ``FORMATION_NATIVE=0`` switches it off; without a working compiler it is off too (one warning),
@@ -17,6 +17,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -67,7 +68,9 @@ def build() -> Path:
     """
     source = SOURCE.read_bytes()
     cc = _compiler()
-    digest = hashlib.sha256(source + " ".join((cc, *FLAGS)).encode()).hexdigest()[:16]
+    # the machine type is in the key: a shared home folder may serve x86-64 and arm64 hosts
+    key = " ".join((cc, *FLAGS, platform.machine(), platform.system())).encode()
+    digest = hashlib.sha256(source + key).hexdigest()[:16]
     target = cache_dir() / f"formation-native-{digest}.so"
     if target.exists():
         return target

@@ -1,7 +1,8 @@
 """Many-start studies: random initial positions (and parameter grids) -> one row per run.
 
 The runs of a chunk are integrated together: their positions form one (B, N, 2) batch, the
-control law is evaluated for the whole batch at once (numpy kernels), and SciPy's DOP853
+control law is evaluated for the whole batch at once (:func:`formation.law.control_function`:
+the compiled kernels, or numpy without a C compiler), and SciPy's DOP853
 (an explicit 8th-order adaptive Runge-Kutta method) advances them in windows of one second.
 After each window the runs whose robots all move slower than ``speed_tol`` are frozen (their
 state is an equilibrium to that tolerance, so it stays put within speed_tol * t_final) and
