@@ -103,19 +103,34 @@ class Results:
     wheel_commands: np.ndarray
     wheel_speeds: np.ndarray
     twists: np.ndarray
-    edge_lengths: np.ndarray = field(init=False)
-    signed_areas: np.ndarray = field(init=False)
-    potential: np.ndarray = field(init=False)
-    min_pair_distance: np.ndarray = field(init=False)
-    closest_pair: np.ndarray = field(init=False)
 
-    def __post_init__(self):
-        f, p = self.formation, self.positions
-        self.edge_lengths = law_mod.edge_lengths(f, p)
-        self.signed_areas = law_mod.signed_areas(f, p)
+    # derived series, computed on first access (a run that only needs its poses pays nothing)
+    @cached_property
+    def edge_lengths(self) -> np.ndarray:
+        return law_mod.edge_lengths(self.formation, self.positions)
+
+    @cached_property
+    def signed_areas(self) -> np.ndarray:
+        return law_mod.signed_areas(self.formation, self.positions)
+
+    @cached_property
+    def potential(self) -> np.ndarray:
         o = self.options
-        self.potential = law_mod.potential(f, p, o.law, o.potential, **o.law_options)
-        self.min_pair_distance, self.closest_pair = law_mod.min_pair_distance(p)
+        return law_mod.potential(
+            self.formation, self.positions, o.law, o.potential, **o.law_options
+        )
+
+    @cached_property
+    def _closest(self) -> tuple[np.ndarray, np.ndarray]:
+        return law_mod.min_pair_distance(self.positions)
+
+    @property
+    def min_pair_distance(self) -> np.ndarray:
+        return self._closest[0]
+
+    @property
+    def closest_pair(self) -> np.ndarray:
+        return self._closest[1]
 
     @property
     def positions(self) -> np.ndarray:
