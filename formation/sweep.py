@@ -186,8 +186,8 @@ def integrate_batch(
 
     def record(run_ids, traj, k0):  # traj (B, N, 2, K): the samples grid[k0 : k0 + K]
         x, y = traj[:, :, 0], traj[:, :, 1]
-        a, b = (pa, pb) if small else (ei, ej)
-        dx, dy = x[:, a] - x[:, b], y[:, a] - y[:, b]
+        one, other = (pa, pb) if small else (ei, ej)
+        dx, dy = x[:, one] - x[:, other], y[:, one] - y[:, other]
         dist = np.sqrt(dx * dx + dy * dy)  # (B, pairs or edges, K); 3x faster than np.hypot
         if small:
             lengths[run_ids, :, k0 : k0 + traj.shape[-1]] = dist[:, edge_pair]
