@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from formation._generated import potentials as gen
+from formation.errors import StateError
 
 SOURCE = Path(__file__).resolve().parent / "_generated" / "native.c"
 # Plain IEEE arithmetic (no -ffast-math); -fno-math-errno lets the compiler treat exp and sqrt
@@ -198,6 +199,8 @@ def bind(formation, law: str, potential: str):
 
     def evaluate(positions):
         p = np.ascontiguousarray(positions, dtype=np.float64)
+        if p.shape[-2:] != (n, 2):  # the C loops would read past the array
+            raise StateError(f"positions must have shape (..., {n}, 2), got {p.shape}")
         out = np.empty_like(p)
         if function(p.size // (2 * n), n, p.ctypes.data, *fixed, out.ctypes.data) != 0:
             raise MemoryError(f"formation_control could not allocate scratch for {p.shape}")

@@ -161,3 +161,13 @@ def test_batch_paths_agree(rng):
         [law.control(f, p[i : i + 5], "gradient", "linear") for i in range(0, 40, 5)]
     )
     np.testing.assert_allclose(across, flat, rtol=0, atol=1e-13 * np.abs(flat).max())
+
+
+def test_wrong_shape_is_refused_even_without_validation():
+    from formation.errors import StateError
+
+    fn = law.control_function(rhombus(), backend="native")
+    with pytest.raises(StateError, match=r"\(\.\.\., 4, 2\)"):
+        fn(np.zeros((3, 2)))
+    with pytest.raises(StateError):
+        law.control(rhombus(), np.zeros((2, 4, 3)), validate=False, backend="native")
