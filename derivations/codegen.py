@@ -42,7 +42,7 @@ class NamespacePrinter(PythonCodePrinter):
 
 
 class NativePrinter(C99CodePrinter):
-    """C99 for the compiled kernels; coth and csch call the overflow-free helpers of the template.
+    """C99 for the compiled kernels; coth, csch and csch^2 call the overflow-free helpers.
 
     Squares are written as products so that no libm ``pow`` call is left to the compiler.
     """
