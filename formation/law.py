@@ -207,6 +207,16 @@ def _namespace(positions):
     return NUMPY, positions[..., 0], positions[..., 1], np.asarray, gather, scatter
 
 
+def _use_native(backend: str, with_barrier: bool) -> bool:
+    """Whether numpy input goes to the compiled kernels, which have no proximity barrier."""
+    if backend == "native" and with_barrier:
+        raise ValueError(
+            "the compiled kernels have no proximity barrier; use backend='numpy' or 'auto' "
+            "with avoid_radius"
+        )
+    return backend == "native" or (backend == "auto" and not with_barrier and native.available())
+
+
 def control(
     formation: Formation,
     positions,
@@ -262,12 +272,7 @@ def control(
         positions = check_positions(formation, positions) if validate else positions
         if validate and avoid is not None:
             check_pair_distances(formation, positions)
-        if backend == "native" and avoid is not None:
-            raise ValueError(
-                "the compiled kernels have no proximity barrier; use backend='numpy' or 'auto' "
-                "with avoid_radius"
-            )
-        if backend == "native" or (backend == "auto" and avoid is None and native.available()):
+        if _use_native(backend, avoid is not None):
             return native.control(formation, positions, law, potential)
     m, x, y, param, gather, scatter = _namespace(positions)
     n = formation.n_robots
@@ -328,13 +333,7 @@ def control_function(
     unknown = set(avoid) - {"avoid_radius", "avoid_gain", "avoid_width"}
     if unknown:
         raise TypeError(f"unknown options {sorted(unknown)} of formation.law.control")
-    plain = avoid.get("avoid_radius") is None
-    if backend == "native" or (backend == "auto" and plain and native.available()):
-        if not plain:
-            raise ValueError(
-                "the compiled kernels have no proximity barrier; use backend='numpy' or 'auto' "
-                "with avoid_radius"
-            )
+    if _use_native(backend, avoid.get("avoid_radius") is not None):
         return native.bind(formation, law, potential)
 
     def evaluate(positions):
