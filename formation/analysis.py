@@ -19,15 +19,27 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from formation import law as law_mod
-from formation.errors import StateError
+from formation import geometry
+from formation.errors import EquilibriumError, StateError
 from formation.graph import Formation
+from formation.law import Law, check_positions
+from formation.loop import LoopSpec
+
+__all__ = [
+    "ROOT_TOL",
+    "ZERO_TOL",
+    "Equilibrium",
+    "Stability",
+    "equilibrium",
+    "linearize",
+    "max_control_period",
+    "sampled_loop_matrix",
+    "sampled_spectral_radius",
+    "stability",
+    "state_names",
+]
 
 ROOT_TOL = 1e-13  # |U| at the returned equilibrium, m/s
-
-
-class EquilibriumError(RuntimeError):
-    """The rootfinder did not converge from the given guess."""
 
 
 @dataclass(frozen=True)
@@ -36,6 +48,8 @@ class Equilibrium:
 
     Attributes
     ----------
+    formation : Formation
+    law : Law
     positions : (N, 2) m, with the centroid and rotation of the guess
     edge_lengths : (E,) m
     signed_areas : (Tr,) m^2
@@ -43,21 +57,14 @@ class Equilibrium:
     """
 
     formation: Formation
-    law: str
-    potential: str
+    law: Law
     positions: np.ndarray
     edge_lengths: np.ndarray
     signed_areas: np.ndarray
     residual: float
 
 
-def equilibrium(
-    formation: Formation,
-    guess,
-    law: str = "printed",
-    potential: str = "quadratic",
-    law_options: dict | None = None,
-) -> Equilibrium:
+def equilibrium(formation: Formation, guess, law: Law | str | None = None) -> Equilibrium:
     """Solve U(P) = 0 from ``guess`` (N, 2), fixing translation and rotation to the guess's.
 
     Parameters
@@ -65,24 +72,26 @@ def equilibrium(
     formation : Formation
     guess : array_like (N, 2)
         Initial positions, m; the end of a short simulation or the desired shape.
-    law, potential : str
-        As in :func:`formation.law.control`.
-    law_options : dict, optional
-        Extra keyword arguments of :func:`formation.law.control` (e.g. ``avoid_radius``).
+    law : Law, str or None
+        The control law (default :class:`formation.Law`).
+
+    Returns
+    -------
+    Equilibrium
 
     Raises
     ------
     EquilibriumError
         Newton's method did not converge, or converged to a point with |U| > 1e-9 m/s.
     """
-    guess = law_mod.check_positions(formation, guess)
+    law = Law.coerce(law)
+    guess = check_positions(formation, guess)
     n = formation.n_robots
     centre = guess.mean(axis=0)
     ref = guess - centre
     p = ca.SX.sym("p", n, 2)
     lam = ca.SX.sym("lam", 3)
-    opts = law_options or {}
-    u = law_mod.control(formation, p, law, potential, **opts)
+    u = law.control(formation, p)
     rel = p - ca.repmat(ca.DM(centre).T, n, 1)
     gauge = ca.vertcat(
         ca.sum1(rel).T / n,  # centroid stays at the guess's
@@ -100,13 +109,13 @@ def equilibrium(
         sol = np.array(solver(np.concatenate([guess.T.ravel(), np.zeros(3)]))).ravel()
     except RuntimeError as err:
         raise EquilibriumError(
-            f"no equilibrium found from this guess ({law} law): Newton did "
+            f"no equilibrium found from this guess ({law.label()}): Newton did "
             "not converge; start from the end of a short simulation "
             f"[{str(err).splitlines()[0][:100]}]"
         ) from None
     positions = sol[: 2 * n].reshape(2, n).T
     try:
-        speed = float(np.abs(law_mod.control(formation, positions, law, potential, **opts)).max())
+        speed = float(np.abs(law.control(formation, positions)).max())
     except StateError as err:
         raise EquilibriumError(f"Newton left the admissible region: {err}") from None
     if speed > 1e-9:
@@ -114,10 +123,9 @@ def equilibrium(
     return Equilibrium(
         formation,
         law,
-        potential,
         positions,
-        law_mod.edge_lengths(formation, positions),
-        law_mod.signed_areas(formation, positions),
+        geometry.edge_lengths(formation, positions),
+        geometry.signed_areas(formation, positions),
         speed,
     )
 
@@ -155,7 +163,18 @@ ZERO_TOL = 1e-8  # 1/s: eigenvalues below this are the rigid-motion zero modes
 
 
 def state_names(n: int) -> list[str]:
-    """Names of the closed-loop states in :class:`formation.simulate.ClosedLoop` order."""
+    """Names of the closed-loop states in the cvodes engine's order (wheel plant, no lag).
+
+    Parameters
+    ----------
+    n : int
+        Number of robots.
+
+    Returns
+    -------
+    list of str
+        x1..xN, y1..yN, theta1..thetaN.
+    """
     return (
         [f"x{i + 1}" for i in range(n)]
         + [f"y{i + 1}" for i in range(n)]
@@ -163,28 +182,45 @@ def state_names(n: int) -> list[str]:
     )
 
 
-def linearize(
-    formation: Formation,
-    positions,
-    law: str = "printed",
-    potential: str = "quadratic",
-    heading_gain: float = 2.0,
-    law_options: dict | None = None,
-):
-    """The closed loop's Jacobian at ``positions`` (CasADi AD) as a ``control.ss`` object."""
+def _loop(formation, law, spec, motor_time_constant=None):
+    """The continuous wheel-level loop of ``spec`` (its geometry, heading gain; lag as given)."""
+    from formation.engines.cvodes import ClosedLoop
+
+    spec = LoopSpec() if spec is None else spec
+    spec = spec.replace(
+        plant="wheels",
+        control_period=None,
+        delay_steps=0,
+        sensor_noise=0.0,
+        stopped_robot=None,
+        max_wheel_speed=None,
+        motor_time_constant=motor_time_constant,
+    )
+    return ClosedLoop(formation, Law.coerce(law), spec)
+
+
+def linearize(formation: Formation, positions, law: Law | str | None = None, spec=None):
+    """The closed loop's Jacobian at ``positions`` (CasADi AD) as a ``control.ss`` object.
+
+    Parameters
+    ----------
+    formation : Formation
+    positions : array_like (N, 2)
+        Where to linearise (an equilibrium), m; headings 0.
+    law : Law, str or None
+    spec : LoopSpec, optional
+        Its geometry and heading gain are used (continuous control, no actuators).
+
+    Returns
+    -------
+    control.StateSpace
+        dz/dt = A z + B w, y = z; states x_i, y_i (m), theta_i (rad); inputs are velocity
+        disturbances on every state.
+    """
     import control
 
-    from formation.scenarios import DEFAULT_GEOMETRY
-    from formation.simulate import ClosedLoop, LoopOptions
-
-    loop = ClosedLoop(
-        formation,
-        DEFAULT_GEOMETRY,
-        LoopOptions(
-            law=law, potential=potential, heading_gain=heading_gain, law_options=law_options or {}
-        ),
-    )
-    p = law_mod.check_positions(formation, positions)
+    loop = _loop(formation, law, spec)
+    p = check_positions(formation, positions)
     z0 = np.concatenate([p[:, 0], p[:, 1], np.zeros(formation.n_robots)])
     z = ca.SX.sym("z", loop.n_states)
     a = np.array(ca.Function("A", [z], [ca.jacobian(loop.rhs_continuous(z), z)])(z0))
@@ -198,26 +234,32 @@ def linearize(
         states=names,
         outputs=names,
         inputs=[f"w_{s}" for s in names],
-        name=f"{law} law at equilibrium",
+        name=f"{loop.law.label()} at equilibrium",
     )
 
 
-def stability(
-    formation: Formation,
-    guess,
-    law: str = "printed",
-    potential: str = "quadratic",
-    heading_gain: float = 2.0,
-    law_options: dict | None = None,
-) -> Stability:
+def stability(formation: Formation, guess, law: Law | str | None = None, spec=None) -> Stability:
     """Equilibrium from ``guess``, then its linearisation, modes and largest safe ZOH period.
 
     The sampled-data loop holds each robot's command for a period T. Linearised, the single
     integrator gives z_{k+1} = (I + T A) z_k, stable iff |1 + T lambda| < 1 for every non-zero
     (real, negative) eigenvalue: T < 2 / max |lambda|.
+
+    Parameters
+    ----------
+    formation : Formation
+    guess : array_like (N, 2)
+        Start of the equilibrium search, m.
+    law : Law, str or None
+    spec : LoopSpec, optional
+        Geometry and heading gain of the loop.
+
+    Returns
+    -------
+    Stability
     """
-    e = equilibrium(formation, guess, law, potential, law_options)
-    sys_ = linearize(formation, e.positions, law, potential, heading_gain, law_options)
+    e = equilibrium(formation, guess, law)
+    sys_ = linearize(formation, e.positions, law, spec)
     eig = np.sort(np.linalg.eigvals(sys_.A).real)
     n = formation.n_robots
     position_eig = np.sort(np.linalg.eigvals(sys_.A[: 2 * n, : 2 * n]).real)
@@ -253,33 +295,36 @@ def sampled_loop_matrix(
     formation: Formation,
     positions,
     period: float,
-    law: str = "printed",
-    potential: str = "quadratic",
-    heading_gain: float = 2.0,
-    motor_time_constant: float | None = None,
-    law_options: dict | None = None,
+    law: Law | str | None = None,
+    spec=None,
 ) -> np.ndarray:
     """The linearised zero-order-hold loop z_{k+1} = (Phi + Gamma K) z_k at an equilibrium.
 
-    The plant is the wheel-level loop of :class:`formation.simulate.ClosedLoop` with the wheel
-    commands as input (poses, plus wheel speeds with a motor lag); ``control.c2d`` discretises
-    it with a zero-order hold, and K is the Jacobian of the command (law, heading hold, Eq. 7).
-    Without a lag this reduces to I + T A (tested).
+    The plant is the wheel-level loop of the cvodes engine with the wheel commands as input
+    (poses, plus wheel speeds with the spec's motor lag); ``control.c2d`` discretises it with a
+    zero-order hold, and K is the Jacobian of the command (law, heading hold, Eq. 7). Without a
+    lag this reduces to I + T A (tested).
+
+    Parameters
+    ----------
+    formation : Formation
+    positions : array_like (N, 2)
+        The equilibrium, m.
+    period : float
+        Control period, s.
+    law : Law, str or None
+    spec : LoopSpec, optional
+        Geometry, heading gain and motor time constant.
+
+    Returns
+    -------
+    ndarray (n_states, n_states)
     """
     import control
 
-    from formation.scenarios import DEFAULT_GEOMETRY
-    from formation.simulate import ClosedLoop, LoopOptions
-
-    opts = LoopOptions(
-        law=law,
-        potential=potential,
-        heading_gain=heading_gain,
-        motor_time_constant=motor_time_constant,
-        law_options=law_options or {},
-    )
-    loop = ClosedLoop(formation, DEFAULT_GEOMETRY, opts)
-    p = law_mod.check_positions(formation, positions)
+    tau = None if spec is None else spec.motor_time_constant
+    loop = _loop(formation, law, spec, tau)
+    p = check_positions(formation, positions)
     n = formation.n_robots
     z0 = np.concatenate([p[:, 0], p[:, 1], np.zeros(n), np.zeros(loop.n_states - 3 * n)])
     z, u = ca.SX.sym("z", loop.n_states), ca.SX.sym("u", 4 * n)
@@ -298,33 +343,35 @@ def sampled_loop_matrix(
 def max_control_period(
     formation: Formation,
     guess,
-    law: str = "printed",
-    potential: str = "quadratic",
-    heading_gain: float = 2.0,
-    motor_time_constant: float | None = None,
-    law_options: dict | None = None,
+    law: Law | str | None = None,
+    spec=None,
     upper: float = 1.0,
 ) -> float:
     """Largest ZOH period (s) for which the linearised sampled loop is stable, by bisection.
 
     The rigid-motion modes (eigenvalue exactly 1) are excluded. With no motor lag the result is
-    2 / max|lambda| of :func:`stability`; a motor lag changes it (reports/stability.py plots it).
+    2 / max|lambda| of :func:`stability`; a motor lag (``spec.motor_time_constant``) changes it.
+
+    Parameters
+    ----------
+    formation : Formation
+    guess : array_like (N, 2)
+        Start of the equilibrium search, m.
+    law : Law, str or None
+    spec : LoopSpec, optional
+        Geometry, heading gain and motor time constant.
+    upper : float
+        Largest period scanned, s.
+
+    Returns
+    -------
+    float
+        s (``upper`` if every scanned period is stable).
     """
-    e = equilibrium(formation, guess, law, potential, law_options)
+    e = equilibrium(formation, guess, law)
 
     def radius(period):
-        eig = np.linalg.eigvals(
-            sampled_loop_matrix(
-                formation,
-                e.positions,
-                period,
-                law,
-                potential,
-                heading_gain,
-                motor_time_constant,
-                law_options,
-            )
-        )
+        eig = np.linalg.eigvals(sampled_loop_matrix(formation, e.positions, period, law, spec))
         moving = np.abs(eig - 1.0) > 1e-9
         return float(np.abs(eig[moving]).max())
 

@@ -5,17 +5,16 @@ plus the desired positions it was designed for -- and can be unpacked as a pair:
 
     formation, positions = regular_polygon(6)
 
-The parameters are designed as in :func:`formation.design.design_from_shape`: k_ij is the
-edge parameter whose equilibrium length (Eq. 8 stationarity, or Eq. 13 for the linear
-attraction) is the desired edge length, and S*_ijk is the signed area of the desired triangle,
-so the desired shape is an exact equilibrium of both laws ("printed" and "gradient"). For large
-formations k is computed once per distinct edge length (same floats in, same k out), and the
-areas are evaluated in one vectorised call of the same generated Eq. 17 kernel.
+The parameters come from :func:`formation.design.design_from_shape`: k_ij is the edge parameter
+whose equilibrium length (Eq. 8 stationarity, or Eq. 13 for the linear attraction) is the
+desired edge length, and S*_ijk is the signed area of the desired triangle, so the desired shape
+is an exact equilibrium of both laws ("printed" and "gradient"). k is solved once per distinct
+edge length, so a lattice of any size costs one root.
 
-Every builder also checks rigidity (:func:`check_rigid`): the triangles must form one piece in
-which consecutive triangles share an edge. Such a framework is rigid in the plane (each
-triangle is rigid and two rigid bodies sharing two distinct points move as one), so the desired
-shape is determined, up to a rigid motion, by its edge lengths.
+Every builder also checks rigidity (:func:`formation.rigidity.check_rigid`): the triangles must
+form one piece in which consecutive triangles share an edge. Such a framework is rigid in the
+plane (each triangle is rigid and two rigid bodies sharing two distinct points move as one), so
+the desired shape is determined, up to a rigid motion, by its edge lengths.
 
 Triplet orientation: ``orientation="ccw"`` (default) lists every triangle counter-clockwise,
 S* > 0; ``"cw"`` lists it clockwise, S* < 0, the paper's convention for its rhombus.
@@ -27,23 +26,30 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
-from formation import design
-from formation._generated import potentials as gen
-from formation._mathns import NUMPY
-from formation.errors import FormationError, check_choice
+from formation import design, geometry
+from formation.errors import GraphError, OptionError, check_choice, check_number
 from formation.graph import Formation
+from formation.rigidity import (
+    check_rigid,
+    flat_triangles,
+    robot_list,
+    triangle_components,
+    triangle_sides,
+)
+
+__all__ = [
+    "ORIENTATIONS",
+    "POLYGON_TRIANGULATIONS",
+    "Blueprint",
+    "from_positions",
+    "regular_polygon",
+    "triangular_lattice",
+]
 
 ORIENTATIONS = ("ccw", "cw")
 POLYGON_TRIANGULATIONS = ("zigzag", "fan")
-#: a triangle whose |area| is below this times its longest side squared counts as flat.
-FLAT_TOL = 1e-10
-#: largest formation for which :func:`is_rigid` runs the dense rank test by itself.
-RANK_TEST_MAX_ROBOTS = 300
-_MAX_NAMES = 8
 
 
 # --- the return type ----------------------------------------------------------------------------
@@ -67,7 +73,7 @@ class Blueprint:
     def __post_init__(self):
         p = np.array(self.positions, dtype=float)
         if p.shape != (self.formation.n_robots, 2):
-            raise FormationError(
+            raise GraphError(
                 f"positions must have shape ({self.formation.n_robots}, 2), got {p.shape}"
             )
         p.setflags(write=False)
@@ -79,23 +85,51 @@ class Blueprint:
 
     @property
     def n_robots(self) -> int:
-        """Number of robots N."""
+        """Number of robots N.
+
+        Returns
+        -------
+        int
+        """
         return self.formation.n_robots
 
     @property
     def edge_lengths(self) -> np.ndarray:
-        """Desired length of every edge, m, in the order of ``formation.edges``."""
-        i, j = self.formation.edge_index
-        return np.hypot(*(self.positions[i] - self.positions[j]).T)
+        """Desired length of every edge.
+
+        Returns
+        -------
+        ndarray (E,)
+            m, in the order of ``formation.edges``.
+        """
+        return geometry.edge_lengths(self.formation, self.positions)
 
     @property
     def signed_areas(self) -> np.ndarray:
-        """Desired signed area of every triplet (= S*), m^2."""
-        return _signed_areas(self.positions, np.asarray(self.formation.triplets, dtype=int))
+        """Eq. 17 at the desired positions: the signed area of every triplet (= S*).
+
+        Returns
+        -------
+        ndarray (T,)
+            m^2, in the order of ``formation.triplets``.
+        """
+        return geometry.signed_areas(self.formation, self.positions)
 
     def poses(self, heading: float = 0.0) -> np.ndarray:
-        """Poses (N, 3) x (m), y (m), theta (rad) at the desired positions, one heading."""
-        return np.column_stack([self.positions, np.full(self.n_robots, float(heading))])
+        """Poses at the desired positions, every robot with the same heading.
+
+        Parameters
+        ----------
+        heading : float
+            theta of every robot, rad.
+
+        Returns
+        -------
+        ndarray (N, 3)
+            x (m), y (m), theta (rad).
+        """
+        heading = check_number("heading", heading, "rad", minimum=None)
+        return np.column_stack([self.positions, np.full(self.n_robots, heading)])
 
 
 # --- builders -----------------------------------------------------------------------------------
@@ -145,11 +179,12 @@ def regular_polygon(
     Returns
     -------
     Blueprint
+        The designed formation and its desired positions.
     """
     check_choice("triangulation", triangulation, POLYGON_TRIANGULATIONS)
     if not isinstance(n, int | np.integer) or n < 3:
-        raise FormationError(f"a regular polygon needs an integer n >= 3 robots, got {n!r}")
-    side = _positive("side", side)
+        raise GraphError(f"a regular polygon needs an integer n >= 3 robots, got {n!r}")
+    side = check_number("side", side, "m")
     radius = side / (2.0 * np.sin(np.pi / n))
     angles = -np.pi / 2 - np.pi / n + 2.0 * np.pi * np.arange(n) / n
     positions = radius * np.column_stack([np.cos(angles), np.sin(angles)])
@@ -212,12 +247,13 @@ def triangular_lattice(
     Returns
     -------
     Blueprint
+        The designed formation and its desired positions.
     """
     if not isinstance(n_robots, int | np.integer) or n_robots < 3:
-        raise FormationError(
+        raise GraphError(
             f"a lattice patch needs an integer n_robots >= 3 (one triangle), got {n_robots!r}"
         )
-    spacing = _positive("spacing", spacing)
+    spacing = check_number("spacing", spacing, "m")
     rho = int(np.ceil(np.sqrt(n_robots * np.sqrt(3.0) / (2.0 * np.pi)))) + 2
     half = 2 * rho + 1  # the axial box |q|, |r| <= half holds the disc of radius rho + margin
     q, r = (a.ravel() for a in np.meshgrid(np.arange(-half, half + 1), np.arange(-half, half + 1)))
@@ -272,11 +308,12 @@ def from_positions(
 
     Edges are the triangle sides, triplets the triangles (re-oriented to ``orientation``).
     Sliver triangles -- smallest angle below ``min_angle`` degrees, and always flat ones
-    (|area| < FLAT_TOL x longest side^2, e.g. from nearly collinear points on the hull) -- are
-    dropped, thinnest first, whenever the rest stays valid: every robot still in a triangle
-    and the triangles still one edge-connected (rigid) piece. Edges that only belonged to a
-    dropped triangle go with it. A sliver that cannot be dropped is kept (a flat one then
-    raises, see :func:`check_rigid`).
+    (:func:`formation.rigidity.flat_triangles`: |area| <= FLAT_TOL x longest side^2, e.g. from
+    nearly collinear points on the hull) -- are dropped, thinnest first, whenever the rest
+    stays valid: every robot still in a triangle and the triangles still one edge-connected
+    (rigid) piece. Edges that only belonged to a dropped triangle go with it. A sliver that
+    cannot be dropped is kept (a flat one then raises, see
+    :func:`formation.rigidity.check_rigid`).
 
     Parameters
     ----------
@@ -295,34 +332,36 @@ def from_positions(
 
     Raises
     ------
-    FormationError
+    GraphError
         Fewer than 3 robots, non-finite, duplicate or collinear positions.
+    OptionError
+        ``min_angle`` outside [0, 60) degrees, or delta < 0.
     """
     p = np.array(positions, dtype=float)
     if p.ndim != 2 or p.shape[1] != 2:
-        raise FormationError(f"positions must have shape (N, 2) (x, y in m), got {p.shape}")
+        raise GraphError(f"positions must have shape (N, 2) (x, y in m), got {p.shape}")
     names = tuple(labels) if labels is not None else tuple(str(i + 1) for i in range(len(p)))
     if len(names) != len(p):
-        raise FormationError(f"labels has {len(names)} names for {len(p)} robots")
+        raise GraphError(f"labels has {len(names)} names for {len(p)} robots")
     if len(p) < 3:
-        raise FormationError(
+        raise GraphError(
             f"a formation needs at least 3 robots (one triangle), got {len(p)} positions"
         )
     bad = np.nonzero(~np.all(np.isfinite(p), axis=1))[0]
     if bad.size:
-        raise FormationError(f"positions of robots {_names(names, bad)} are NaN or inf")
+        raise GraphError(f"positions of robots {robot_list(names, bad)} are NaN or inf")
     centred = p - p.mean(axis=0)
     scale = float(np.abs(centred).max())
     close = sorted(cKDTree(p).query_pairs(1e-9 * max(scale, 1.0)))
     if close:
         a, b = close[0]
-        raise FormationError(
+        raise GraphError(
             f"robots {names[a]} and {names[b]} have the same desired position "
             f"({p[a, 0]:g}, {p[a, 1]:g}) m; give every robot its own place"
         )
     sv = np.linalg.svd(centred, compute_uv=False)
     if sv[1] <= 1e-10 * sv[0]:
-        raise FormationError(
+        raise GraphError(
             f"all {len(p)} desired positions lie on one line, so they span no triangle; "
             "move at least one robot off the line"
         )
@@ -330,8 +369,8 @@ def from_positions(
         triangles = Delaunay(p).simplices.astype(np.int64)
     except QhullError as err:  # pragma: no cover - degenerate inputs are caught above
         first = str(err).strip().splitlines()[0]
-        raise FormationError(f"cannot triangulate the desired positions: {first}") from None
-    triangles = _drop_slivers(p, triangles, float(min_angle))
+        raise GraphError(f"cannot triangulate the desired positions: {first}") from None
+    triangles = _drop_slivers(p, triangles, min_angle)
     return _blueprint(
         p,
         triangles,
@@ -344,173 +383,7 @@ def from_positions(
     )
 
 
-# --- rigidity -----------------------------------------------------------------------------------
-def triangle_components(n_robots: int, triplets) -> tuple[int, np.ndarray]:
-    """Group triangles into pieces connected through shared edges.
-
-    Parameters
-    ----------
-    n_robots : int
-    triplets : array_like (T, 3)
-        Robot indices of the triangles.
-
-    Returns
-    -------
-    count : int
-        Number of pieces.
-    piece : ndarray (T,)
-        Piece 0..count-1 of every triangle; piece 0 holds the first triangle.
-    """
-    t = np.sort(np.asarray(triplets, dtype=np.int64).reshape(-1, 3), axis=1)
-    m = len(t)
-    if m == 0:
-        return 0, np.zeros(0, dtype=int)
-    sides = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [0, 2]]])
-    _, side_id = np.unique(sides[:, 0] * n_robots + sides[:, 1], return_inverse=True)
-    size = m + int(side_id.max()) + 1
-    rows = np.tile(np.arange(m), 3)
-    graph = coo_matrix((np.ones(3 * m), (rows, m + side_id.ravel())), shape=(size, size))
-    _, label = connected_components(graph, directed=False)
-    _, first, piece = np.unique(label[:m], return_index=True, return_inverse=True)
-    rank = np.argsort(np.argsort(first))  # number pieces in order of first appearance
-    return len(first), rank[piece.ravel()]
-
-
-def rigidity_rank(formation: Formation, positions) -> tuple[int, int]:
-    """Rank of the rigidity matrix of the edges at ``positions``, and the rigid value 2N - 3.
-
-    Dense SVD: O(E N^2) time, meant for N up to a few hundred robots.
-    """
-    p = np.asarray(positions, dtype=float)
-    n = formation.n_robots
-    i, j = formation.edge_index
-    d = p[i] - p[j]
-    rows = np.arange(len(i))
-    matrix = np.zeros((len(i), 2 * n))
-    matrix[rows, 2 * i], matrix[rows, 2 * i + 1] = d[:, 0], d[:, 1]
-    matrix[rows, 2 * j], matrix[rows, 2 * j + 1] = -d[:, 0], -d[:, 1]
-    return int(np.linalg.matrix_rank(matrix)), 2 * n - 3
-
-
-def is_rigid(formation: Formation, positions, *, method: str = "auto") -> bool:
-    """Whether the formation's edges hold the desired shape rigidly in the plane.
-
-    Parameters
-    ----------
-    formation : Formation
-    positions : array_like (N, 2)
-        Desired positions, m.
-    method : {"auto", "triangles", "rank"}
-        ``"triangles"``: the triplets form one edge-connected piece of non-flat triangles
-        (sufficient for rigidity, O(T log T), any size). ``"rank"``: the rigidity matrix has
-        rank 2N - 3 (infinitesimal rigidity; necessary and sufficient, dense, small N only).
-        ``"auto"``: triangles, then the rank test if that fails and N <= RANK_TEST_MAX_ROBOTS
-        (extra edges outside the triangles can brace a framework too).
-
-    Returns
-    -------
-    bool
-        ``False`` from ``"triangles"`` (or ``"auto"`` on a large formation) means "not shown
-        rigid", not "flexible".
-    """
-    check_choice("method", method, ("auto", "triangles", "rank"))
-    if method == "rank":
-        rank, wanted = rigidity_rank(formation, positions)
-        return rank == wanted
-    if _rigidity_problem(formation, positions) is None:
-        return True
-    if method == "auto" and formation.n_robots <= RANK_TEST_MAX_ROBOTS:
-        return is_rigid(formation, positions, method="rank")
-    return False
-
-
-def check_rigid(formation: Formation, positions) -> None:
-    """Raise :class:`FormationError` saying what to change unless the triangles are rigid.
-
-    The test is that of ``is_rigid(..., method="triangles")``; every builder calls it.
-    """
-    problem = _rigidity_problem(formation, positions)
-    if problem is not None:
-        raise FormationError(problem)
-
-
-def _rigidity_problem(formation: Formation, positions) -> str | None:
-    p = np.asarray(positions, dtype=float)
-    tri = np.asarray(formation.triplets, dtype=np.int64)
-    names = formation.labels
-    area = np.abs(_signed_areas(p, tri))
-    longest = np.max(np.stack([_side(p, tri, a, b) for a, b in ((0, 1), (1, 2), (2, 0))]), 0)
-    flat = np.nonzero(area <= FLAT_TOL * longest**2)[0]
-    if flat.size:
-        t = tri[flat[0]]
-        return (
-            f"triplet {'-'.join(names[v] for v in t)} is flat: its robots are (nearly) "
-            "collinear at the desired positions, so its area cannot hold the shape; move one "
-            f"of them off the line or drop that triangle ({flat.size} flat in all)"
-        )
-    count, piece = triangle_components(formation.n_robots, tri)
-    if count <= 1:
-        return None
-    verts = [set(tri[piece == c].ravel().tolist()) for c in range(count)]
-    adjacency = formation._adjacency
-    for c in range(1, count):
-        shared = verts[0] & verts[c]
-        if len(shared) == 1:
-            (v,) = shared
-            a = next(u for u in sorted(verts[0] - {v}) if frozenset((u, v)) in adjacency)
-            b = next(u for u in sorted(verts[c] - {v}) if frozenset((u, v)) in adjacency)
-            return (
-                f"the triangles through robots {_names(names, verts[0])} and those through "
-                f"robots {_names(names, verts[c])} meet only at robot {names[v]}, a hinge they "
-                f"can turn about; add a triangle across it, e.g. edge {names[a]}-{names[b]} "
-                f"and triplet ({names[a]}, {names[v]}, {names[b]})"
-            )
-    for c in range(1, count):
-        links = [(a, b) for a in sorted(verts[0]) for b in sorted(verts[c] - verts[0])]
-        links = [(a, b) for a, b in links if frozenset((a, b)) in adjacency]
-        if len(links) == 1:
-            ((a, b),) = links
-            n0 = next(u for u in sorted(verts[0] - {a}) if frozenset((u, a)) in adjacency)
-            return (
-                f"robots {names[a]}, {names[b]} are only joined by one edge: the triangles "
-                f"through robots {_names(names, verts[0])} and those through robots "
-                f"{_names(names, verts[c])} can turn about it; add a triangle on it, e.g. edge "
-                f"{names[n0]}-{names[b]} and triplet ({names[n0]}, {names[a]}, {names[b]})"
-            )
-    pieces = "; ".join(f"robots {_names(names, v)}" for v in verts[:4])
-    more = f" and {count - 4} more" if count > 4 else ""
-    return (
-        f"the triangles fall into {count} pieces that share no edge ({pieces}{more}), so the "
-        "pieces can move against each other; add triangles (edges and triplets) so that "
-        "every piece shares an edge of a common triangle with the next"
-    )
-
-
 # --- helpers ------------------------------------------------------------------------------------
-def _positive(name: str, value) -> float:
-    value = float(value)
-    if not (np.isfinite(value) and value > 0):
-        raise FormationError(f"{name} must be a finite length > 0 m, got {value!r}")
-    return value
-
-
-def _names(names: Sequence[str], indices) -> str:
-    idx = sorted(int(i) for i in indices)
-    shown = ", ".join(names[i] for i in idx[:_MAX_NAMES])
-    return shown + (f", ... ({len(idx)} robots)" if len(idx) > _MAX_NAMES else "")
-
-
-def _side(p: np.ndarray, tri: np.ndarray, a: int, b: int) -> np.ndarray:
-    return np.hypot(*(p[tri[:, a]] - p[tri[:, b]]).T)
-
-
-def _signed_areas(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Eq. 17 per triangle: the kernel of :func:`formation.design.signed_area`, vectorised."""
-    a, b, c = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
-    out = gen.eq17_signed_area(NUMPY, a[:, 0], a[:, 1], b[:, 0], b[:, 1], c[:, 0], c[:, 1])
-    return np.asarray(out, dtype=float).reshape(len(tri))
-
-
 def _min_angles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     """Smallest interior angle of every triangle, degrees."""
     out = np.full(len(tri), np.inf)
@@ -522,24 +395,21 @@ def _min_angles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return out
 
 
-def _drop_slivers(p: np.ndarray, tri: np.ndarray, min_angle: float) -> np.ndarray:
-    if not (np.isfinite(min_angle) and 0.0 <= min_angle < 60.0):
-        raise FormationError(
-            f"min_angle must be in [0, 60) degrees (no triangle has all angles above 60), "
+def _drop_slivers(p: np.ndarray, tri: np.ndarray, min_angle) -> np.ndarray:
+    """Drop thin and flat triangles, thinnest first, while the rest stays one rigid piece."""
+    min_angle = check_number("min_angle", min_angle, "degrees", minimum=0.0, strict=False)
+    if min_angle >= 60.0:
+        raise OptionError(
+            f"min_angle must be below 60 degrees (no triangle has all angles above 60), "
             f"got {min_angle!r}"
         )
-    area = np.abs(_signed_areas(p, tri))
-    longest = np.max(np.stack([_side(p, tri, a, b) for a, b in ((0, 1), (1, 2), (2, 0))]), 0)
     angles = _min_angles(p, tri)
-    slivers = np.nonzero((angles < min_angle) | (area <= FLAT_TOL * longest**2))[0]
+    slivers = np.nonzero((angles < min_angle) | flat_triangles(p, tri))[0]
     if slivers.size == 0:
         return tri
     keep = np.ones(len(tri), dtype=bool)
     cover = np.bincount(tri.ravel(), minlength=len(p))
-    t = np.sort(tri, axis=1)
-    sides = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [0, 2]]])
-    _, side_id = np.unique(sides[:, 0] * len(p) + sides[:, 1], return_inverse=True)
-    side_id = side_id.reshape(3, len(tri)).T  # (T, 3) side ids of every triangle
+    _, side_id = triangle_sides(len(p), tri)  # (T, 3) side ids of every triangle
     uses = np.bincount(side_id.ravel())  # kept triangles on every side
     for s in slivers[np.argsort(angles[slivers], kind="stable")]:
         if np.any(cover[tri[s]] <= 1):
@@ -569,35 +439,19 @@ def _blueprint(
 ) -> Blueprint:
     """Orient, design k and S* for ``positions``, validate, check rigidity."""
     check_choice("orientation", orientation, ORIENTATIONS)
-    check_choice("potential", potential, design.POTENTIALS)
     p = np.asarray(positions, dtype=float)
-    n = len(p)
     tri = np.asarray(triangles, dtype=np.int64).reshape(-1, 3).copy()
-    area = _signed_areas(p, tri)
+    area = design.signed_areas_of(p, tri)
     flip = area < 0 if orientation == "ccw" else area > 0
     tri[flip] = tri[flip][:, [0, 2, 1]]
     if edges is None:
-        sides = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-        edges = np.unique(np.sort(sides, axis=1), axis=0)
+        edges, _ = triangle_sides(len(p), tri)
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    lengths = np.hypot(*(p[edges[:, 0]] - p[edges[:, 1]]).T)  # as design_from_shape
-    shortest = int(np.argmin(lengths))
     if delta is None:
-        delta = 0.5 * float(lengths[shortest])
-    delta = float(delta)
-    if not (np.isfinite(delta) and 0.0 <= delta < lengths[shortest]):
-        a, b = edges[shortest]
-        name = labels or [str(v + 1) for v in range(n)]
-        raise FormationError(
-            f"delta = {delta!r} m must be >= 0 and below the shortest desired edge, "
-            f"{lengths[shortest]:.6g} m between robots {name[a]} and {name[b]}; choose a "
-            "smaller safety distance (default: half the shortest edge)"
-        )
-    unique, where = np.unique(lengths, return_inverse=True)
-    k = np.atleast_1d(design.k_for_length(unique, delta, potential))[where.ravel()]
-    s_star = _signed_areas(p, tri)
+        delta = 0.5 * float(design.edge_lengths_of(p, edges).min())
+    k, s_star = design.design_from_shape(p, edges, tri, delta, potential, labels=labels)
     formation = Formation(
-        n,
+        len(p),
         edges.tolist(),
         tri.tolist(),
         k=k,

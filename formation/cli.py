@@ -1,59 +1,55 @@
 """The ``formation`` command line: scenarios, simulate, equilibrium, stability, sweep, design.
 
 Every command prints a readable table, or JSON with ``--json``. A user error (unknown name, bad
-value, a run that cannot be done) prints one line ``formation: error: ...`` and exits 2.
+value, a run that cannot be done) prints one line ``formation: error: ...`` and exits 2. The
+law options (``--law``, ``--potential``, ``--avoid-radius`` ...) are the same on every command
+that runs the law, and build one :class:`formation.Law`; the loop options build one
+:class:`formation.LoopSpec`.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
-from pathlib import Path
 
 import numpy as np
 
-from formation import design
-from formation.analysis import EquilibriumError, equilibrium, stability
-from formation.errors import FormationError, StateError, UnknownNameError
-from formation.law import LAWS, POTENTIALS
-from formation.scenarios import SCENARIOS, get_scenario
-from formation.simulate import LoopOptions, SimulationError, simulate
+__all__ = ["build_parser", "main"]
 
-USER_ERRORS = (
-    UnknownNameError,
-    FormationError,
-    StateError,
-    SimulationError,
-    EquilibriumError,
-    ValueError,
-    ImportError,  # an optional extra is missing (mujoco, dask, pyarrow): the message says which
-    OSError,  # cannot write --out, or reach --scheduler
-)
+ENGINE_CHOICES = ("auto", "cvodes", "batch", "zoh", "mujoco", "kinematic")  # kinematic = cvodes
+MUJOCO_PERIOD = 0.05  # s: the control period of the mujoco engine unless given (CoppeliaSim's)
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (np.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
-    return value
+def _number(kind: str):
+    """An argparse type: a finite number, > 0 ("positive") or >= 0 ("non-negative")."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        ok = value > 0 if kind == "positive" else value >= 0
+        if not (math.isfinite(value) and ok):
+            bound = "a positive number" if kind == "positive" else "a number >= 0"
+            raise argparse.ArgumentTypeError(f"{text!r} must be {bound}")
+        return value
+
+    return parse
 
 
-def _non_negative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (np.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a number >= 0")
-    return value
+_positive, _non_negative = _number("positive"), _number("non-negative")
 
 
 def _named(names, values) -> dict:
     return {n: float(v) for n, v in zip(names, values)}
+
+
+def _finite_or_none(value):
+    """JSON has no NaN: a missing number (a run that did not settle) is null."""
+    value = float(value)
+    return value if math.isfinite(value) else None
 
 
 def _table(title: str, rows: list[tuple[str, str]]) -> str:
@@ -61,7 +57,38 @@ def _table(title: str, rows: list[tuple[str, str]]) -> str:
     return "\n".join([title] + [f"  {k:<{width}}  {v}" for k, v in rows])
 
 
+def _law(args):
+    from formation.law import Law
+
+    return Law(
+        args.law,
+        attraction=args.potential,
+        avoid_radius=args.avoid_radius,
+        avoid_gain=args.avoid_gain,
+        avoid_width=args.avoid_width,
+        backend=args.backend,
+    )
+
+
+def _spec(args, scenario, engine: str | None = None):
+    period = args.control_period
+    if engine == "mujoco" and period is None:
+        period = MUJOCO_PERIOD
+    return scenario.spec(
+        plant=args.plant,
+        heading_gain=args.heading_gain,
+        control_period=period,
+        delay_steps=args.delay_steps,
+        max_wheel_speed=args.max_wheel_speed,
+        motor_time_constant=args.motor_time_constant,
+        sensor_noise=args.sensor_noise,
+        seed=args.noise_seed,
+    )
+
+
 def cmd_scenarios(args) -> dict:
+    from formation.scenarios import SCENARIOS
+
     out = {name: s.description for name, s in SCENARIOS.items()}
     if not args.json:
         width = max(map(len, out))
@@ -70,48 +97,51 @@ def cmd_scenarios(args) -> dict:
 
 
 def cmd_simulate(args) -> dict:
-    s = get_scenario(args.name)
-    options = LoopOptions(
-        law=args.law, control_period=args.control_period, max_wheel_speed=args.max_wheel_speed
-    )
-    t_final = args.t_final or s.t_final
-    if args.engine == "mujoco":
-        from formation.physics import simulate_mujoco
+    from formation.engines import simulate
+    from formation.scenarios import get_scenario
 
-        r = simulate_mujoco(s, t_final, options)
-    else:
-        r = simulate(s.formation, s.initial_poses, t_final, geometry=s.geometry, options=options)
+    s = get_scenario(args.name)
+    engine = "cvodes" if args.engine == "kinematic" else args.engine
+    law, spec = _law(args), _spec(args, s, engine)
+    t_final = args.t_final or s.t_final
+    traj = simulate(s.formation, s.initial_poses, t_final, law=law, spec=spec, engine=engine)
     f = s.formation
     out = {
         "scenario": s.name,
-        "law": args.law,
-        "engine": args.engine,
-        "t_final": float(r.time[-1]),
-        "final_edge_lengths": _named(f.edge_names(), r.edge_lengths[-1]),
-        "final_signed_areas": _named(f.triplet_names(), r.signed_areas[-1]),
-        "min_pair_distance": float(r.min_pair_distance.min()),
-        "settling_time": r.settling_time,
-        "converged": r.converged(),
+        "law": law.name,
+        "engine": traj.engine,
+        "t_final": float(traj.time[-1]),
+        "final_edge_lengths": _named(f.edge_names(), traj.edge_lengths[0, -1]),
+        "final_signed_areas": _named(f.triplet_names(), traj.signed_areas[0, -1]),
+        "min_pair_distance": float(np.nanmin(traj.min_pair_distance[0])),
+        "settling_time": _finite_or_none(traj.settling_time[0]),
+        "converged": bool(traj.converged[0]),
     }
     if not args.json:
+        settle = out["settling_time"]
         rows = [(f"edge {k} [m]", f"{v:.6f}") for k, v in out["final_edge_lengths"].items()]
         rows += [(f"area {k} [m^2]", f"{v:.6f}") for k, v in out["final_signed_areas"].items()]
         rows += [
             ("min pair distance [m]", f"{out['min_pair_distance']:.4f}"),
-            ("settling time (2 %) [s]", f"{out['settling_time']:.3f}"),
+            ("settling time (2 %) [s]", "not settled" if settle is None else f"{settle:.3f}"),
             ("converged", str(out["converged"])),
         ]
-        print(_table(f"{s.name}, {args.law} law, {out['t_final']:g} s ({args.engine})", rows))
+        title = f"{s.name}, {law.label()}, {spec.label()}, {out['t_final']:g} s ({traj.engine})"
+        print(_table(title, rows))
     return out
 
 
 def cmd_equilibrium(args) -> dict:
+    from formation.analysis import equilibrium
+    from formation.scenarios import get_scenario
+
     s = get_scenario(args.name)
-    e = equilibrium(s.formation, s.desired_shape, args.law)
+    law = _law(args)
+    e = equilibrium(s.formation, s.desired_shape, law)
     f = s.formation
     out = {
         "scenario": s.name,
-        "law": args.law,
+        "law": law.name,
         "edge_lengths": _named(f.edge_names(), e.edge_lengths),
         "signed_areas": _named(f.triplet_names(), e.signed_areas),
         "residual": e.residual,
@@ -119,16 +149,20 @@ def cmd_equilibrium(args) -> dict:
     if not args.json:
         rows = [(f"edge {k} [m]", f"{v:.9f}") for k, v in out["edge_lengths"].items()]
         rows += [(f"area {k} [m^2]", f"{v:.9f}") for k, v in out["signed_areas"].items()]
-        print(_table(f"{s.name}, {args.law} law: equilibrium (|U| = {e.residual:.1e} m/s)", rows))
+        print(_table(f"{s.name}, {law.label()}: equilibrium (|U| = {e.residual:.1e} m/s)", rows))
     return out
 
 
 def cmd_stability(args) -> dict:
+    from formation.analysis import stability
+    from formation.scenarios import get_scenario
+
     s = get_scenario(args.name)
-    st = stability(s.formation, s.desired_shape, args.law)
+    law = _law(args)
+    st = stability(s.formation, s.desired_shape, law, s.spec(heading_gain=args.heading_gain))
     out = {
         "scenario": s.name,
-        "law": args.law,
+        "law": law.name,
         "zero_modes": st.zero_modes,
         "eigenvalues": [float(v) for v in st.eigenvalues],
         "slowest_rate": st.slowest_rate,
@@ -138,7 +172,7 @@ def cmd_stability(args) -> dict:
     if not args.json:
         print(
             _table(
-                f"{s.name}, {args.law} law: linearisation at the equilibrium",
+                f"{s.name}, {law.label()}: linearisation at the equilibrium",
                 [
                     ("zero modes (rigid motions)", str(st.zero_modes)),
                     ("slowest rate [1/s]", f"{st.slowest_rate:.4f}"),
@@ -152,23 +186,35 @@ def cmd_stability(args) -> dict:
 
 
 def cmd_sweep(args) -> dict:
-    from formation.sweep import SweepSpec, run_sweep
+    from pathlib import Path
 
-    spec = SweepSpec(
-        args.name, runs=args.runs, seed=args.seed, law=args.law, t_final=args.t_final or 30.0
-    )
-    if args.out and Path(args.out).suffix not in (".csv", ".parquet"):
-        raise ValueError(
+    from formation.errors import OptionError
+    from formation.scenarios import get_scenario
+    from formation.studies import TABLE_SUFFIXES, Study, run_study
+
+    s = get_scenario(args.name)
+    engine = "cvodes" if args.engine == "kinematic" else args.engine
+    if args.out and Path(args.out).suffix not in TABLE_SUFFIXES:
+        raise OptionError(
             f"--out {args.out!r}: the table format is chosen by the suffix, use .csv or .parquet"
         )
+    study = Study(
+        s,
+        runs=args.runs,
+        seed=args.seed,
+        law=_law(args),
+        spec=_spec(args, s, engine),
+        engine=engine,
+        t_final=args.t_final or 30.0,
+    )
     client = None
     if args.scheduler:
         from dask.distributed import Client
 
         client = Client(args.scheduler)
     try:
-        table = run_sweep(
-            spec,
+        table = run_study(
+            study,
             client=client,
             workers=args.workers,
             progress=sys.stderr.isatty() and not args.json,
@@ -176,19 +222,19 @@ def cmd_sweep(args) -> dict:
     finally:
         if client is not None:
             client.close()
+    settle = table.columns["settling_time"]
     out = {
-        "scenario": spec.scenario,
+        "scenario": s.name,
         "runs": table.rows,
-        "seed": spec.seed,
-        "law": spec.law,
-        "outcomes": {
-            o: int(np.sum(table.columns["outcome"] == o))
-            for o in ("desired", "mirrored", "other", "not converged")
-        },
+        "seed": study.seed,
+        "law": study.law.name,
+        "outcomes": table.counts(),
         "runs_closer_than_delta": int(
-            np.sum(table.columns["min_pair_distance"] < get_scenario(spec.scenario).formation.delta)
+            np.sum(table.columns["min_pair_distance"] < s.formation.delta)
         ),
-        "median_settling_time": float(np.nanmedian(table.columns["settling_time"])),
+        "median_settling_time": _finite_or_none(
+            np.nanmedian(settle) if np.isfinite(settle).any() else np.nan
+        ),
     }
     if args.out:
         out["table"] = str(table.write(args.out))
@@ -200,6 +246,8 @@ def cmd_sweep(args) -> dict:
 
 
 def cmd_design(args) -> dict:
+    from formation import design
+
     k = design.k_for_length(args.distance, args.delta, args.potential)
     out = {"distance": args.distance, "delta": args.delta, "potential": args.potential, "k": k}
     if not args.json:
@@ -217,7 +265,112 @@ def cmd_design(args) -> dict:
     return out
 
 
+def _add_law_options(p: argparse.ArgumentParser) -> None:
+    """The fields of formation.Law, with its defaults (defined there only)."""
+    from formation.law import ATTRACTIONS, BACKENDS, LAWS, Law
+
+    d = Law()
+    g = p.add_argument_group("control law")
+    g.add_argument(
+        "--law",
+        choices=LAWS,
+        default=d.name,
+        help=f"Eq. 14-16 as printed, or the exact gradient of Eq. 12 (default {d.name})",
+    )
+    g.add_argument(
+        "--potential",
+        "--attraction",
+        dest="potential",
+        choices=ATTRACTIONS,
+        default=d.attraction,
+        help=f"attraction term of Eq. 8 (default {d.attraction})",
+    )
+    g.add_argument(
+        "--avoid-radius",
+        type=_positive,
+        default=d.avoid_radius,
+        help="sensing radius of the barrier between non-neighbours, m (default off)",
+    )
+    g.add_argument(
+        "--avoid-gain",
+        type=_positive,
+        default=d.avoid_gain,
+        help=f"gain of that barrier (default {d.avoid_gain:g})",
+    )
+    g.add_argument(
+        "--avoid-width",
+        type=_positive,
+        default=d.avoid_width,
+        help="width k_p of that barrier, m (default the median k)",
+    )
+    g.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default=d.backend,
+        help=f"kernels for numpy input (default {d.backend})",
+    )
+
+
+def _add_loop_options(p: argparse.ArgumentParser) -> None:
+    """The fields of formation.LoopSpec, with its defaults (defined there only)."""
+    from formation.loop import PLANTS, LoopSpec
+
+    d = LoopSpec()
+    g = p.add_argument_group("closed loop")
+    g.add_argument(
+        "--plant", choices=PLANTS, default=d.plant, help=f"wheels or P_dot = U (default {d.plant})"
+    )
+    g.add_argument(
+        "--heading-gain",
+        type=_non_negative,
+        default=d.heading_gain,
+        help=f"heading hold, 1/s (default {d.heading_gain:g})",
+    )
+    g.add_argument(
+        "--control-period",
+        type=_positive,
+        default=d.control_period,
+        help="zero-order-hold period, s (default: continuous control)",
+    )
+    g.add_argument(
+        "--delay-steps",
+        type=int,
+        default=d.delay_steps,
+        help=f"age of the positions the law sees, control periods (default {d.delay_steps})",
+    )
+    g.add_argument(
+        "--max-wheel-speed",
+        type=_positive,
+        default=d.max_wheel_speed,
+        help="wheel-speed saturation, rad/s (default none)",
+    )
+    g.add_argument(
+        "--motor-time-constant",
+        type=_positive,
+        default=d.motor_time_constant,
+        help="first-order motor lag, s (default none)",
+    )
+    g.add_argument(
+        "--sensor-noise",
+        type=_non_negative,
+        default=d.sensor_noise,
+        help=f"std of the neighbour positions a robot sees, m (default {d.sensor_noise:g})",
+    )
+    g.add_argument(
+        "--noise-seed",
+        type=int,
+        default=d.seed,
+        help=f"seed of the sensor noise (default {d.seed})",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``formation`` command.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
     parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -230,48 +383,70 @@ def build_parser() -> argparse.ArgumentParser:
     add("scenarios", cmd_scenarios, "list the named scenarios")
     p = add("simulate", cmd_simulate, "run a scenario's closed loop")
     p.add_argument("name", help="scenario name (see `formation scenarios`)")
-    p.add_argument("--law", choices=LAWS, default="printed")
     p.add_argument("--t-final", type=_positive, default=None, help="horizon, s")
     p.add_argument(
-        "--control-period",
-        type=_positive,
-        default=None,
-        help="zero-order-hold period, s (default: continuous control)",
+        "--engine",
+        choices=ENGINE_CHOICES,
+        default="auto",
+        help="backend (default auto; kinematic = cvodes)",
     )
-    p.add_argument("--max-wheel-speed", type=_positive, default=None, help="saturation, rad/s")
-    p.add_argument("--engine", choices=("kinematic", "mujoco"), default="kinematic")
+    _add_law_options(p)
+    _add_loop_options(p)
     p = add("equilibrium", cmd_equilibrium, "solve for a scenario's steady state")
     p.add_argument("name")
-    p.add_argument("--law", choices=LAWS, default="printed")
+    _add_law_options(p)
     p = add("stability", cmd_stability, "linearise at the equilibrium: modes, safe period")
     p.add_argument("name")
-    p.add_argument("--law", choices=LAWS, default="printed")
+    p.add_argument(
+        "--heading-gain", type=_non_negative, default=2.0, help="heading hold, 1/s (default 2)"
+    )
+    _add_law_options(p)
     p = add("sweep", cmd_sweep, "many random starts: outcome table and summary")
     p.add_argument("name")
     p.add_argument("--runs", type=int, default=100, help="number of random starts")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--law", choices=LAWS, default="printed")
     p.add_argument("--t-final", type=_positive, default=None, help="horizon, s (default 30)")
+    p.add_argument(
+        "--engine", choices=ENGINE_CHOICES, default="auto", help="backend (default auto)"
+    )
     p.add_argument("--out", default=None, help="table file: .csv or .parquet")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
     p.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
+    _add_law_options(p)
+    _add_loop_options(p)
     p = add("design", cmd_design, "the edge parameter k for a wanted edge length")
     p.add_argument("--distance", type=_positive, required=True, help="wanted edge length, m")
     p.add_argument("--delta", type=_non_negative, required=True, help="safety distance, m")
-    p.add_argument("--potential", choices=POTENTIALS, default="quadratic")
+    p.add_argument("--potential", choices=("quadratic", "linear"), default="quadratic")
     return parser
 
 
 def main(argv=None) -> int:
+    """Run the command line.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status: 0, or 2 for a user error.
+    """
+    from formation.errors import FormationError
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         out = args.func(args)
-    except USER_ERRORS as err:
+    except (FormationError, ImportError, OSError) as err:
+        # ImportError: an optional extra is missing (mujoco, dask, pyarrow), the message says
+        # which; OSError: cannot write --out, or reach --scheduler
         print(f"formation: error: {err}", file=sys.stderr)
         return 2
     if args.json:
-        print(json.dumps(out, indent=2, allow_nan=True))
+        print(json.dumps(out, indent=2, allow_nan=False))
     return 0
 
 

@@ -5,16 +5,37 @@ because d phi/dr rises from -inf (at r -> delta) to +inf. With the quadratic att
 (A = r^2/2) r* solves r = csch^2((r - delta)/k) / k and has no closed form; with the linear one
 (A = r) it is Eq. 13, r* = delta + k acsch(sqrt(k)). The length grows monotonically with k, so
 the inverse maps are unique too. Root finding uses SciPy's bracketed Brent method.
+
+:func:`design_from_shape` turns a desired shape into k per edge and S* per triplet. It solves
+for k once per distinct edge length (a lattice of 10^4 edges has one), and evaluates lengths and
+Eq. 17 areas in one vectorised call each: :func:`edge_lengths_of` and :func:`signed_areas_of`
+work on raw index arrays, before a :class:`~formation.graph.Formation` exists (for a Formation,
+use :mod:`formation.geometry`).
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 from scipy.optimize import brentq
 
 from formation._generated import potentials as gen
 from formation._mathns import NUMPY
-from formation.errors import check_choice
+from formation.errors import GraphError, OptionError, check_choice, check_number
+
+__all__ = [
+    "POTENTIALS",
+    "design_from_shape",
+    "edge_lengths_of",
+    "equilateral_area",
+    "equilateral_side",
+    "equilibrium_length",
+    "k_for_length",
+    "signed_area",
+    "signed_areas_of",
+    "vmin",
+]
 
 POTENTIALS = ("quadratic", "linear")
 _STATIONARITY = {"quadratic": gen.stationarity_quadratic, "linear": gen.stationarity_linear}
@@ -27,7 +48,7 @@ def _check_positive(name: str, value, allow_zero=False):
     ok = np.isfinite(arr) & ((arr >= 0) if allow_zero else (arr > 0))
     if not np.all(ok):
         bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+        raise OptionError(f"{name} must be finite and {bound}, got {value!r}")
     return arr
 
 
@@ -72,11 +93,17 @@ def equilibrium_length(k, delta, potential: str = "quadratic"):
     -------
     float or ndarray
         Equilibrium edge length r* > delta, m.
+
+    Raises
+    ------
+    OptionError
+        k not finite and > 0, or delta not finite and >= 0.
     """
     check_choice("potential", potential, POTENTIALS)
     k = _check_positive("k", k)
     delta = float(_check_positive("delta", delta, allow_zero=True))
-    out = np.vectorize(lambda kk: _scalar_length(float(kk), delta, potential))(k)
+    scalar = np.vectorize(lambda kk: _scalar_length(float(kk), delta, potential), otypes=[float])
+    out = scalar(k)
     return float(out) if out.ndim == 0 else out
 
 
@@ -103,26 +130,48 @@ def k_for_length(length, delta, potential: str = "quadratic"):
     delta : float
         Safety distance (>= 0), m.
     potential : {"quadratic", "linear"}
+        Attraction of Eq. 8 (quadratic) or Eq. 13 (linear).
 
     Returns
     -------
     float or ndarray
         k (> 0), m.
+
+    Raises
+    ------
+    OptionError
+        A length not finite and > delta, or delta not finite and >= 0.
     """
     check_choice("potential", potential, POTENTIALS)
     length = _check_positive("length", length)
     delta = float(_check_positive("delta", delta, allow_zero=True))
     if np.any(length <= delta):
-        raise ValueError(
+        raise OptionError(
             f"length must exceed the safety distance delta = {delta:g} m, got "
             f"{length!r}; no k puts an edge inside the barrier"
         )
-    out = np.vectorize(lambda L: _scalar_k(float(L), delta, potential))(length)
+    scalar = np.vectorize(lambda L: _scalar_k(float(L), delta, potential), otypes=[float])
+    out = scalar(length)
     return float(out) if out.ndim == 0 else out
 
 
 def vmin(k, delta, potential: str = "quadratic"):
-    """Eq. 9: V_min = min over r > delta of coth((r - delta)/k) + A(r), per edge."""
+    """Eq. 9: V_min = min over r > delta of coth((r - delta)/k) + A(r), per edge.
+
+    Parameters
+    ----------
+    k : float or array_like
+        Edge parameter k (> 0), m.
+    delta : float
+        Safety distance (>= 0), m.
+    potential : {"quadratic", "linear"}
+        Attraction A(r): r^2 / 2 (Eq. 8) or r (Eq. 13).
+
+    Returns
+    -------
+    float or ndarray
+        The smallest edge tension, at the equilibrium length (dimensionless, as Eq. 8).
+    """
     r = equilibrium_length(k, delta, potential)
     length = np.asarray(r, dtype=float)
     phi = gen.edge_tension_quadratic if potential == "quadratic" else gen.edge_tension_linear
@@ -130,39 +179,199 @@ def vmin(k, delta, potential: str = "quadratic"):
 
 
 def equilateral_area(side: float, clockwise: bool = True) -> float:
-    """Signed area of an equilateral triangle of the given side (m), m^2; < 0 if clockwise."""
+    """Signed area of an equilateral triangle of the given side (Eq. 17 sign convention).
+
+    Parameters
+    ----------
+    side : float
+        Side length (> 0), m.
+    clockwise : bool
+        Vertices listed clockwise (S < 0, the paper's rhombus) or counter-clockwise (S > 0).
+
+    Returns
+    -------
+    float
+        Signed area, m^2.
+    """
     side = float(_check_positive("side", side))
     area = np.sqrt(3.0) / 4.0 * side**2
     return -area if clockwise else area
 
 
 def equilateral_side(area: float) -> float:
-    """Inverse of :func:`equilateral_area`: side (m) of the equilateral triangle of |area| m^2."""
-    area = abs(float(area))
-    if not (np.isfinite(area) and area > 0):
-        raise ValueError(f"area must be finite and non-zero, got {area!r}")
-    return float(np.sqrt(4.0 * area / np.sqrt(3.0)))
+    """Inverse of :func:`equilateral_area`: the side of the equilateral triangle of |area|.
 
-
-def signed_area(pi, pj, pk) -> float:
-    """Eq. 17 signed area of the triangle (P_i, P_j, P_k), m^2 (> 0 counter-clockwise)."""
-    (xi, yi), (xj, yj), (xk, yk) = (np.asarray(p, dtype=float) for p in (pi, pj, pk))
-    return float(gen.eq17_signed_area(NUMPY, xi, yi, xj, yj, xk, yk))
-
-
-def design_from_shape(shape, edges, triplets, delta: float, potential: str = "quadratic"):
-    """k per edge and S* per triplet that make ``shape`` an exact equilibrium.
-
-    At the desired shape every edge then rests at its own minimiser and every area term is
-    zero, so the shape has zero gradient under both laws (printed and exact).
+    Parameters
+    ----------
+    area : float
+        Signed or unsigned area (non-zero), m^2.
 
     Returns
     -------
-    k : ndarray, per edge, m
-    s_star : ndarray, per triplet, m^2
+    float
+        Side length, m.
     """
+    area = abs(float(area))
+    if not (np.isfinite(area) and area > 0):
+        raise OptionError(f"area must be finite and non-zero, got {area!r}")
+    return float(np.sqrt(4.0 * area / np.sqrt(3.0)))
+
+
+def _index_array(name: str, value, width: int, n_points: int) -> np.ndarray:
+    """Integer (M, width) array of point indices, checked against n_points."""
+    arr = np.asarray(value)
+    if arr.size == 0:
+        return np.zeros((0, width), dtype=np.intp)
+    if arr.ndim != 2 or arr.shape[1] != width or not np.issubdtype(arr.dtype, np.integer):
+        raise GraphError(
+            f"{name} must be an integer array of shape (M, {width}) of point indices, "
+            f"got shape {arr.shape} of {arr.dtype}"
+        )
+    outside = arr[(arr < 0) | (arr >= n_points)]
+    if outside.size:
+        raise GraphError(
+            f"{name} hold point index {int(outside[0])}, but there are {n_points} points; "
+            f"use 0-based indices 0..{n_points - 1}"
+        )
+    return arr.astype(np.intp, copy=False)
+
+
+def _points(points) -> np.ndarray:
+    p = np.asarray(points, dtype=float)
+    if p.ndim < 2 or p.shape[-1] != 2:
+        raise GraphError(f"points must have shape (..., N, 2) (x, y in m), got {p.shape}")
+    return p
+
+
+def edge_lengths_of(points, edges) -> np.ndarray:
+    """|P_i - P_j| for index pairs (i, j), without a Formation.
+
+    Parameters
+    ----------
+    points : array_like (..., N, 2)
+        Positions, m; leading dimensions are a batch.
+    edges : array_like of int (E, 2)
+        0-based point indices of every pair.
+
+    Returns
+    -------
+    ndarray (..., E)
+        Lengths, m; the same floats as :func:`formation.geometry.edge_lengths`.
+    """
+    p = _points(points)
+    e = _index_array("edges", edges, 2, p.shape[-2])
+    d = p[..., e[:, 0], :] - p[..., e[:, 1], :]
+    return np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)
+
+
+def signed_areas_of(points, triangles) -> np.ndarray:
+    """Eq. 17: the signed area of every index triangle (i, j, k), without a Formation.
+
+    The one numpy call of the generated Eq. 17 kernel on raw index arrays (e.g. the simplices
+    of a Delaunay mesh before the formation exists); :func:`formation.geometry.signed_areas`
+    is the same kernel over a Formation's triplets.
+
+    Parameters
+    ----------
+    points : array_like (..., N, 2)
+        Positions, m; leading dimensions are a batch.
+    triangles : array_like of int (T, 3)
+        0-based point indices of every triangle.
+
+    Returns
+    -------
+    ndarray (..., T)
+        Signed areas, m^2, > 0 where (i, j, k) runs counter-clockwise.
+    """
+    p = _points(points)
+    t = _index_array("triangles", triangles, 3, p.shape[-2])
+    a, b, c = p[..., t[:, 0], :], p[..., t[:, 1], :], p[..., t[:, 2], :]
+    out = gen.eq17_signed_area(
+        NUMPY, a[..., 0], a[..., 1], b[..., 0], b[..., 1], c[..., 0], c[..., 1]
+    )
+    return np.asarray(out, dtype=float)
+
+
+def signed_area(pi, pj, pk) -> float:
+    """Eq. 17 signed area of one triangle (P_i, P_j, P_k), > 0 counter-clockwise.
+
+    Parameters
+    ----------
+    pi, pj, pk : array_like (2,)
+        The corners, m.
+
+    Returns
+    -------
+    float
+        Signed area, m^2; the scalar form of :func:`signed_areas_of`.
+    """
+    return float(signed_areas_of([pi, pj, pk], [[0, 1, 2]])[0])
+
+
+def design_from_shape(
+    shape,
+    edges,
+    triplets,
+    delta: float,
+    potential: str = "quadratic",
+    *,
+    labels: Sequence[str] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """k per edge and S* per triplet that make ``shape`` an exact equilibrium.
+
+    At the desired shape every edge then rests at its own minimiser (Eq. 8 stationarity, or
+    Eq. 13 for the linear attraction) and every area term of Eq. 10 is zero, so the shape has
+    zero gradient under both laws (printed and exact). k is solved once per distinct edge
+    length (equal floats give equal k, bit for bit), lengths and areas in one vectorised call.
+
+    Parameters
+    ----------
+    shape : array_like (N, 2)
+        Desired positions, m.
+    edges : array_like of int (E, 2)
+        0-based robot indices of every edge.
+    triplets : array_like of int (T, 3)
+        0-based robot indices of every oriented triplet.
+    delta : float
+        Safety distance, m; >= 0 and below the shortest desired edge.
+    potential : {"quadratic", "linear"}
+        Attraction that k is designed for.
+    labels : sequence of str, optional
+        Robot names for messages; default "1".."N".
+
+    Returns
+    -------
+    k : ndarray (E,)
+        Edge parameter per edge, m.
+    s_star : ndarray (T,)
+        Desired signed area per triplet (Eq. 17 at ``shape``), m^2.
+
+    Raises
+    ------
+    GraphError
+        ``shape`` is not (N, 2), indices out of range, or delta not below the shortest edge.
+    OptionError
+        delta is not a finite number >= 0.
+    """
+    check_choice("potential", potential, POTENTIALS)
     p = np.asarray(shape, dtype=float)
-    lengths = np.array([np.hypot(*(p[i] - p[j])) for i, j in edges])
-    k = np.atleast_1d(k_for_length(lengths, delta, potential))
-    s_star = np.array([signed_area(p[a], p[b], p[c]) for a, b, c in triplets])
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise GraphError(f"shape must have shape (N, 2) (x, y in m), got {p.shape}")
+    delta = check_number("delta", delta, "m", minimum=0.0, strict=False)
+    e = _index_array("edges", edges, 2, len(p))
+    lengths = edge_lengths_of(p, e)
+    s_star = signed_areas_of(p, triplets)
+    if len(lengths) == 0:
+        return np.zeros(0), s_star
+    shortest = int(np.argmin(lengths))
+    if not lengths[shortest] > delta:
+        a, b = e[shortest]
+        name = tuple(labels) if labels is not None else tuple(str(v + 1) for v in range(len(p)))
+        raise GraphError(
+            f"delta = {delta!r} m must be below the shortest desired edge, "
+            f"{lengths[shortest]:.6g} m between robots {name[a]} and {name[b]}; choose a "
+            "smaller safety distance (default: half the shortest edge)"
+        )
+    unique, where = np.unique(lengths, return_inverse=True)
+    k = np.atleast_1d(k_for_length(unique, delta, potential))[where.ravel()]
     return k, s_star

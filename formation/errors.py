@@ -1,29 +1,153 @@
-"""Exceptions a user of ``formation`` can cause, each with a message that says what to change."""
+"""Exceptions a user of ``formation`` can cause, each with a message that says what to change.
+
+Every one derives from :class:`FormationError`, so ``except formation.FormationError`` catches
+all of them; each also derives from the built-in exception of its kind (``ValueError``,
+``KeyError``, ``RuntimeError``, ``ImportError``) so code written against those keeps working.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+__all__ = [
+    "EquilibriumError",
+    "FormationError",
+    "GraphError",
+    "OptionError",
+    "PhysicsUnavailableError",
+    "SafetyDistanceError",
+    "SimulationError",
+    "StateError",
+    "UnknownNameError",
+    "UnsupportedError",
+    "check_choice",
+    "check_number",
+]
 
 
-class FormationError(ValueError):
+class FormationError(Exception):
+    """Base class of every error a user of ``formation`` can cause."""
+
+
+class GraphError(FormationError, ValueError):
     """The formation graph or its parameters are invalid."""
 
 
-class StateError(ValueError):
+class StateError(FormationError, ValueError):
     """Robot positions or poses are unusable (wrong shape, not finite)."""
 
 
 class SafetyDistanceError(StateError):
-    """Two neighbouring robots are at or inside the safety distance delta."""
+    """Two robots guarded by a barrier are at or inside the safety distance delta."""
 
 
-class UnknownNameError(KeyError):
-    """An unknown law, potential or scenario name was given."""
+class OptionError(FormationError, ValueError):
+    """An option of a law, loop, engine or study has an invalid value."""
+
+
+class UnsupportedError(OptionError):
+    """An engine cannot honour part of a loop specification; the message names one that can."""
+
+
+class UnknownNameError(FormationError, KeyError):
+    """An unknown law, potential, engine or scenario name was given."""
 
     def __str__(self) -> str:  # KeyError quotes its message; show it plainly
         return str(self.args[0])
 
 
+class SimulationError(FormationError, RuntimeError):
+    """The integrator failed; the message names the time and the robots involved."""
+
+
+class EquilibriumError(FormationError, RuntimeError):
+    """The rootfinder did not converge from the given guess."""
+
+
+class PhysicsUnavailableError(FormationError, ImportError):
+    """MuJoCo (the ``physics`` extra) is not installed."""
+
+
 def check_choice(kind: str, value: str, choices) -> str:
-    """Return ``value`` if it is one of ``choices``, else raise :class:`UnknownNameError`."""
+    """Return ``value`` if it is one of ``choices``.
+
+    Parameters
+    ----------
+    kind : str
+        What is chosen, for the message ("law", "engine", ...).
+    value : str
+        The name given.
+    choices : sequence of str
+        The allowed names.
+
+    Returns
+    -------
+    str
+        ``value``.
+
+    Raises
+    ------
+    UnknownNameError
+        ``value`` is not one of ``choices``.
+    """
     if value not in choices:
         raise UnknownNameError(
             f"unknown {kind} {value!r}; choose one of: {', '.join(map(repr, choices))}"
         )
     return value
+
+
+def check_number(
+    name: str,
+    value,
+    unit: str,
+    *,
+    minimum: float | None = 0.0,
+    strict: bool = True,
+    optional: bool = False,
+    integer: bool = False,
+):
+    """Return ``value`` as a float (or int) after checking it is a finite number in range.
+
+    Parameters
+    ----------
+    name : str
+        Option name, for the message.
+    value : number or None
+        The value given; numpy scalars are accepted, strings and booleans are not.
+    unit : str
+        Unit for the message ("s", "m", "rad/s", "" for none).
+    minimum : float or None
+        Lower bound (None: none).
+    strict : bool
+        The bound is exclusive (``value > minimum``) rather than inclusive.
+    optional : bool
+        None is allowed and returned as None (the option is off).
+    integer : bool
+        The value must be an integer.
+
+    Returns
+    -------
+    float, int or None
+
+    Raises
+    ------
+    OptionError
+        Not a number, not finite, or out of range.
+    """
+    if value is None and optional:
+        return None
+    unit_text = f" in {unit}" if unit else ""
+    kind = "an integer" if integer else "a number"
+    ok_type = isinstance(value, numbers.Integral if integer else numbers.Real) and not isinstance(
+        value, bool | np.bool_
+    )
+    if not ok_type or not np.isfinite(value):
+        off = " or None (off)" if optional else ""
+        raise OptionError(f"{name} must be {kind}{unit_text}{off}, got {value!r}")
+    if minimum is not None and (value <= minimum if strict else value < minimum):
+        bound = ">" if strict else ">="
+        raise OptionError(f"{name} must be {bound} {minimum:g}{unit_text}, got {value!r}")
+    return int(value) if integer else float(value)

@@ -11,21 +11,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from formation.errors import FormationError
+from formation.errors import GraphError
 
 
 def _per_item(name: str, value, count: int, *, positive: bool, allow_zero: bool = False):
     arr = np.asarray(value, dtype=float)
     if arr.ndim > 1 or (arr.ndim == 1 and arr.size != count):
-        raise FormationError(
+        raise GraphError(
             f"{name} has {arr.size} values for {count} items; give one number or one per item"
         )
     arr = np.broadcast_to(arr, (count,)).copy()
     if not np.all(np.isfinite(arr)):
-        raise FormationError(f"{name} must be finite, got {value!r}")
+        raise GraphError(f"{name} must be finite, got {value!r}")
     if positive and np.any(arr < 0 if allow_zero else arr <= 0):
         bound = ">= 0" if allow_zero else "> 0"
-        raise FormationError(f"{name} must be {bound}, got {value!r}")
+        raise GraphError(f"{name} must be {bound}, got {value!r}")
     arr.setflags(write=False)
     return arr
 
@@ -73,13 +73,13 @@ class Formation:
     def __post_init__(self):
         n = self.n_robots
         if not isinstance(n, int | np.integer) or n < 3:
-            raise FormationError(
+            raise GraphError(
                 f"n_robots must be an integer >= 3 (a triplet needs three robots), got {n!r}"
             )
         set_ = object.__setattr__
         set_(self, "labels", tuple(self.labels or (str(i + 1) for i in range(n))))
         if len(self.labels) != n:
-            raise FormationError(f"labels has {len(self.labels)} names for {n} robots")
+            raise GraphError(f"labels has {len(self.labels)} names for {n} robots")
         set_(self, "edges", self._check_edges(self.edges))
         set_(self, "triplets", self._check_triplets(self.triplets))
         ne, nt = len(self.edges), len(self.triplets)
@@ -88,7 +88,7 @@ class Formation:
         set_(self, "k_t", _per_item("k_t", self.k_t, nt, positive=True, allow_zero=True))
         set_(self, "s_star", _per_item("s_star", self.s_star, nt, positive=False))
         if not (np.isfinite(self.delta) and self.delta >= 0):
-            raise FormationError(
+            raise GraphError(
                 f"delta must be a finite safety distance >= 0 m, got {self.delta!r}"
             )
         set_(self, "delta", float(self.delta))
@@ -111,21 +111,21 @@ class Formation:
         out = []
         for edge in edges:
             if len(edge) != 2:
-                raise FormationError(f"edge {edge!r} must be a pair (i, j) of robot indices")
+                raise GraphError(f"edge {edge!r} must be a pair (i, j) of robot indices")
             i, j = (int(v) for v in edge)
             for v in (i, j):
                 if not 0 <= v < self.n_robots:
-                    raise FormationError(
+                    raise GraphError(
                         f"edge {edge!r} names robot index {v}, outside "
                         f"0..{self.n_robots - 1} (indices are 0-based)"
                     )
             if i == j:
-                raise FormationError(
+                raise GraphError(
                     f"edge {edge!r} joins robot {self._name(i)} to itself; remove it"
                 )
             key = frozenset((i, j))
             if key in seen:
-                raise FormationError(
+                raise GraphError(
                     f"edge {edge!r} duplicates edge {seen[key]!r} (edges are "
                     "undirected); list each pair once"
                 )
@@ -136,27 +136,27 @@ class Formation:
 
     def _check_triplets(self, triplets) -> tuple[tuple[int, int, int], ...]:
         if len(triplets) == 0:
-            raise FormationError("a formation needs at least one triplet (i, j, k)")
+            raise GraphError("a formation needs at least one triplet (i, j, k)")
         seen: dict[frozenset, tuple] = {}
         out = []
         for tri in triplets:
             if len(tri) != 3:
-                raise FormationError(f"triplet {tri!r} must have three robot indices")
+                raise GraphError(f"triplet {tri!r} must have three robot indices")
             t = tuple(int(v) for v in tri)
             if len(set(t)) != 3 or not all(0 <= v < self.n_robots for v in t):
-                raise FormationError(
+                raise GraphError(
                     f"triplet {tri!r} needs three distinct robot indices in 0..{self.n_robots - 1}"
                 )
             for a, b in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0])):
                 if frozenset((a, b)) not in self._adjacency:
-                    raise FormationError(
+                    raise GraphError(
                         f"triplet {tri!r} uses edge ({a}, {b}) between robots {self._name(a)} "
                         f"and {self._name(b)}, which is not in edges; add the edge or drop "
                         "the triplet"
                     )
             key = frozenset(t)
             if key in seen:
-                raise FormationError(
+                raise GraphError(
                     f"triplet {tri!r} is the same triangle as {seen[key]!r}; "
                     "list each triangle once (its orientation sets the sign)"
                 )
@@ -168,7 +168,7 @@ class Formation:
         covered = {v for t in self.triplets for v in t}
         missing = [self._name(i) for i in range(self.n_robots) if i not in covered]
         if missing:
-            raise FormationError(
+            raise GraphError(
                 f"robots {', '.join(missing)} are in no triplet; every robot "
                 "must belong to at least one triangle (paper, Sec. 3)"
             )
@@ -184,7 +184,7 @@ class Formation:
                     frontier.append(b)
         if len(reached) != self.n_robots:
             cut = [self._name(i) for i in range(self.n_robots) if i not in reached]
-            raise FormationError(
+            raise GraphError(
                 f"the graph is not connected: robots {', '.join(cut)} cannot "
                 f"be reached from robot {self._name(0)}; add edges"
             )
@@ -225,7 +225,7 @@ class Formation:
         )
         unknown = set(changes) - set(fields)
         if unknown:
-            raise FormationError(
+            raise GraphError(
                 f"unknown Formation fields {sorted(unknown)}; use some of {sorted(fields)}"
             )
         fields.update(changes)

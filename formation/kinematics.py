@@ -18,7 +18,9 @@ import numpy as np
 
 from formation._generated import kinematics as gen
 from formation._mathns import CASADI, NUMPY, is_casadi
-from formation.errors import StateError
+from formation.errors import OptionError, StateError
+
+__all__ = ["DEFAULT_GEOMETRY", "MecanumGeometry", "saturate"]
 
 
 def _components(x, n: int, what: str):
@@ -72,7 +74,7 @@ class MecanumGeometry:
         for name in ("wheel_radius", "l1", "l2"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
-                raise ValueError(
+                raise OptionError(
                     f"MecanumGeometry.{name} must be a positive number in m, got {value!r}"
                 )
 
@@ -120,3 +122,36 @@ class MecanumGeometry:
         """Inverse of Eq. 6: body twists (..., 3) from world rates (..., 3) at heading theta."""
         m, (xd, yd, td) = _components(world_rates, 3, "world_rates")
         return _stack(m, gen.eq6_body_twist(m, _heading(theta, m), xd, yd, td))
+
+
+def saturate(wheel_speeds, limit: float):
+    """Scale each robot's wheel speeds by one factor so that the largest is at most ``limit``.
+
+    The direction of motion is kept (all four wheels of a robot are scaled alike).
+
+    Parameters
+    ----------
+    wheel_speeds : array_like (..., 4), or CasADi (4, n)
+        Wheel angular speeds, rad/s.
+    limit : float
+        Largest wheel speed, rad/s (> 0).
+
+    Returns
+    -------
+    ndarray (..., 4) or CasADi (4, n)
+        Saturated wheel speeds, rad/s.
+    """
+    if is_casadi(wheel_speeds):
+        w = wheel_speeds
+        peak = ca.fmax(
+            ca.fmax(ca.fabs(w[0, :]), ca.fabs(w[1, :])), ca.fmax(ca.fabs(w[2, :]), ca.fabs(w[3, :]))
+        )
+        return w * ca.repmat(ca.fmin(1.0, limit / ca.fmax(peak, 1e-300)), 4, 1)
+    w = np.asarray(wheel_speeds, dtype=float)
+    peak = np.abs(w).max(axis=-1, keepdims=True)
+    return w * np.minimum(1.0, limit / np.maximum(peak, 1e-300))
+
+
+#: The platform of the paper's scenarios (the paper does not state one): wheel radius 0.05 m,
+#: l1 = 0.15 m, l2 = 0.20 m, the size of CoppeliaSim's default omnidirectional platform.
+DEFAULT_GEOMETRY = MecanumGeometry(wheel_radius=0.05, l1=0.15, l2=0.20)

@@ -1,52 +1,365 @@
 """The control law (paper Eq. 14-16) and the potentials (Eq. 8-12) assembled over a formation.
 
-One source serves numpy and CasADi: the generated kernels are evaluated on gathered edge and
-triangle coordinates, and the per-robot sums are scattered back with ``bincount`` (numpy) or a
-sparse selection product (CasADi). Laws, by name:
+:class:`Law` is the one value that says which law runs; every engine, analysis, study and CLI
+command takes one. Its fields, and their defaults (defined here only):
 
-``"printed"``
+``name``: ``"printed"`` (default)
     Eq. 14-16 exactly as printed: U_i = sum_j Eq. 15 + sum_(j,k) Eq. 16.
-``"gradient"``
+``name``: ``"gradient"``
     U_i = -dV/dP_i of the total potential Eq. 12, which counts every edge twice and every
     triangle three times, with dS/dP_i = J (P_j - P_k) / 2: U = 2 U_N + 3/2 U_T.
+``attraction``: ``"quadratic"`` (default) or ``"linear"``
+    The attraction term of Eq. 8, 1/2 |l|^2 as printed, or |l| (the form Eq. 13 solves).
+``avoid_radius``, ``avoid_gain``, ``avoid_width``: off by default
+    Extension (not in the paper): the proximity barrier of ``derivations/proximity.py`` between
+    every pair of robots that is *not* an edge and is closer than the sensing radius R_s. It is
+    weighted like an edge term (``EDGE_WEIGHT[name]``: once for the printed law, twice for
+    Eq. 12, where it sits in V_i and V_j), so each law stays the exact gradient flow of its
+    potential.
+``backend``: ``"auto"`` (default), ``"native"`` or ``"numpy"``
+    Kernels for numpy input: the compiled ones of :mod:`formation.native`, or the generated
+    numpy ones; ``"auto"`` takes native when it is available and the barrier is off.
 
-Both are gradient flows: the printed law descends :func:`potential` with ``law="printed"``
-(sum of edge tensions plus sum of K_T (S - S*)^2), the exact law descends Eq. 12.
-
-Extension (not in the paper): ``avoid_radius=R_s`` adds the proximity barrier of
-``derivations/proximity.py`` between every pair of robots that is *not* an edge and is closer
-than R_s, to both :func:`control` and :func:`potential`. It is weighted like an edge term
-(``EDGE_WEIGHT[law]``: once for the printed law, twice for Eq. 12, where it sits in V_i and
-V_j), so each law stays the exact gradient flow of its potential.
+Both laws are gradient flows: the printed law descends :meth:`Law.potential` with
+``name="printed"`` (sum of edge tensions plus sum of K_T (S - S*)^2), the exact law descends
+Eq. 12. One source serves numpy and CasADi: the generated kernels are evaluated on gathered edge
+and triangle coordinates, and the per-robot sums are scattered back with ``bincount`` (numpy)
+or a sparse selection product (CasADi).
 """
 
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import dataclass
 from functools import lru_cache
 
 import casadi as ca
 import numpy as np
-from scipy.spatial import cKDTree
 
 from formation import native
 from formation._generated import potentials as gen
 from formation._generated import proximity as prox
 from formation._mathns import CASADI, NUMPY, is_casadi
-from formation.errors import SafetyDistanceError, StateError, check_choice
+from formation.errors import (
+    OptionError,
+    SafetyDistanceError,
+    StateError,
+    check_choice,
+    check_number,
+)
+from formation.geometry import non_neighbour_pairs
 from formation.graph import Formation
 
+__all__ = [
+    "ATTRACTIONS",
+    "BACKENDS",
+    "LAWS",
+    "Law",
+    "check_pair_distances",
+    "check_positions",
+    "control",
+    "potential",
+]
+
 LAWS = ("printed", "gradient")
-POTENTIALS = ("quadratic", "linear")
+ATTRACTIONS = ("quadratic", "linear")
 BACKENDS = ("auto", "native", "numpy")
 
 _EDGE_FORCE = {"quadratic": gen.edge_force_quadratic, "linear": gen.edge_force_linear}
 _EDGE_TENSION = {"quadratic": gen.edge_tension_quadratic, "linear": gen.edge_tension_linear}
 
 
+@dataclass(frozen=True)
+class Law:
+    """Which control law runs: a frozen, validated value (see the module docstring).
+
+    Parameters
+    ----------
+    name : {"printed", "gradient"}
+        Eq. 14-16 as printed, or the exact -dV/dP_i of Eq. 12.
+    attraction : {"quadratic", "linear"}
+        Attraction 1/2 |l|^2 (Eq. 8 as printed) or |l| (the form Eq. 13 solves).
+    avoid_radius : float or None
+        Sensing radius R_s of the proximity barrier between non-neighbours, m (> the
+        formation's delta); None (default): the paper's law, barrier on edges only.
+    avoid_gain : float
+        Barrier gain alpha_p (> 0), dimensionless.
+    avoid_width : float or None
+        Barrier width k_p (> 0), m; None: the median edge parameter k of the formation.
+    backend : {"auto", "native", "numpy"}
+        Kernels for numpy input. All give the same values to rounding (tested).
+
+    Examples
+    --------
+    >>> Law()
+    Law(name='printed', attraction='quadratic', avoid_radius=None, avoid_gain=1.0, avoid_width=None, backend='auto')
+    >>> Law("gradient", avoid_radius=1.0).label()
+    'gradient law, barrier R_s = 1 m'
+    """
+
+    name: str = "printed"
+    attraction: str = "quadratic"
+    avoid_radius: float | None = None
+    avoid_gain: float = 1.0
+    avoid_width: float | None = None
+    backend: str = "auto"
+
+    def __post_init__(self):
+        check_choice("law", self.name, LAWS)
+        check_choice("attraction", self.attraction, ATTRACTIONS)
+        check_choice("backend", self.backend, BACKENDS)
+        set_ = object.__setattr__
+        set_(self, "avoid_radius", check_number("avoid_radius", self.avoid_radius, "m", optional=True))
+        set_(self, "avoid_gain", check_number("avoid_gain", self.avoid_gain, ""))
+        set_(self, "avoid_width", check_number("avoid_width", self.avoid_width, "m", optional=True))
+        if self.backend == "native" and self.avoid_radius is not None:
+            raise OptionError(
+                "the compiled kernels have no proximity barrier; use backend='numpy' or 'auto' "
+                "with avoid_radius"
+            )
+
+    @classmethod
+    def coerce(cls, law) -> Law:
+        """A :class:`Law` from a Law, a law name, or None (the default law).
+
+        Parameters
+        ----------
+        law : Law, str or None
+
+        Returns
+        -------
+        Law
+        """
+        if law is None:
+            return cls()
+        if isinstance(law, Law):
+            return law
+        if isinstance(law, str):
+            return cls(law)
+        raise OptionError(f"law must be a formation.Law or one of {LAWS}, got {law!r}")
+
+    def replace(self, **changes) -> Law:
+        """A copy with some fields changed, validated again.
+
+        Parameters
+        ----------
+        **changes
+            Field names of :class:`Law` and their new values.
+
+        Returns
+        -------
+        Law
+        """
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise OptionError(
+                f"unknown Law fields {sorted(unknown)}; use some of "
+                f"{[f.name for f in dataclasses.fields(self)]}"
+            )
+        return dataclasses.replace(self, **changes)
+
+    def as_dict(self) -> dict:
+        """The fields as a plain dict (for JSON and tables).
+
+        Returns
+        -------
+        dict
+        """
+        return dataclasses.asdict(self)
+
+    def label(self) -> str:
+        """A short description for titles and tables, e.g. ``"printed law"``.
+
+        Returns
+        -------
+        str
+        """
+        parts = [f"{self.name} law"]
+        if self.attraction != "quadratic":
+            parts.append(f"{self.attraction} attraction")
+        if self.avoid_radius is not None:
+            parts.append(f"barrier R_s = {self.avoid_radius:g} m")
+        return ", ".join(parts)
+
+    def barrier(self, formation: Formation) -> tuple[float, float, float] | None:
+        """The proximity barrier's (R_s, alpha_p, k_p) for ``formation``, or None when off.
+
+        Parameters
+        ----------
+        formation : Formation
+
+        Returns
+        -------
+        tuple of float or None
+            R_s (m), alpha_p, k_p (m; the median k of the formation unless given).
+
+        Raises
+        ------
+        OptionError
+            R_s is not above the formation's safety distance.
+        """
+        if self.avoid_radius is None:
+            return None
+        if self.avoid_radius <= formation.delta:
+            raise OptionError(
+                f"avoid_radius must be a sensing radius > delta = {formation.delta:g} m, "
+                f"got {self.avoid_radius!r}"
+            )
+        width = float(np.median(formation.k)) if self.avoid_width is None else self.avoid_width
+        return self.avoid_radius, self.avoid_gain, width
+
+    def _native(self) -> bool:
+        return self.backend == "native" or (
+            self.backend == "auto" and self.avoid_radius is None and native.available()
+        )
+
+    def control(self, formation: Formation, positions, validate: bool = True):
+        """Eq. 14: the commanded world velocity P_dot_i of every robot.
+
+        Parameters
+        ----------
+        formation : Formation
+        positions : array_like (N, 2) or (..., N, 2), or CasADi (N, 2)
+            Robot positions x, y in m; numpy leading dimensions are a batch.
+        validate : bool
+            Check numpy positions with :func:`check_positions` (and, with the barrier,
+            :func:`check_pair_distances`). Integrators that probe trial states pass False and
+            get NaN or huge values there instead of an exception.
+
+        Returns
+        -------
+        ndarray (..., N, 2) or CasADi (N, 2)
+            Velocities, m/s.
+
+        Examples
+        --------
+        >>> from formation.scenarios import get_scenario
+        >>> s = get_scenario("paper-1-designed")
+        >>> float(abs(Law("gradient").control(s.formation, s.desired_shape)).max()) < 1e-9
+        True
+        """
+        avoid = self.barrier(formation)
+        if not is_casadi(positions):
+            if validate:
+                positions = check_positions(formation, positions)
+                if avoid is not None:
+                    check_pair_distances(formation, positions)
+            if self._native():
+                return native.control(formation, positions, self.name, self.attraction)
+        return _control(formation, positions, self, avoid)
+
+    def function(self, formation: Formation):
+        """``positions -> velocities`` of :meth:`control` for integrators, options bound once.
+
+        The callable skips the position checks (states outside the domain give NaN or huge
+        values, without warnings) and, with the compiled kernels, the per-call argument
+        conversion; it takes numpy (..., N, 2) batches.
+
+        Parameters
+        ----------
+        formation : Formation
+
+        Returns
+        -------
+        callable
+            ``f(positions) -> velocities``, numpy (..., N, 2) in m to m/s.
+        """
+        avoid = self.barrier(formation)
+        if self._native():
+            return native.bind(formation, self.name, self.attraction)
+
+        def evaluate(positions):
+            with np.errstate(all="ignore"):  # trial states of an integrator may leave the domain
+                return _control(formation, np.asarray(positions, dtype=float), self, avoid)
+
+        return evaluate
+
+    def potential(self, formation: Formation, positions, validate: bool = True):
+        """The scalar that :meth:`control` descends: Eq. 12 for the gradient law.
+
+        For ``name="printed"`` it is sum_edges alpha (phi - V_min) + sum_triangles
+        K_T (S - S*)^2, the function whose negative gradient is Eq. 14-16 as printed. The
+        proximity barrier, when on, adds EDGE_WEIGHT[name] x the sum of psi over non-neighbour
+        pairs closer than R_s.
+
+        Parameters
+        ----------
+        formation : Formation
+        positions : array_like (N, 2) or (..., N, 2), or CasADi (N, 2)
+            Robot positions, m.
+        validate : bool
+            Check numpy positions as :meth:`control` does; False gives NaN where the
+            potential is undefined (e.g. the samples of a diverged run).
+
+        Returns
+        -------
+        float, ndarray (...) for a batch, or a CasADi scalar
+        """
+        avoid = self.barrier(formation)
+        if not is_casadi(positions):
+            if validate:
+                positions = check_positions(formation, positions)
+                if avoid is not None:
+                    check_pair_distances(formation, positions)
+            else:
+                positions = np.asarray(positions, dtype=float)
+                with np.errstate(all="ignore"):
+                    return _potential(formation, positions, self, avoid)
+        return _potential(formation, positions, self, avoid)
+
+
+def control(formation: Formation, positions, law: Law | str | None = None, validate: bool = True):
+    """Eq. 14 with ``law`` (a :class:`Law`, a law name, or None for the default law).
+
+    Parameters
+    ----------
+    formation : Formation
+    positions : array_like (N, 2) or (..., N, 2), or CasADi (N, 2)
+        Robot positions, m.
+    law : Law, str or None
+        Which law; a name means ``Law(name)``.
+    validate : bool
+        As in :meth:`Law.control`.
+
+    Returns
+    -------
+    ndarray (..., N, 2) or CasADi (N, 2)
+        Velocities, m/s.
+    """
+    return Law.coerce(law).control(formation, positions, validate)
+
+
+def potential(formation: Formation, positions, law: Law | str | None = None):
+    """The potential that ``control(formation, positions, law)`` descends (:meth:`Law.potential`).
+
+    Parameters
+    ----------
+    formation : Formation
+    positions : array_like (N, 2) or (..., N, 2), or CasADi (N, 2)
+        Robot positions, m.
+    law : Law, str or None
+        Which law; a name means ``Law(name)``.
+
+    Returns
+    -------
+    float, ndarray (...) for a batch, or a CasADi scalar
+    """
+    return Law.coerce(law).potential(formation, positions)
+
+
 def check_positions(formation: Formation, positions) -> np.ndarray:
     """Validate robot positions: shape (..., N, 2), finite, every edge longer than delta.
 
-    Leading dimensions are a batch of independent formations (e.g. Monte Carlo runs).
+    Parameters
+    ----------
+    formation : Formation
+    positions : array_like (..., N, 2)
+        Robot positions, m; leading dimensions are a batch of independent formations.
+
+    Returns
+    -------
+    ndarray (..., N, 2)
+        The positions as floats.
 
     Raises
     ------
@@ -84,37 +397,25 @@ def check_positions(formation: Formation, positions) -> np.ndarray:
     return p
 
 
-def non_neighbour_pairs(formation: Formation) -> tuple[np.ndarray, np.ndarray]:
-    """Arrays (i, j), i < j, of every pair of robots that is not an edge (0-based)."""
-    edges = {frozenset(e) for e in formation.edges}
-    pairs = [
-        (a, b)
-        for a in range(formation.n_robots)
-        for b in range(a + 1, formation.n_robots)
-        if frozenset((a, b)) not in edges
-    ]
-    arr = np.asarray(pairs, dtype=int).reshape(-1, 2)
-    return arr[:, 0], arr[:, 1]
-
-
-def _avoid_settings(formation: Formation, radius, gain, width) -> tuple[float, float, float]:
-    """Validated (R_s, alpha_p, k_p) of the proximity barrier; k_p defaults to the median k."""
-    width = float(np.median(formation.k)) if width is None else width
-    radius, gain, width = (float(v) for v in (radius, gain, width))
-    if not (np.isfinite(radius) and radius > formation.delta):
-        raise ValueError(
-            f"avoid_radius must be a sensing radius > delta = {formation.delta:g} m, got {radius!r}"
-        )
-    for name, value in (("avoid_gain", gain), ("avoid_width", width)):
-        if not (np.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a positive number, got {value!r}")
-    return radius, gain, width
-
-
 def check_pair_distances(formation: Formation, positions) -> None:
     """Raise SafetyDistanceError if a non-neighbour pair is at or inside delta.
 
     Only needed with the proximity barrier, which (like Eq. 8 on edges) is undefined there.
+
+    Parameters
+    ----------
+    formation : Formation
+    positions : array_like (..., N, 2)
+        Robot positions, m.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    SafetyDistanceError
+        A non-neighbour pair is at or inside delta.
     """
     p = np.asarray(positions, dtype=float)
     a, b = non_neighbour_pairs(formation)
@@ -207,77 +508,12 @@ def _namespace(positions):
     return NUMPY, positions[..., 0], positions[..., 1], np.asarray, gather, scatter
 
 
-def _use_native(backend: str, with_barrier: bool) -> bool:
-    """Whether numpy input goes to the compiled kernels, which have no proximity barrier."""
-    if backend == "native" and with_barrier:
-        raise ValueError(
-            "the compiled kernels have no proximity barrier; use backend='numpy' or 'auto' "
-            "with avoid_radius"
-        )
-    return backend == "native" or (backend == "auto" and not with_barrier and native.available())
-
-
-def control(
-    formation: Formation,
-    positions,
-    law: str = "printed",
-    potential: str = "quadratic",
-    validate: bool = True,
-    avoid_radius: float | None = None,
-    avoid_gain: float = 1.0,
-    avoid_width: float | None = None,
-    backend: str = "auto",
-):
-    """Eq. 14: the commanded world velocity P_dot_i of every robot.
-
-    Parameters
-    ----------
-    formation : Formation
-    positions : array_like (N, 2) or (..., N, 2), or CasADi (N, 2)
-        Robot positions x, y in m; numpy leading dimensions are a batch.
-    law : {"printed", "gradient"}
-        Eq. 14-16 as printed, or the exact -dV/dP_i of Eq. 12 (see module doc).
-    potential : {"quadratic", "linear"}
-        Attraction 1/2 |l|^2 (Eq. 8 as printed) or |l| (the form Eq. 13 solves).
-    validate : bool
-        Check numpy positions with :func:`check_positions` (default). Integrators that probe
-        trial states pass False and get NaN or huge values there instead of an exception.
-    avoid_radius : float or None
-        Sensing radius R_s (> delta), m. If given, add the proximity barrier (extension, see
-        ``derivations/proximity.py``) between every non-neighbour pair closer than R_s.
-        None (default): the paper's law, barrier on edges only.
-    avoid_gain : float
-        Barrier gain alpha_p (> 0) of the proximity term.
-    avoid_width : float or None
-        Barrier width k_p (> 0), m; default the median edge parameter k of the formation.
-    backend : {"auto", "native", "numpy"}
-        For numpy input: the compiled kernels of :mod:`formation.native` ("native"), the
-        generated numpy kernels ("numpy"), or native when it is available and the proximity
-        barrier is off ("auto", default). Both give the same values to rounding (tested).
-        Ignored for CasADi input.
-
-    Returns
-    -------
-    ndarray (..., N, 2) or CasADi (N, 2)
-        Velocities in m/s. Numpy inputs are validated with :func:`check_positions` (and, with
-        the proximity barrier, :func:`check_pair_distances`).
-    """
-    check_choice("law", law, LAWS)
-    check_choice("potential", potential, POTENTIALS)
-    check_choice("backend", backend, BACKENDS)
-    avoid = None
-    if avoid_radius is not None:
-        avoid = _avoid_settings(formation, avoid_radius, avoid_gain, avoid_width)
-    if not is_casadi(positions):
-        positions = check_positions(formation, positions) if validate else positions
-        if validate and avoid is not None:
-            check_pair_distances(formation, positions)
-        if _use_native(backend, avoid is not None):
-            return native.control(formation, positions, law, potential)
+def _control(formation: Formation, positions, law: Law, avoid):
+    """Eq. 14 on the generated kernels (numpy or CasADi), no checks."""
     m, x, y, param, gather, scatter = _namespace(positions)
     n = formation.n_robots
     i, j = formation.edge_index
-    fx, fy = _EDGE_FORCE[potential](
+    fx, fy = _EDGE_FORCE[law.attraction](
         m,
         gather(x, i) - gather(x, j),
         gather(y, i) - gather(y, j),
@@ -285,7 +521,7 @@ def control(
         formation.delta,
         param(formation.alpha),
     )
-    w_edge, w_tri = gen.EDGE_WEIGHT[law], gen.TRIPLET_WEIGHT[law]
+    w_edge, w_tri = gen.EDGE_WEIGHT[law.name], gen.TRIPLET_WEIGHT[law.name]
     ux = w_edge * (scatter(i, fx, n) - scatter(j, fx, n))
     uy = w_edge * (scatter(i, fy, n) - scatter(j, fy, n))
     a, b, c = formation.triplet_index
@@ -313,79 +549,25 @@ def control(
     return np.stack([ux, uy], axis=-1)
 
 
-def control_function(
-    formation: Formation,
-    law: str = "printed",
-    potential: str = "quadratic",
-    backend: str = "auto",
-    **avoid,
-):
-    """``positions -> velocities`` of :func:`control` for integrators: options checked once.
-
-    The callable skips the position checks (like ``validate=False``; states outside the domain
-    give NaN or huge values, without warnings) and, with the compiled kernels, the per-call
-    argument conversion. ``avoid`` takes ``avoid_radius``, ``avoid_gain`` and ``avoid_width``
-    as in :func:`control`.
-    """
-    check_choice("law", law, LAWS)
-    check_choice("potential", potential, POTENTIALS)
-    check_choice("backend", backend, BACKENDS)
-    unknown = set(avoid) - {"avoid_radius", "avoid_gain", "avoid_width"}
-    if unknown:
-        raise TypeError(f"unknown options {sorted(unknown)} of formation.law.control")
-    if _use_native(backend, avoid.get("avoid_radius") is not None):
-        return native.bind(formation, law, potential)
-
-    def evaluate(positions):
-        with np.errstate(all="ignore"):  # trial states of an integrator may leave the domain
-            return control(formation, positions, law, potential, False, backend="numpy", **avoid)
-
-    return evaluate
-
-
 @lru_cache(maxsize=256)
-def _vmin(k: tuple, delta: float, potential: str) -> np.ndarray:
+def _vmin(k: tuple, delta: float, attraction: str) -> np.ndarray:
     from formation.design import vmin  # design imports law's siblings only; no cycle at import
 
-    return np.atleast_1d(vmin(np.array(k), delta, potential))
+    return np.atleast_1d(vmin(np.array(k), delta, attraction))
 
 
-def potential(
-    formation: Formation,
-    positions,
-    law: str = "gradient",
-    potential: str = "quadratic",
-    avoid_radius: float | None = None,
-    avoid_gain: float = 1.0,
-    avoid_width: float | None = None,
-):
-    """The scalar that ``control(..., law)`` descends: Eq. 12 for ``law="gradient"``.
-
-    For ``law="printed"`` it is sum_edges alpha (phi - V_min) + sum_triangles K_T (S - S*)^2,
-    the function whose negative gradient is Eq. 14-16 as printed. Numpy (N, 2) gives a float,
-    a batch (..., N, 2) an array (...); CasADi input gives a CasADi scalar. ``avoid_radius``,
-    ``avoid_gain`` and ``avoid_width`` add the proximity barrier exactly as in :func:`control`
-    (EDGE_WEIGHT[law] x the sum of psi over non-neighbour pairs closer than R_s).
-    """
-    check_choice("law", law, LAWS)
-    check_choice("potential", potential, POTENTIALS)
-    avoid = None
-    if avoid_radius is not None:
-        avoid = _avoid_settings(formation, avoid_radius, avoid_gain, avoid_width)
-    if not is_casadi(positions):
-        positions = check_positions(formation, positions)
-        if avoid is not None:
-            check_pair_distances(formation, positions)
+def _potential(formation: Formation, positions, law: Law, avoid):
+    """The potential on the generated kernels (numpy or CasADi), no checks."""
     m, x, y, param, gather, _ = _namespace(positions)
     i, j = formation.edge_index
-    edge = _EDGE_TENSION[potential](
+    edge = _EDGE_TENSION[law.attraction](
         m,
         gather(x, i) - gather(x, j),
         gather(y, i) - gather(y, j),
         param(formation.k),
         formation.delta,
         param(formation.alpha),
-        param(_vmin(tuple(formation.k), formation.delta, potential)),
+        param(_vmin(tuple(formation.k), formation.delta, law.attraction)),
     )
     a, b, c = formation.triplet_index
     tri = gen.triplet_tension(
@@ -399,8 +581,8 @@ def potential(
         param(formation.k_t),
         param(formation.s_star),
     )
-    w_edge = gen.EDGE_WEIGHT[law]
-    w_tri = gen.EQ16_OVER_TENSION_GRADIENT * gen.TRIPLET_WEIGHT[law]
+    w_edge = gen.EDGE_WEIGHT[law.name]
+    w_tri = gen.EQ16_OVER_TENSION_GRADIENT * gen.TRIPLET_WEIGHT[law.name]
     pairs = None
     if avoid is not None:
         _, _, pairs = _proximity_terms(formation, m, x, y, gather, prox.proximity_tension, avoid)
@@ -411,56 +593,3 @@ def potential(
     if pairs is not None:
         total = total + w_edge * np.sum(pairs, axis=-1)
     return float(total) if np.ndim(total) == 0 else total
-
-
-def signed_areas(formation: Formation, positions):
-    """Eq. 17 signed area of every triplet, m^2 (> 0 counter-clockwise). Numpy (..., N, 2)."""
-    p = np.asarray(positions, dtype=float)
-    a, b, c = formation.triplet_index
-    return gen.eq17_signed_area(
-        NUMPY, p[..., a, 0], p[..., a, 1], p[..., b, 0], p[..., b, 1], p[..., c, 0], p[..., c, 1]
-    )
-
-
-def edge_lengths(formation: Formation, positions) -> np.ndarray:
-    """|P_i - P_j| of every edge, m. Accepts (..., N, 2)."""
-    p = np.asarray(positions, dtype=float)
-    i, j = formation.edge_index
-    return np.linalg.norm(p[..., i, :] - p[..., j, :], axis=-1)
-
-
-DENSE_PAIRS_UP_TO = 64  # robots; beyond this the all-pairs minimum uses a k-d tree
-
-
-def min_pair_distance(positions):
-    """Smallest distance over *all* pairs of robots (neighbours or not), and that pair.
-
-    Parameters
-    ----------
-    positions : array_like (N, 2) or (..., N, 2)
-
-    Returns
-    -------
-    distance : float, or ndarray (...) for a batch, m
-    pair : (i, j) 0-based with i < j, or ndarray (..., 2) for a batch
-    """
-    p = np.asarray(positions, dtype=float)
-    n = p.shape[-2]
-    if n > DENSE_PAIRS_UP_TO:  # N^2/2 pairs would not fit: nearest neighbours by k-d tree
-        flat = p.reshape(-1, n, 2)
-        best, pair = np.empty(len(flat)), np.empty((len(flat), 2), dtype=int)
-        for b, q in enumerate(flat):
-            dist, nearest = cKDTree(q).query(q, k=2)
-            i = int(np.argmin(dist[:, 1]))
-            best[b], pair[b] = dist[i, 1], sorted((i, int(nearest[i, 1])))
-        best, pair = best.reshape(p.shape[:-2]), pair.reshape(*p.shape[:-2], 2)
-    else:
-        ia, ib = np.triu_indices(n, 1)
-        d = p[..., ia, :] - p[..., ib, :]
-        dist = np.hypot(d[..., 0], d[..., 1])
-        k = np.argmin(dist, axis=-1)
-        best = np.take_along_axis(dist, k[..., None], axis=-1)[..., 0]
-        pair = np.stack([ia[k], ib[k]], axis=-1)
-    if p.ndim == 2:
-        return float(best), (int(pair[0]), int(pair[1]))
-    return best, pair

@@ -16,12 +16,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formation import design
+from formation import design, geometry
 from formation.errors import check_choice
 from formation.graph import Formation
-from formation.kinematics import MecanumGeometry
+from formation.kinematics import DEFAULT_GEOMETRY, MecanumGeometry
+from formation.loop import LoopSpec
 
-DEFAULT_GEOMETRY = MecanumGeometry(wheel_radius=0.05, l1=0.15, l2=0.20)
+__all__ = ["RHOMBUS_EDGES", "RHOMBUS_TRIPLETS", "SCENARIOS", "Scenario", "get_scenario", "rhombus_shape"]
 RHOMBUS_EDGES = ((0, 1), (1, 2), (2, 3), (3, 0), (0, 2))
 RHOMBUS_TRIPLETS = ((0, 1, 2), (0, 2, 3))
 
@@ -57,16 +58,29 @@ class Scenario:
     geometry: MecanumGeometry = DEFAULT_GEOMETRY
     t_final: float = 30.0
 
+    def spec(self, **changes) -> LoopSpec:
+        """The loop spec of this scenario's robots (its geometry), with ``changes``.
+
+        Parameters
+        ----------
+        **changes
+            Fields of :class:`formation.LoopSpec`, e.g. ``control_period=0.05``.
+
+        Returns
+        -------
+        LoopSpec
+        """
+        return LoopSpec(geometry=self.geometry, **changes)
+
     @property
     def desired_lengths(self) -> np.ndarray:
-        i, j = self.formation.edge_index
-        return np.linalg.norm(self.desired_shape[i] - self.desired_shape[j], axis=1)
+        """(E,) edge lengths of the desired shape, m."""
+        return geometry.edge_lengths(self.formation, self.desired_shape)
 
     @property
     def desired_areas(self) -> np.ndarray:
-        a, b, c = self.formation.triplet_index
-        s = self.desired_shape
-        return np.array([design.signed_area(s[x], s[y], s[z]) for x, y, z in zip(a, b, c)])
+        """(Tr,) signed areas of the desired shape, m^2."""
+        return geometry.signed_areas(self.formation, self.desired_shape)
 
 
 def _paper(name, text, k, s_star, delta, k_t, side, start, designed):

@@ -1,6 +1,7 @@
 """Figures of simulated runs: the paper's Fig. 2-7, wheel speeds and an animation.
 
-Every function takes a :class:`formation.simulate.Results` and returns a
+Every function takes a :class:`formation.Trajectory` (and the index ``run`` of the run in
+its batch, default 0) and returns a
 :class:`matplotlib.figure.Figure` (or writes a GIF); nothing here calls ``plt.show``, so the
 module works headless (Agg) and in notebooks alike. Figures are built with
 :class:`matplotlib.figure.Figure` directly, not through pyplot, so they are independent of the
@@ -26,6 +27,7 @@ animate
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 from matplotlib import colormaps
@@ -34,6 +36,18 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
+
+from formation.errors import OptionError
+
+__all__ = [
+    "MAX_FRAMES",
+    "animate",
+    "plot_edge_lengths",
+    "plot_positions",
+    "plot_velocities",
+    "plot_wheel_speeds",
+    "robot_colors",
+]
 
 #: Wheel order of :mod:`formation.kinematics`: front-left, front-right, rear-left, rear-right.
 WHEEL_NAMES = ("wheel 1 (FL)", "wheel 2 (FR)", "wheel 3 (RL)", "wheel 4 (RR)")
@@ -46,9 +60,35 @@ MAX_FRAMES = 120
 
 
 def robot_colors(n: int) -> list:
-    """One colour per robot from matplotlib's ``tab10`` cycle (robot ``i`` -> colour ``i``)."""
+    """One colour per robot from matplotlib's ``tab10`` cycle (robot ``i`` -> colour ``i``).
+
+    Parameters
+    ----------
+    n : int
+        Number of robots.
+
+    Returns
+    -------
+    list
+        RGBA tuples.
+    """
     cmap = colormaps["tab10"]
     return [cmap(i % 10) for i in range(n)]
+
+
+def _one_run(trajectory, run: int) -> SimpleNamespace:
+    """The arrays of run ``run`` of a Trajectory, without the batch axis."""
+    one = trajectory.run(run)
+    return SimpleNamespace(
+        formation=one.formation,
+        spec=one.spec,
+        time=one.time,
+        positions=one.positions[0],
+        twists=None if one.twists is None else one.twists[0],
+        wheel_speeds=None if one.wheel_speeds is None else one.wheel_speeds[0],
+        edge_lengths=one.edge_lengths[0],
+        settling_time=float(one.settling_time[0]),
+    )
 
 
 def _time_window(results, t_max: float | None) -> np.ndarray:
@@ -57,13 +97,13 @@ def _time_window(results, t_max: float | None) -> np.ndarray:
     if t_max is None:
         return np.ones(t.shape, dtype=bool)
     if not (np.isfinite(t_max) and t_max > t[0]):
-        raise ValueError(f"t_max must be a time in s after the first sample, got {t_max!r}")
+        raise OptionError(f"t_max must be a time in s after the first sample, got {t_max!r}")
     return t <= t_max
 
 
 def _drawstyle(results) -> str:
     """ "steps-post" for sampled-data runs (commands held over each period), else "default"."""
-    return "steps-post" if getattr(results.options, "control_period", None) else "default"
+    return "steps-post" if results.spec.sampled else "default"
 
 
 def _aligned(desired: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -88,7 +128,7 @@ def _draw_edges(ax: Axes, formation, p: np.ndarray, **style) -> list[Line2D]:
     return lines
 
 
-def plot_positions(results, ax: Axes | None = None, desired=None) -> Figure:
+def plot_positions(results, ax: Axes | None = None, desired=None, run: int = 0) -> Figure:
     """Fig. 2 / 5: initial and final positions of the robots and the graph that moved.
 
     Draws the trajectories, the graph's edges at the start (dashed, light) and at the end
@@ -98,7 +138,9 @@ def plot_positions(results, ax: Axes | None = None, desired=None) -> Figure:
 
     Parameters
     ----------
-    results : formation.simulate.Results
+    results : formation.Trajectory
+    run : int
+        Which run of the batch (default 0).
     ax : matplotlib.axes.Axes, optional
         Axes to draw into; a new figure is made if omitted.
     desired : array_like (N, 2), optional
@@ -109,6 +151,7 @@ def plot_positions(results, ax: Axes | None = None, desired=None) -> Figure:
     -------
     matplotlib.figure.Figure
     """
+    results = _one_run(results, run)
     f = results.formation
     p = results.positions
     colors = robot_colors(f.n_robots)
@@ -169,12 +212,14 @@ def plot_positions(results, ax: Axes | None = None, desired=None) -> Figure:
     return fig
 
 
-def plot_velocities(results, t_max: float | None = None) -> Figure:
+def plot_velocities(results, t_max: float | None = None, run: int = 0) -> Figure:
     """Fig. 3 / 6: the achieved body twist vx, vy (m/s) and wz (rad/s) of every robot.
 
     Parameters
     ----------
-    results : formation.simulate.Results
+    results : formation.Trajectory
+    run : int
+        Which run of the batch (default 0).
     t_max : float, optional
         Last time shown, s (default: the whole run). The transient is often much shorter than
         the horizon.
@@ -184,6 +229,7 @@ def plot_velocities(results, t_max: float | None = None) -> Figure:
     matplotlib.figure.Figure
         Three stacked axes sharing the time axis.
     """
+    results = _one_run(results, run)
     f = results.formation
     keep = _time_window(results, t_max)
     t, tw = results.time[keep], results.twists[keep]
@@ -216,12 +262,16 @@ def plot_velocities(results, t_max: float | None = None) -> Figure:
     return fig
 
 
-def plot_edge_lengths(results, desired=None, t_max: float | None = None, predicted=None) -> Figure:
+def plot_edge_lengths(
+    results, desired=None, t_max: float | None = None, predicted=None, run: int = 0
+) -> Figure:
     """Fig. 4 / 7: the length of every edge against time, with the desired length dashed.
 
     Parameters
     ----------
-    results : formation.simulate.Results
+    results : formation.Trajectory
+    run : int
+        Which run of the batch (default 0).
     desired : float or array_like (E,), optional
         Desired edge lengths, m. Each distinct value is drawn as a black dashed line.
     t_max : float, optional
@@ -236,6 +286,7 @@ def plot_edge_lengths(results, desired=None, t_max: float | None = None, predict
         One axes; edge ``i-j`` is labelled with the robot labels. A vertical dotted line marks
         :attr:`Results.settling_time` (2 % band) when it lies inside the window.
     """
+    results = _one_run(results, run)
     f = results.formation
     keep = _time_window(results, t_max)
     t, lengths = results.time[keep], results.edge_lengths[keep]
@@ -276,12 +327,14 @@ def plot_edge_lengths(results, desired=None, t_max: float | None = None, predict
     return fig
 
 
-def plot_wheel_speeds(results, t_max: float | None = None) -> Figure:
+def plot_wheel_speeds(results, t_max: float | None = None, run: int = 0) -> Figure:
     """The four actual wheel speeds (rad/s) of every robot against time, one axes per robot.
 
     Parameters
     ----------
-    results : formation.simulate.Results
+    results : formation.Trajectory
+    run : int
+        Which run of the batch (default 0).
     t_max : float, optional
         Last time shown, s (default: the whole run).
 
@@ -291,6 +344,7 @@ def plot_wheel_speeds(results, t_max: float | None = None) -> Figure:
         One axes per robot on a grid of two columns; the saturation +-max_wheel_speed is drawn
         dashed when the run used one.
     """
+    results = _one_run(results, run)
     f = results.formation
     keep = _time_window(results, t_max)
     t, w = results.time[keep], results.wheel_speeds[keep]
@@ -300,7 +354,7 @@ def plot_wheel_speeds(results, t_max: float | None = None) -> Figure:
     fig = Figure(figsize=(9.0, 2.4 * nrows + 0.8), layout="constrained")
     axes = fig.subplots(nrows, ncols, sharex=True, squeeze=False)
     cmap = colormaps["tab10"]
-    limit = getattr(results.options, "max_wheel_speed", None)
+    limit = results.spec.max_wheel_speed
     style = _drawstyle(results)
     for r, ax in enumerate(axes.flat):
         if r >= n:
@@ -346,6 +400,7 @@ def animate(
     t_max: float | None = None,
     max_frames: int = MAX_FRAMES,
     dpi: int = 80,
+    run: int = 0,
 ) -> Path:
     """Write an animated GIF of the robots, the graph's edges and (optionally) their trails.
 
@@ -354,7 +409,9 @@ def animate(
 
     Parameters
     ----------
-    results : formation.simulate.Results
+    results : formation.Trajectory
+    run : int
+        Which run of the batch (default 0).
     path : str or pathlib.Path
         Output file (``.gif``); parent folders are created.
     fps : int
@@ -373,12 +430,13 @@ def animate(
     pathlib.Path
         The written file.
     """
+    results = _one_run(results, run)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     f = results.formation
     keep = np.nonzero(_time_window(results, t_max))[0]
     if max_frames < 2:
-        raise ValueError(f"max_frames must be >= 2, got {max_frames!r}")
+        raise OptionError(f"max_frames must be >= 2, got {max_frames!r}")
     frames = np.unique(np.linspace(0, len(keep) - 1, min(len(keep), max_frames)).round())
     frames = keep[frames.astype(int)]
     p = results.positions

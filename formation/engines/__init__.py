@@ -1,0 +1,262 @@
+"""Engines: backends that run one :class:`~formation.loop.LoopSpec` and return a Trajectory.
+
+========  ====================================================  =====================================
+engine    what it is                                            parts of a spec it implements
+========  ====================================================  =====================================
+cvodes    CasADi/CVODES, one run at a time, to rtol 1e-10       continuous or ZOH, wheel or integrator
+                                                                plant, wheel limit, motor lag
+batch     SciPy DOP853 over a batch of runs, compiled kernels   continuous control, no actuators
+zoh       exact batched sampled-data loop (held commands)       ZOH, wheel limit, motor lag, delay,
+                                                                sensor noise, stopped robot
+mujoco    MuJoCo physics: rollers, contacts, friction           ZOH, wheel plant, wheel limit
+========  ====================================================  =====================================
+
+An engine asked for a part it does not implement raises :class:`~formation.errors.UnsupportedError`
+naming the part and the engines that can. ``engine="auto"`` picks one that can.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+
+from formation.errors import OptionError, StateError, UnsupportedError, check_choice, check_number
+from formation.graph import Formation
+from formation.law import Law, check_positions
+from formation.loop import LoopSpec
+from formation.trajectory import Trajectory
+
+__all__ = [
+    "ATOL",
+    "ENGINES",
+    "RTOL",
+    "SAMPLE_PERIOD",
+    "SUPPORT",
+    "check_support",
+    "choose_engine",
+    "simulate",
+    "starting_poses",
+    "time_grid",
+]
+
+ENGINES = ("cvodes", "batch", "zoh", "mujoco")
+#: The parts of :data:`formation.loop.PARTS` each engine implements.
+SUPPORT = {
+    "cvodes": {
+        "continuous control",
+        "zero-order hold",
+        "wheel plant",
+        "integrator plant",
+        "wheel limit",
+        "motor lag",
+    },
+    "batch": {"continuous control", "wheel plant", "integrator plant"},
+    "zoh": {
+        "zero-order hold",
+        "wheel plant",
+        "integrator plant",
+        "wheel limit",
+        "motor lag",
+        "delay",
+        "sensor noise",
+        "stopped robot",
+    },
+    "mujoco": {"zero-order hold", "wheel plant", "wheel limit"},
+}
+#: Recording grid of continuous control, s (a zero-order hold records at its control instants).
+SAMPLE_PERIOD = 0.01
+#: Integrator tolerances of the continuous engines (relative, absolute in m).
+RTOL, ATOL = 1e-10, 1e-12
+
+
+def check_support(engine: str, spec: LoopSpec) -> None:
+    """Raise if ``engine`` cannot implement every part of ``spec``.
+
+    Parameters
+    ----------
+    engine : str
+        One of :data:`ENGINES`.
+    spec : LoopSpec
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    UnsupportedError
+        Naming the first part the engine lacks and the engines that implement the whole spec.
+    """
+    check_choice("engine", engine, ENGINES)
+    for part in spec.parts():
+        if part not in SUPPORT[engine]:
+            able = [e for e in ENGINES if set(spec.parts()) <= SUPPORT[e]]
+            hint = f"use engine {' or '.join(map(repr, able))}" if able else "no engine has all"
+            raise UnsupportedError(f"engine {engine!r} cannot simulate the {part}; {hint}")
+
+
+def choose_engine(spec: LoopSpec, n_runs: int) -> str:
+    """The engine ``"auto"`` means: cvodes for one run, batch or zoh for many.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+    n_runs : int
+
+    Returns
+    -------
+    str
+    """
+    preferred = ("cvodes", "zoh") if n_runs == 1 else ("batch", "zoh", "cvodes")
+    for engine in preferred:
+        if set(spec.parts()) <= SUPPORT[engine]:
+            return engine
+    return "cvodes"  # check_support then says what is missing
+
+
+def starting_poses(formation: Formation, initial) -> np.ndarray:
+    """Initial poses (B, N, 3) from positions or poses, one run or a batch, validated.
+
+    Parameters
+    ----------
+    formation : Formation
+    initial : array_like (N, 2), (N, 3), (B, N, 2) or (B, N, 3)
+        x, y (m) and optionally theta (rad, default 0) per robot.
+
+    Returns
+    -------
+    ndarray (B, N, 3)
+
+    Raises
+    ------
+    StateError, SafetyDistanceError
+        Wrong shape, non-finite values, or neighbours inside delta.
+    """
+    p = np.asarray(initial, dtype=float)
+    n = formation.n_robots
+    if p.ndim == 2:
+        p = p[None]
+    if p.ndim != 3 or p.shape[1] != n or p.shape[2] not in (2, 3):
+        raise StateError(
+            f"initial states must have shape ({n}, 2) or ({n}, 3) (x m, y m[, theta rad] per "
+            f"robot), or (B, {n}, 2|3) for a batch of B runs; got {np.shape(initial)}"
+        )
+    if not np.all(np.isfinite(p)):
+        raise StateError("initial states contain NaN or inf; pass finite x, y and theta")
+    check_positions(formation, p[..., :2])
+    if p.shape[2] == 2:
+        p = np.concatenate([p, np.zeros(p.shape[:2] + (1,))], axis=-1)
+    return p
+
+
+def time_grid(t_final: float, spec: LoopSpec, dt: float | None) -> np.ndarray:
+    """The sample times of a run: the recording grid, or the control instants.
+
+    Parameters
+    ----------
+    t_final : float
+        Horizon, s.
+    spec : LoopSpec
+    dt : float or None
+        Recording period of continuous control, s (default :data:`SAMPLE_PERIOD`).
+
+    Returns
+    -------
+    ndarray (T,)
+        0, step, 2 step, ... <= t_final, s (T >= 2).
+
+    Raises
+    ------
+    OptionError
+        Non-positive horizon, or a horizon shorter than one step.
+    """
+    t_final = check_number("t_final", t_final, "s")
+    if spec.sampled:
+        if dt is not None:
+            raise OptionError(
+                "dt is the recording grid of continuous control; a zero-order hold records at "
+                "its control instants (drop dt)"
+            )
+        step, what = spec.control_period, "control_period"
+    else:
+        step, what = check_number("dt", SAMPLE_PERIOD if dt is None else dt, "s"), "dt"
+    steps = int(np.floor(t_final / step + 1e-9))
+    if steps < 1:
+        raise OptionError(
+            f"t_final = {t_final:g} s is shorter than one {what} = {step:g} s: nothing would "
+            f"be simulated; use a longer horizon or a shorter {what}"
+        )
+    return step * np.arange(steps + 1)
+
+
+def simulate(
+    formation: Formation,
+    initial,
+    t_final: float,
+    *,
+    law: Law | str | None = None,
+    spec: LoopSpec | None = None,
+    engine: str = "auto",
+    dt: float | None = None,
+    rtol: float = RTOL,
+    atol: float = ATOL,
+    **engine_options,
+) -> Trajectory:
+    """Run the closed loop of ``formation`` under ``law`` and ``spec`` from ``initial``.
+
+    Parameters
+    ----------
+    formation : Formation
+    initial : array_like (N, 2), (N, 3), (B, N, 2) or (B, N, 3)
+        Starting positions (m) and headings (rad, default 0; they are also the headings the
+        wheel plant holds), one run or a batch of B.
+    t_final : float
+        Horizon, s.
+    law : Law, str or None
+        The control law (default :class:`formation.Law`).
+    spec : LoopSpec, optional
+        Plant, timing, actuators, faults (default :class:`formation.LoopSpec`).
+    engine : {"auto", "cvodes", "batch", "zoh", "mujoco"}
+        Backend; "auto" picks one that implements ``spec`` (:func:`choose_engine`).
+    dt : float, optional
+        Recording period of continuous control, s (default :data:`SAMPLE_PERIOD`).
+    rtol, atol : float
+        Tolerances of the continuous integrators (cvodes, batch).
+    **engine_options
+        Passed to the engine (e.g. ``params`` of the mujoco engine).
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    UnsupportedError
+        The engine cannot implement part of ``spec``.
+    SimulationError
+        The integrator failed (cvodes); the message names when and where.
+
+    Examples
+    --------
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1-designed")
+    >>> traj = simulate(s.formation, s.initial_poses, 10.0, law="gradient")
+    >>> traj.edge_lengths[0, -1].round(6).tolist()
+    [1.0, 1.0, 1.0, 1.0, 1.0]
+    """
+    law = Law.coerce(law)
+    spec = LoopSpec() if spec is None else spec
+    if not isinstance(spec, LoopSpec):
+        raise OptionError(f"spec must be a formation.LoopSpec, got {spec!r}")
+    law.barrier(formation)  # a radius inside delta is refused before anything runs
+    spec.check_robots(formation.n_robots)
+    poses = starting_poses(formation, initial)
+    if engine == "auto":
+        engine = choose_engine(spec, len(poses))
+    check_support(engine, spec)
+    time = time_grid(t_final, spec, dt)
+    for name, value in (("rtol", rtol), ("atol", atol)):
+        check_number(name, value, "")
+    module = importlib.import_module(f"formation.engines.{engine}")
+    return module.run(formation, law, spec, poses, time, rtol=rtol, atol=atol, **engine_options)

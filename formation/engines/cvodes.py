@@ -1,0 +1,312 @@
+"""The cvodes engine: the closed loop in CasADi, integrated by CVODES, one run at a time.
+
+Per robot the state is the world pose (x, y, theta), plus four wheel speeds with a motor lag
+(wheel plant), or the position only (integrator plant). At every instant (continuous control)
+or at every control period, held in between (zero-order hold):
+
+1. the law (Eq. 14) gives the desired world velocity of each robot from all positions, and a
+   proportional term holds the heading, thetadot = -heading_gain (theta - theta_0);
+2. the world-frame inverse kinematics (Eq. 7 / R) turns that into wheel speed commands (rad/s);
+3. optional saturation (:func:`formation.kinematics.saturate`);
+4. optional first-order motor lag: d omega/dt = (omega_cmd - omega) / motor_time_constant;
+5. the forward kinematics (Eq. 5) of the actual wheel speeds gives the body twist and Eq. 6
+   the pose rates.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from formation import geometry, metrics
+from formation.errors import SimulationError
+from formation.graph import Formation
+from formation.kinematics import MecanumGeometry, saturate
+from formation.law import Law
+from formation.loop import LoopSpec
+from formation.trajectory import Trajectory
+
+__all__ = ["ClosedLoop", "closed_loop", "run"]
+
+
+class ClosedLoop:
+    """The symbolic closed loop of one formation, law, spec and heading reference.
+
+    Parameters
+    ----------
+    formation : Formation
+    law : Law
+    spec : LoopSpec
+    heading_reference : array_like (N,), optional
+        Headings theta_0 the heading hold keeps, rad (default 0).
+
+    Attributes
+    ----------
+    n_states : int
+        2N (integrator plant), 3N (poses) or 7N (poses and wheel speeds with a motor lag).
+        Layout: [x_1..x_N, y_1..y_N, theta_1..theta_N, (omega_1 of robots 1..N, ...)].
+    n_inputs : int
+        Size of the held command: 4N wheel speeds, or 2N velocities (integrator plant).
+    command_fn : casadi.Function
+        State -> command (wheel speeds after saturation, robot-major, or velocities).
+    rhs_continuous : casadi.Function
+        State -> state rate under continuous control.
+    """
+
+    def __init__(self, formation: Formation, law: Law, spec: LoopSpec, heading_reference=None):
+        self.formation, self.law, self.spec = formation, law, spec
+        n = self.n = formation.n_robots
+        self.wheels = spec.plant == "wheels"
+        self.lag = spec.motor_time_constant is not None
+        self.n_states = (7 if self.lag else 3) * n if self.wheels else 2 * n
+        self.n_inputs = 4 * n if self.wheels else 2 * n
+        ref = np.zeros(n) if heading_reference is None else np.asarray(heading_reference, float)
+        self.heading_reference = ref
+        z = ca.SX.sym("z", self.n_states)
+        command = self._command(z)
+        self.command_fn = ca.Function("command", [z], [command])
+        self.rhs_continuous = ca.Function("rhs", [z], [self._rates(z, command)])
+        self._integrators: dict = {}
+
+    @property
+    def geometry(self) -> MecanumGeometry:
+        """The robots' platform."""
+        return self.spec.geometry
+
+    @cached_property
+    def rhs_held(self) -> ca.Function:
+        """State rates with the command as a held input (zero-order hold)."""
+        z, held = ca.SX.sym("z", self.n_states), ca.SX.sym("command", self.n_inputs)
+        return ca.Function("rhs_held", [z, held], [self._rates(z, held)])
+
+    @cached_property
+    def actual_fn(self) -> ca.Function:
+        """Wheel speeds the motors deliver: the commands, or the lagged motor states."""
+        z, held = ca.SX.sym("z", self.n_states), ca.SX.sym("command", self.n_inputs)
+        return ca.Function("wheel_actual", [z, held], [self._actual(z, held)])
+
+    def _command(self, z):
+        n = self.n
+        u = self.law.control(self.formation, ca.horzcat(z[0:n], z[n : 2 * n]))
+        if not self.wheels:
+            return ca.vec(u)
+        theta = z[2 * n : 3 * n]
+        thetadot = -self.spec.heading_gain * (theta - ca.DM(self.heading_reference))
+        w = self.geometry.inverse_world(theta.T, ca.horzcat(u, thetadot).T)  # (4, N)
+        if self.spec.max_wheel_speed is not None:
+            w = saturate(w, self.spec.max_wheel_speed)
+        return ca.reshape(w, 4 * n, 1)
+
+    def _actual(self, z, command):
+        return z[3 * self.n :] if self.lag else command
+
+    def _rates(self, z, command):
+        if not self.wheels:
+            return command
+        n = self.n
+        actual = self._actual(z, command)
+        twist = self.geometry.forward(ca.reshape(actual, 4, n))  # (3, N)
+        world = MecanumGeometry.body_to_world(z[2 * n : 3 * n].T, twist)  # (3, N)
+        rates = [world[0, :].T, world[1, :].T, world[2, :].T]
+        if self.lag:
+            rates.append((command - actual) / self.spec.motor_time_constant)
+        return ca.vertcat(*rates)
+
+    def initial_state(self, pose: np.ndarray) -> np.ndarray:
+        """The state vector of one run from its poses (N, 3); motors start at the command.
+
+        Parameters
+        ----------
+        pose : ndarray (N, 3)
+
+        Returns
+        -------
+        ndarray (n_states,)
+        """
+        z = pose[:, :2].T.ravel() if not self.wheels else pose.T.ravel()
+        if self.lag:  # commands depend on the poses only
+            w0 = np.array(self.command_fn(np.concatenate([z, np.zeros(4 * self.n)]))).ravel()
+            z = np.concatenate([z, w0])
+        return z
+
+    def positions_of(self, states: np.ndarray) -> np.ndarray:
+        """(T, N, 2) positions from (T, n_states) states."""
+        n = self.n
+        return np.stack([states[:, :n], states[:, n : 2 * n]], axis=-1)
+
+    def integrator(self, time: np.ndarray, cvodes: dict) -> tuple[ca.Function, dict]:
+        """CVODES over the grid ``time`` (built once per grid and tolerances) and its DAE."""
+        key = (time[-1], len(time), tuple(sorted(cvodes.items())))
+        hit = self._integrators.get(key)
+        if hit is None:
+            dae = {"x": ca.SX.sym("z", self.n_states)}
+            dae["ode"] = self.rhs_continuous(dae["x"])
+            hit = ca.integrator("loop", "cvodes", dae, 0.0, time[1:], cvodes), dae
+            self._integrators[key] = hit
+        return hit
+
+    @cached_property
+    def held_step(self):
+        """(period, tolerances) -> CVODES over one held period, cached."""
+        cache: dict = {}
+
+        def get(period, cvodes):
+            key = (period, tuple(sorted(cvodes.items())))
+            if key not in cache:
+                z, held = ca.SX.sym("z", self.n_states), ca.SX.sym("u", self.n_inputs)
+                dae = {"x": z, "p": held, "ode": self.rhs_held(z, held)}
+                cache[key] = ca.integrator("zoh_step", "cvodes", dae, 0.0, period, cvodes)
+            return cache[key]
+
+        return get
+
+
+_LOOPS: dict = {}
+
+
+def closed_loop(formation: Formation, law: Law, spec: LoopSpec, heading=None) -> ClosedLoop:
+    """A :class:`ClosedLoop`, reused when built before (studies call the engine many times).
+
+    Parameters
+    ----------
+    formation : Formation
+    law : Law
+    spec : LoopSpec
+    heading : array_like (N,), optional
+        Heading reference, rad.
+
+    Returns
+    -------
+    ClosedLoop
+    """
+    ref = None if heading is None else tuple(float(v) for v in heading)
+    key = (id(formation), law, spec, ref)
+    hit = _LOOPS.get(key)
+    if hit is None or hit.formation is not formation:  # id() may be reused after collection
+        if len(_LOOPS) > 64:
+            _LOOPS.clear()
+        hit = _LOOPS[key] = ClosedLoop(formation, law, spec, heading_reference=ref)
+    return hit
+
+
+def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
+    """Integrate every run of ``poses`` (B, N, 3) on ``time``; see :func:`formation.simulate`.
+
+    Parameters
+    ----------
+    formation : Formation
+    law : Law
+    spec : LoopSpec
+    poses : ndarray (B, N, 3)
+    time : ndarray (T,)
+    rtol, atol : float
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    SimulationError
+        CVODES failed or the sampled loop diverged; the message says when and where.
+    """
+    cvodes = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000, "show_eval_warnings": False}
+    b, n, t_count = len(poses), formation.n_robots, len(time)
+    positions = np.empty((b, t_count, n, 2))
+    headings = np.empty((b, t_count, n))
+    commands = np.empty((b, t_count, 4 * n)) if spec.plant == "wheels" else None
+    actual = np.empty_like(commands) if commands is not None else None
+    for r, pose in enumerate(poses):
+        loop = closed_loop(formation, law, spec, pose[:, 2])
+        z0 = loop.initial_state(pose)
+        if spec.sampled:
+            states, cmd = _integrate_held(loop, z0, time, cvodes)
+        else:
+            states = _integrate(loop, z0, time, cvodes)
+            cmd = np.array(loop.command_fn.map(t_count)(states.T)).T if loop.wheels else None
+        positions[r] = loop.positions_of(states)
+        headings[r] = states[:, 2 * n : 3 * n] if loop.wheels else pose[None, :, 2]
+        if loop.wheels:
+            commands[r] = cmd
+            actual[r] = (
+                np.array(loop.actual_fn.map(t_count)(states.T, cmd.T)).T if loop.lag else cmd
+            )
+
+    def wheels(a):
+        return None if a is None else a.reshape(b, t_count, n, 4)
+
+    return Trajectory(
+        formation,
+        law,
+        spec,
+        "cvodes",
+        time,
+        positions,
+        headings,
+        wheels(commands),
+        wheels(actual),
+        np.zeros(b, bool),
+    )
+
+
+def _integrate(loop: ClosedLoop, z0, time, cvodes) -> np.ndarray:
+    integrator, dae = loop.integrator(time, cvodes)
+    try:
+        xf = np.array(integrator(x0=z0)["xf"]).T
+    except RuntimeError as err:
+        raise _diagnose(loop, dae, z0, time, cvodes, err) from None
+    return np.vstack([z0, xf])
+
+
+def _integrate_held(loop: ClosedLoop, z0, time, cvodes):
+    period = float(time[1] - time[0])
+    step = loop.held_step(period, cvodes)
+    limit = metrics.divergence_limit(loop.formation, loop.positions_of(z0[None])[0])
+    states, commands = [z0], []
+    for k in range(len(time)):
+        if metrics.diverging(loop.formation, loop.positions_of(states[-1][None])[0], limit):
+            raise _failure(loop, time[k], states[-1], "edges grew 100-fold", diverged=True)
+        command = np.array(loop.command_fn(states[-1])).ravel()
+        commands.append(command)
+        if k == len(time) - 1:
+            break
+        try:
+            states.append(np.array(step(x0=states[-1], p=command)["xf"]).ravel())
+        except RuntimeError as err:
+            raise _failure(loop, time[k], states[-1], err) from None
+    return np.array(states), np.array(commands)
+
+
+def _diagnose(loop, dae, z0, time, cvodes, err):
+    """Re-run interval by interval to find when and where the integration broke down."""
+    z = z0
+    for t0, t1 in zip(time[:-1], time[1:]):
+        step = ca.integrator("probe", "cvodes", dae, t0, t1, cvodes)
+        try:
+            z = np.array(step(x0=z)["xf"]).ravel()
+        except RuntimeError:
+            return _failure(loop, t0, z, err)
+    return _failure(loop, time[-1], z, err)
+
+
+def _failure(loop, t, z, err, diverged: bool = False) -> SimulationError:
+    f = loop.formation
+    lengths = geometry.edge_lengths(f, loop.positions_of(np.asarray(z)[None])[0])
+    cause = str(err).splitlines()[0][:120]
+    if diverged or not np.all(np.isfinite(lengths)) or lengths.max() > 1e3 * max(f.delta, 1.0):
+        return SimulationError(
+            f"the closed loop diverged near t = {t:.3f} s (largest edge {np.nanmax(lengths):.3g} "
+            "m). In sampled-data mode this means the control period is above the stability "
+            "limit (see formation.analysis); use a smaller control period or wheel-speed "
+            f"saturation. [{cause}]"
+        )
+    e = int(np.argmin(lengths))
+    i, j = f.edges[e]
+    return SimulationError(
+        f"integration failed near t = {t:.3f} s: closest neighbours are robots {f.labels[i]} "
+        f"and {f.labels[j]} at {lengths[e]:.4g} m (safety distance delta = {f.delta:g} m). "
+        "Start the robots further apart, lower the gains or use a smaller control period. "
+        f"[{cause}]"
+    )

@@ -1,0 +1,79 @@
+"""The mujoco engine: the closed loop on MuJoCo robots with passive rollers (physics extra).
+
+Each control period the poses are read from MuJoCo and the wheel commands come from the same
+CasADi function as the cvodes engine (:class:`formation.engines.cvodes.ClosedLoop`): the law,
+the heading hold, Eq. 7 and the optional saturation. They are held until the next period, and
+MuJoCo's velocity servos drive the wheels (their dynamics are physical: a motor lag in the spec
+is refused). The measured wheel speeds and body twists are recorded.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from formation.engines.cvodes import closed_loop
+from formation.trajectory import Trajectory
+
+__all__ = ["run"]
+
+
+def run(formation, law, spec, poses, time, *, rtol=None, atol=None, params=None) -> Trajectory:
+    """Run every start of ``poses`` (B, N, 3) in MuJoCo at the control instants ``time``.
+
+    Parameters
+    ----------
+    formation : Formation
+    law : Law
+    spec : LoopSpec
+        With a control period.
+    poses : ndarray (B, N, 3)
+    time : ndarray (K+1,)
+        Control instants, s.
+    rtol, atol : None
+        Unused (MuJoCo steps at its own timestep).
+    params : formation.physics.PhysicsParams, optional
+        Rollers, friction, servos.
+
+    Returns
+    -------
+    Trajectory
+        ``wheel_speeds`` and ``measured_twists`` are measured in MuJoCo.
+
+    Raises
+    ------
+    formation.errors.PhysicsUnavailableError
+        MuJoCo is not installed.
+    """
+    from formation.physics import MujocoFleet, run_closed_loop
+
+    b, n, t_count = len(poses), formation.n_robots, len(time)
+    out = {k: np.empty((b, t_count, n, w)) for k, w in (("pose", 3), ("cmd", 4), ("meas", 4), ("tw", 3))}
+    for r, pose in enumerate(poses):
+        loop = closed_loop(formation, law, spec, pose[:, 2])
+        fleet = MujocoFleet(spec.geometry, n, pose, params=params)
+
+        def command(_, current, loop=loop):
+            z = current.T.ravel()  # x_1..x_N, y_1..y_N, theta_1..theta_N
+            return np.array(loop.command_fn(z)).reshape(-1, 4)
+
+        log = run_closed_loop(fleet, command, float(time[-1]), spec.control_period)
+        for key, values in (
+            ("pose", log.poses),
+            ("cmd", log.wheels_commanded),
+            ("meas", log.wheels_measured),
+            ("tw", log.body_twists),
+        ):
+            out[key][r] = values[:t_count]
+    return Trajectory(
+        formation,
+        law,
+        spec,
+        "mujoco",
+        time,
+        out["pose"][..., :2],
+        out["pose"][..., 2],
+        out["cmd"],
+        out["meas"],
+        np.zeros(b, bool),
+        out["tw"],
+    )

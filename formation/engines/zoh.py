@@ -1,0 +1,150 @@
+"""The zoh engine: an exact, batched simulation of the sampled-data loop (zero-order hold).
+
+Model. Every control period T each robot evaluates the law (Eq. 14) on *its own view* of the
+formation, holds the result for one period and drives its wheels:
+
+1. world velocity command u_k (m/s) from the law, heading rate 0 (the heading hold at the
+   start heading commands none);
+2. Eq. 7 / R (``MecanumGeometry.inverse_world``): wheel speed commands omega_cmd (rad/s);
+3. optional saturation (:func:`formation.kinematics.saturate`);
+4. optional first-order motor lag with time constant tau (s);
+5. Eq. 5 (``forward``) and Eq. 6 (``body_to_world``): the achieved world velocity.
+
+Exactness. The headings stay at their start values (the command has no heading rate, and every
+wheel-speed vector reached by saturation or the lag is a combination of such commands), so the
+map wheel speeds -> world velocity is one constant linear map W per robot. Then
+
+* without a lag the achieved velocity v_k = W omega_cmd is constant over the period, and
+  P_{k+1} = P_k + T v_k is the *exact* solution of the held loop, not an Euler step;
+* with a lag, omega_{k+1} = omega_cmd + (omega_k - omega_cmd) exp(-T / tau), and because W is
+  linear and constant, integrating v over the period gives
+  P_{k+1} = P_k + T v_cmd + tau (1 - exp(-T / tau)) (v_k - v_cmd)   (world frame).
+  As in the cvodes engine, the motors start at the first command.
+
+Both are tested against the cvodes engine's sampled-data loop.
+
+Faults (fields of :class:`formation.LoopSpec`):
+
+* sensor noise: robot r sees every *other* robot's position with independent Gaussian noise of
+  standard deviation ``sensor_noise`` (m) per axis, fresh each period, from one seeded stream;
+  its own position is exact. The law is evaluated on a batch of views (..., N_viewer, N, 2)
+  and robot r keeps its own command U[..., r, r, :];
+* delay: neighbours' positions are ``delay_steps`` periods old (own position current); before
+  the start the history is the start itself;
+* a stopped robot: from the first control instant at or after ``stop_time`` robot
+  ``stopped_robot`` (0-based) stops responding: its wheels stop, its velocity is 0.
+
+Runs that become non-finite or diverge (:func:`formation.metrics.diverging`) are marked
+``diverged``; their positions are NaN from then on and the remaining runs go on.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from formation import metrics
+from formation.kinematics import saturate
+from formation.trajectory import Trajectory
+
+__all__ = ["run"]
+
+
+def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajectory:
+    """Simulate the B runs of ``poses`` (B, N, 3) at the control instants ``time``.
+
+    Parameters
+    ----------
+    formation : Formation
+    law : Law
+    spec : LoopSpec
+        With a control period.
+    poses : ndarray (B, N, 3)
+    time : ndarray (K+1,)
+        Control instants k T, s.
+    rtol, atol : None
+        Unused: the update is exact.
+
+    Returns
+    -------
+    Trajectory
+        Wheel speeds are recorded for the wheel plant (the last command is computed but not
+        applied); positions of a diverged run are NaN from its divergence on.
+    """
+    b, n = poses.shape[:2]
+    steps = len(time) - 1
+    period = float(spec.control_period)
+    geometry, wheels = spec.geometry, spec.plant == "wheels"
+    p = poses[..., :2].copy()
+    theta = poses[..., 2].copy()
+    rng = np.random.default_rng(spec.seed)
+    sigma, delay = spec.sensor_noise, spec.delay_steps
+    tau, w_max = spec.motor_time_constant, spec.max_wheel_speed
+    decay = np.exp(-period / tau) if tau is not None else 0.0
+    diag = np.arange(n)
+    limit = metrics.divergence_limit(formation, p)
+    velocity = law.function(formation)
+
+    positions = np.full((b, steps + 1, n, 2), np.nan)
+    wheel_commands = np.full((b, steps + 1, n, 4), np.nan) if wheels else None
+    wheel_speeds = np.full((b, steps + 1, n, 4), np.nan) if wheels else None
+    diverged = np.zeros(b, bool)
+    history = deque([p.copy() for _ in range(delay + 1)], maxlen=delay + 1)
+    omega = None
+    zero_rate = np.zeros((b, n, 1))
+
+    def world_velocity(w):  # Eq. 5 then Eq. 6 at the (constant) headings
+        return geometry.body_to_world(theta, geometry.forward(w))[..., :2]
+
+    for k in range(steps + 1):
+        positions[~diverged, k] = p[~diverged]
+        with np.errstate(all="ignore"):  # noisy or delayed views may cross the barrier
+            if sigma == 0.0 and delay == 0:
+                u = velocity(p)
+            else:
+                views = np.repeat(history[0][:, None], n, axis=1)  # (B, viewer, N, 2)
+                if sigma > 0.0:
+                    views += rng.normal(0.0, sigma, size=views.shape)
+                views[:, diag, diag] = p  # own position: exact and current
+                u = velocity(views)[:, diag, diag]
+        diverged |= ~np.isfinite(u).all(axis=(1, 2))
+        u[diverged] = 0.0
+        stopped = spec.stopped_robot is not None and time[k] >= spec.stop_time - 1e-12
+        if wheels:
+            w_cmd = geometry.inverse_world(theta, np.concatenate([u, zero_rate], axis=-1))
+            if w_max is not None:
+                w_cmd = saturate(w_cmd, w_max)
+            if stopped:
+                w_cmd[:, spec.stopped_robot] = 0.0
+            if omega is None:
+                omega = w_cmd.copy()  # motors start at the first command
+            if stopped:
+                omega[:, spec.stopped_robot] = 0.0
+            live = ~diverged
+            wheel_commands[live, k] = w_cmd[live]
+            wheel_speeds[live, k] = (omega if tau is not None else w_cmd)[live]
+        elif stopped:
+            u[:, spec.stopped_robot] = 0.0
+        if k == steps:
+            break
+        if not wheels:
+            step = period * u
+        else:
+            v_cmd = world_velocity(w_cmd)
+            if tau is None:
+                step = period * v_cmd
+            else:
+                step = period * v_cmd + tau * (1.0 - decay) * (world_velocity(omega) - v_cmd)
+                omega = w_cmd + (omega - w_cmd) * decay
+        new = p + step
+        diverged |= metrics.diverging(formation, new, limit)
+        p = np.where(diverged[:, None, None], p, new)  # diverged runs freeze (recorded as NaN)
+        if omega is not None:
+            omega[diverged] = 0.0
+        history.append(p.copy())
+
+    headings = np.broadcast_to(theta[:, None], (b, steps + 1, n))
+    return Trajectory(
+        formation, law, spec, "zoh", time, positions, headings, wheel_commands, wheel_speeds, diverged
+    )

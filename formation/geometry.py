@@ -1,0 +1,135 @@
+"""Geometry of robot positions: edge lengths, signed areas (Eq. 17) and pair distances.
+
+Every function takes positions (..., N, 2) in m, the leading dimensions being a batch (runs,
+time samples, or both), and is the one implementation the law, the metrics, the builders and
+the engines use.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from formation._generated import potentials as gen
+from formation._mathns import NUMPY
+from formation.graph import Formation
+
+__all__ = [
+    "DENSE_PAIRS_UP_TO",
+    "edge_lengths",
+    "min_pair_distance",
+    "non_neighbour_pairs",
+    "signed_areas",
+]
+
+DENSE_PAIRS_UP_TO = 64  # robots; beyond this the all-pairs minimum uses a k-d tree
+
+
+def edge_lengths(formation: Formation, positions) -> np.ndarray:
+    """|P_i - P_j| of every edge of ``formation``.
+
+    Parameters
+    ----------
+    formation : Formation
+    positions : array_like (..., N, 2)
+        Robot positions, m.
+
+    Returns
+    -------
+    ndarray (..., E)
+        Edge lengths, m, in the order of ``formation.edges``.
+
+    Examples
+    --------
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1-designed")
+    >>> edge_lengths(s.formation, s.desired_shape).round(6).tolist()
+    [1.0, 1.0, 1.0, 1.0, 1.0]
+    """
+    return _distances(positions, *formation.edge_index)
+
+
+def _distances(positions, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """|P_i - P_j| for index arrays i, j; x and y are gathered separately (6x faster than
+    gathering along the robot axis of (..., N, 2), measured)."""
+    p = np.asarray(positions, dtype=float)
+    x, y = p[..., 0], p[..., 1]
+    dx, dy = x[..., i] - x[..., j], y[..., i] - y[..., j]
+    return np.sqrt(dx * dx + dy * dy)
+
+
+def signed_areas(formation: Formation, positions) -> np.ndarray:
+    """Eq. 17: the signed area of every triplet, > 0 counter-clockwise.
+
+    Parameters
+    ----------
+    formation : Formation
+    positions : array_like (..., N, 2)
+        Robot positions, m.
+
+    Returns
+    -------
+    ndarray (..., Tr)
+        Signed areas, m^2, in the order of ``formation.triplets``.
+    """
+    p = np.asarray(positions, dtype=float)
+    a, b, c = formation.triplet_index
+    x, y = p[..., 0], p[..., 1]
+    return gen.eq17_signed_area(
+        NUMPY, x[..., a], y[..., a], x[..., b], y[..., b], x[..., c], y[..., c]
+    )
+
+
+def non_neighbour_pairs(formation: Formation) -> tuple[np.ndarray, np.ndarray]:
+    """Every pair of robots that is not an edge.
+
+    Parameters
+    ----------
+    formation : Formation
+
+    Returns
+    -------
+    i, j : ndarray of int
+        0-based robot indices with i < j.
+    """
+    edges = {frozenset(e) for e in formation.edges}
+    n = formation.n_robots
+    pairs = [(a, b) for a in range(n) for b in range(a + 1, n) if frozenset((a, b)) not in edges]
+    arr = np.asarray(pairs, dtype=int).reshape(-1, 2)
+    return arr[:, 0], arr[:, 1]
+
+
+def min_pair_distance(positions):
+    """The smallest distance over *all* pairs of robots (neighbours or not), and that pair.
+
+    Parameters
+    ----------
+    positions : array_like (N, 2) or (..., N, 2)
+        Robot positions, m.
+
+    Returns
+    -------
+    distance : float, or ndarray (...) for a batch
+        m.
+    pair : (i, j), or ndarray (..., 2) for a batch
+        0-based indices with i < j.
+    """
+    p = np.asarray(positions, dtype=float)
+    n = p.shape[-2]
+    if n > DENSE_PAIRS_UP_TO:  # N^2/2 pairs would not fit: nearest neighbours by k-d tree
+        flat = p.reshape(-1, n, 2)
+        best, pair = np.empty(len(flat)), np.empty((len(flat), 2), dtype=int)
+        for b, q in enumerate(flat):
+            dist, nearest = cKDTree(q).query(q, k=2)
+            i = int(np.argmin(dist[:, 1]))
+            best[b], pair[b] = dist[i, 1], sorted((i, int(nearest[i, 1])))
+        best, pair = best.reshape(p.shape[:-2]), pair.reshape(*p.shape[:-2], 2)
+    else:
+        ia, ib = np.triu_indices(n, 1)
+        dist = _distances(p, ia, ib)
+        k = np.argmin(dist, axis=-1)
+        best = np.take_along_axis(dist, k[..., None], axis=-1)[..., 0]
+        pair = np.stack([ia[k], ib[k]], axis=-1)
+    if p.ndim == 2:
+        return float(best), (int(pair[0]), int(pair[1]))
+    return best, pair

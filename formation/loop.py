@@ -1,0 +1,215 @@
+"""The loop specification: what is simulated around the law, independent of how.
+
+A :class:`LoopSpec` names four parts; every engine (:mod:`formation.engines`) implements the
+parts it can and refuses the others with an error that names an engine that can:
+
+plant
+    ``"wheels"`` (default): each robot is a mecanum platform of ``geometry``; the law's world
+    velocity goes through Eq. 7 to wheel commands, the wheels through Eq. 5 and 6 back to pose
+    rates, and a proportional term holds the heading, thetadot = -heading_gain (theta -
+    theta_0). ``"integrator"``: the paper's P_dot = U, positions only.
+timing
+    continuous control (``control_period=None``, default), or a zero-order hold: the law is
+    evaluated every ``control_period`` s on positions ``delay_steps`` periods old.
+actuators
+    wheel-speed saturation ``max_wheel_speed`` (all four commands of a robot scaled by one
+    factor) and a first-order motor lag ``motor_time_constant``.
+faults
+    Gaussian ``sensor_noise`` on every neighbour position a robot sees, and a robot
+    ``stopped_robot`` that stops responding at ``stop_time``.
+
+With neither saturation nor lag the wheel plant composes to the identity: the loop is exactly
+the single integrator P_dot = U (tested).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from formation.errors import OptionError, check_choice, check_number
+from formation.kinematics import DEFAULT_GEOMETRY, MecanumGeometry
+
+__all__ = ["PARTS", "PLANTS", "LoopSpec"]
+
+PLANTS = ("wheels", "integrator")
+
+#: The parts of a spec an engine may or may not implement, in the words of its error messages.
+PARTS = (
+    "continuous control",
+    "zero-order hold",
+    "wheel plant",
+    "integrator plant",
+    "wheel limit",
+    "motor lag",
+    "delay",
+    "sensor noise",
+    "stopped robot",
+)
+
+
+@dataclass(frozen=True)
+class LoopSpec:
+    """Plant, timing, actuators and faults of a closed loop (see the module docstring).
+
+    Parameters
+    ----------
+    plant : {"wheels", "integrator"}
+        Wheel-level mecanum robots, or the single integrator P_dot = U.
+    geometry : MecanumGeometry
+        The robots' platform (wheel plant); default :data:`formation.kinematics.DEFAULT_GEOMETRY`.
+    heading_gain : float
+        Proportional heading hold, 1/s (>= 0).
+    control_period : float or None
+        Zero-order-hold period, s; None: continuous control.
+    delay_steps : int
+        Age of the positions the law sees, in control periods (zero-order hold only).
+    max_wheel_speed : float or None
+        Wheel-speed saturation, rad/s; None: none.
+    motor_time_constant : float or None
+        First-order motor lag tau, s; None: ideal motors.
+    sensor_noise : float
+        Standard deviation of the error on every neighbour position a robot sees, m per axis
+        (zero-order hold only).
+    stopped_robot : int or None
+        0-based index of a robot that stops responding; None: all respond.
+    stop_time : float
+        When it stops, s (effective at the first control instant >= stop_time).
+    seed : int
+        Seed of the sensor-noise stream.
+
+    Examples
+    --------
+    >>> LoopSpec(control_period=0.05, max_wheel_speed=10.0).parts()
+    ('wheel plant', 'zero-order hold', 'wheel limit')
+    """
+
+    plant: str = "wheels"
+    geometry: MecanumGeometry = DEFAULT_GEOMETRY
+    heading_gain: float = 2.0
+    control_period: float | None = None
+    delay_steps: int = 0
+    max_wheel_speed: float | None = None
+    motor_time_constant: float | None = None
+    sensor_noise: float = 0.0
+    stopped_robot: int | None = None
+    stop_time: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        check_choice("plant", self.plant, PLANTS)
+        if not isinstance(self.geometry, MecanumGeometry):
+            raise OptionError(f"geometry must be a MecanumGeometry, got {self.geometry!r}")
+        set_ = object.__setattr__
+        set_(self, "heading_gain", check_number("heading_gain", self.heading_gain, "1/s", strict=False))
+        for name, unit in (
+            ("control_period", "s"),
+            ("max_wheel_speed", "rad/s"),
+            ("motor_time_constant", "s"),
+        ):
+            set_(self, name, check_number(name, getattr(self, name), unit, optional=True))
+        set_(self, "delay_steps", check_number("delay_steps", self.delay_steps, "control periods", strict=False, integer=True))
+        set_(self, "sensor_noise", check_number("sensor_noise", self.sensor_noise, "m", strict=False))
+        set_(self, "stopped_robot", check_number("stopped_robot", self.stopped_robot, "", strict=False, optional=True, integer=True))
+        set_(self, "stop_time", check_number("stop_time", self.stop_time, "s", strict=False))
+        set_(self, "seed", check_number("seed", self.seed, "", minimum=None, integer=True))
+        if self.control_period is None and (self.delay_steps or self.sensor_noise):
+            raise OptionError(
+                "delay_steps and sensor_noise act on the sampled positions: set control_period "
+                "(a zero-order hold) as well"
+            )
+        if self.plant == "integrator" and (
+            self.max_wheel_speed is not None or self.motor_time_constant is not None
+        ):
+            raise OptionError(
+                "max_wheel_speed and motor_time_constant act on wheels: use plant='wheels'"
+            )
+
+    @property
+    def sampled(self) -> bool:
+        """True for a zero-order hold, False for continuous control."""
+        return self.control_period is not None
+
+    def parts(self) -> tuple[str, ...]:
+        """The parts of :data:`PARTS` this spec uses, in that order's words.
+
+        Returns
+        -------
+        tuple of str
+        """
+        used = [
+            "wheel plant" if self.plant == "wheels" else "integrator plant",
+            "zero-order hold" if self.sampled else "continuous control",
+        ]
+        for part, on in (
+            ("wheel limit", self.max_wheel_speed is not None),
+            ("motor lag", self.motor_time_constant is not None),
+            ("delay", self.delay_steps > 0),
+            ("sensor noise", self.sensor_noise > 0),
+            ("stopped robot", self.stopped_robot is not None),
+        ):
+            if on:
+                used.append(part)
+        return tuple(used)
+
+    def replace(self, **changes) -> LoopSpec:
+        """A copy with some fields changed, validated again.
+
+        Parameters
+        ----------
+        **changes
+            Field names of :class:`LoopSpec` and their new values.
+
+        Returns
+        -------
+        LoopSpec
+        """
+        names = [f.name for f in dataclasses.fields(self)]
+        unknown = set(changes) - set(names)
+        if unknown:
+            raise OptionError(f"unknown LoopSpec fields {sorted(unknown)}; use some of {names}")
+        return dataclasses.replace(self, **changes)
+
+    def check_robots(self, n_robots: int) -> None:
+        """Check the spec against a formation of ``n_robots`` robots.
+
+        Parameters
+        ----------
+        n_robots : int
+
+        Returns
+        -------
+        None
+
+        Raises
+        ------
+        OptionError
+            ``stopped_robot`` is not a robot of the formation.
+        """
+        if self.stopped_robot is not None and self.stopped_robot >= n_robots:
+            raise OptionError(
+                f"stopped_robot {self.stopped_robot} is not a robot of this formation; use a "
+                f"0-based index 0..{n_robots - 1}"
+            )
+
+    def label(self) -> str:
+        """A short description for tables and legends, e.g. ``"ZOH 50 ms, max wheel 10 rad/s"``.
+
+        Returns
+        -------
+        str
+        """
+        parts = ["continuous" if not self.sampled else f"ZOH {1e3 * self.control_period:g} ms"]
+        if self.plant == "integrator":
+            parts.insert(0, "integrator")
+        if self.delay_steps:
+            parts.append(f"delay {self.delay_steps} periods")
+        if self.sensor_noise:
+            parts.append(f"noise {self.sensor_noise:g} m")
+        if self.max_wheel_speed is not None:
+            parts.append(f"max wheel {self.max_wheel_speed:g} rad/s")
+        if self.motor_time_constant is not None:
+            parts.append(f"tau {self.motor_time_constant:g} s")
+        if self.stopped_robot is not None:
+            parts.append(f"robot index {self.stopped_robot} stops at {self.stop_time:g} s")
+        return ", ".join(parts)

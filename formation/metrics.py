@@ -1,0 +1,306 @@
+"""Every metric of a trajectory, defined once: lengths, areas, potential, distances, settling,
+convergence, divergence and the classification of final shapes.
+
+Each takes a :class:`formation.trajectory.Trajectory` (B runs on T samples) and returns one
+value per run (or per run and sample). Distances and settling are *sampled*: they are read
+off the trajectory's time grid (the recording grid of a continuous engine, the control instants
+of a zero-order hold), not from a dense interpolant, so a finer grid can only lower a minimum
+distance.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from formation import geometry
+from formation.graph import Formation
+
+if TYPE_CHECKING:
+    from formation.trajectory import Trajectory
+
+__all__ = [
+    "CONVERGED_TAIL",
+    "DIVERGENCE_FACTOR",
+    "OUTCOMES",
+    "SETTLING_BAND",
+    "SHAPE_TOL",
+    "classify",
+    "classify_shapes",
+    "closest_approach",
+    "converged",
+    "divergence_limit",
+    "diverging",
+    "edge_lengths",
+    "min_pair_distance",
+    "potential",
+    "settling_index",
+    "settling_time",
+    "signed_areas",
+]
+
+#: Settling: every edge within 2 % of its final length from then on.
+SETTLING_BAND = 0.02
+#: Converged: settled before the last tenth of the horizon (and not diverged).
+CONVERGED_TAIL = 0.1
+#: Final shapes whose edges are within 1 cm (m) of a reference equilibrium's count as it: above
+#: the jitter a few mm of sensor noise leaves, far below the distance to any other equilibrium.
+SHAPE_TOL = 1e-2
+#: Diverged: an edge grew beyond this factor times max(largest initial edge, 1 m).
+DIVERGENCE_FACTOR = 100.0
+#: The classes of :func:`classify`, in the order tables list them.
+OUTCOMES = ("desired", "mirrored", "other", "not converged", "diverged")
+
+
+def edge_lengths(trajectory: Trajectory) -> np.ndarray:
+    """Edge lengths at every sample.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+
+    Returns
+    -------
+    ndarray (B, T, E)
+        m.
+    """
+    return geometry.edge_lengths(trajectory.formation, trajectory.positions)
+
+
+def signed_areas(trajectory: Trajectory) -> np.ndarray:
+    """Eq. 17 signed areas at every sample.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+
+    Returns
+    -------
+    ndarray (B, T, Tr)
+        m^2.
+    """
+    return geometry.signed_areas(trajectory.formation, trajectory.positions)
+
+
+def potential(trajectory: Trajectory) -> np.ndarray:
+    """The potential the trajectory's law descends, at every sample (NaN where undefined).
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+
+    Returns
+    -------
+    ndarray (B, T)
+    """
+    return trajectory.law.potential(trajectory.formation, trajectory.positions, validate=False)
+
+
+def min_pair_distance(trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """The closest pair of robots (neighbours or not) at every sample.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+
+    Returns
+    -------
+    distance : ndarray (B, T)
+        m.
+    pair : ndarray (B, T, 2)
+        0-based robot indices, i < j.
+    """
+    return geometry.min_pair_distance(trajectory.positions)
+
+
+def closest_approach(trajectory: Trajectory) -> np.ndarray:
+    """The smallest distance between any two robots over the run, sampled.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+
+    Returns
+    -------
+    ndarray (B,)
+        m (NaN samples of a diverged run are skipped).
+    """
+    distance = min_pair_distance(trajectory)[0]
+    with np.errstate(invalid="ignore"):
+        return np.nanmin(np.where(np.isnan(distance), np.inf, distance), axis=1)
+
+
+def settling_index(lengths: np.ndarray, band: float = SETTLING_BAND, rows: int = 32) -> np.ndarray:
+    """Index of the first sample after which every edge stays within ``band`` of its final length.
+
+    Parameters
+    ----------
+    lengths : ndarray (B, T, E)
+        Edge lengths, m.
+    band : float
+        Relative band.
+    rows : int
+        Runs checked at a time (keeps the temporaries in cache; 6x faster than all at once).
+
+    Returns
+    -------
+    ndarray (B,) of int
+        0 .. T-1; T-1 also for a run that only enters the band at the last sample.
+    """
+    b, t_count, _ = lengths.shape
+    last = np.full(b, -1)  # last sample outside the band, -1: never
+    for lo in range(0, b, rows):
+        block = lengths[lo : lo + rows]
+        final = block[:, -1:, :]
+        with np.errstate(invalid="ignore"):
+            outside = np.any(np.abs(block - final) > band * final, axis=2)  # (rows, T)
+        hit = outside.any(axis=1)
+        last[lo : lo + rows] = np.where(hit, t_count - 1 - np.argmax(outside[:, ::-1], axis=1), -1)
+    return np.minimum(last + 1, t_count - 1)
+
+
+def converged(trajectory: Trajectory, band: float = SETTLING_BAND) -> np.ndarray:
+    """Whether each run settled (:func:`settling_time`) before the last tenth of its horizon.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    band : float
+        Relative settling band.
+
+    Returns
+    -------
+    ndarray (B,) of bool
+        False for diverged runs, and for runs still outside the band in the final
+        :data:`CONVERGED_TAIL` of the horizon.
+    """
+    t = trajectory.time
+    index = settling_index(trajectory.edge_lengths, band)
+    limit = t[-1] - CONVERGED_TAIL * (t[-1] - t[0])
+    finite = np.all(np.isfinite(trajectory.positions[:, -1]), axis=(1, 2))
+    return (t[index] <= limit + 1e-12) & ~trajectory.diverged & finite
+
+
+def settling_time(trajectory: Trajectory, band: float = SETTLING_BAND) -> np.ndarray:
+    """First sample time after which every edge stays within ``band`` of its final length.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    band : float
+        Relative band (2 %).
+
+    Returns
+    -------
+    ndarray (B,)
+        s; NaN for a run that has not converged (:func:`converged`) or diverged.
+    """
+    t = trajectory.time
+    out = t[settling_index(trajectory.edge_lengths, band)].astype(float)
+    out[~converged(trajectory, band)] = np.nan
+    return out
+
+
+def divergence_limit(formation: Formation, positions) -> np.ndarray:
+    """The edge length beyond which a run counts as diverged.
+
+    Parameters
+    ----------
+    formation : Formation
+    positions : array_like (..., N, 2)
+        Initial positions, m.
+
+    Returns
+    -------
+    ndarray (...)
+        :data:`DIVERGENCE_FACTOR` x max(largest initial edge, 1 m), m.
+    """
+    largest = geometry.edge_lengths(formation, positions).max(axis=-1)
+    return DIVERGENCE_FACTOR * np.maximum(largest, 1.0)
+
+
+def diverging(formation: Formation, positions, limit) -> np.ndarray:
+    """Whether positions are non-finite or have an edge beyond ``limit``.
+
+    Parameters
+    ----------
+    formation : Formation
+    positions : array_like (..., N, 2)
+        m.
+    limit : array_like (...)
+        From :func:`divergence_limit`, m.
+
+    Returns
+    -------
+    ndarray (...) of bool
+    """
+    with np.errstate(invalid="ignore"):
+        longest = geometry.edge_lengths(formation, positions).max(axis=-1)
+        return ~(longest <= limit)  # NaN compares False: non-finite positions diverge
+
+
+def classify_shapes(lengths, areas, reference, tol: float = SHAPE_TOL) -> np.ndarray:
+    """Classify final shapes against a reference equilibrium: desired, mirrored or other.
+
+    Parameters
+    ----------
+    lengths : array_like (..., E)
+        Final edge lengths, m.
+    areas : array_like (..., Tr)
+        Final signed areas, m^2.
+    reference : object with ``edge_lengths`` (E,) and ``signed_areas`` (Tr,)
+        E.g. :class:`formation.analysis.Equilibrium`.
+    tol : float
+        Largest edge deviation from the reference that counts as the reference shape, m.
+
+    Returns
+    -------
+    ndarray (...) of str
+        "desired": every edge within ``tol`` of the reference and every area of the
+        reference's sign; "mirrored": every area of the opposite sign (a mirror image,
+        possibly distorted by the area term that resists it); "other": anything else.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> ref = SimpleNamespace(edge_lengths=[1.0, 1.0], signed_areas=[-0.4, -0.4])
+    >>> classify_shapes([[1.0, 1.0], [1.0, 1.0], [0.9, 1.2]],
+    ...                 [[-0.4, -0.4], [0.4, 0.4], [-0.4, 0.3]], ref).tolist()
+    ['desired', 'mirrored', 'other']
+    """
+    lengths, areas = np.asarray(lengths, dtype=float), np.asarray(areas, dtype=float)
+    sign = np.sign(np.asarray(reference.signed_areas, dtype=float))
+    same = np.all(np.sign(areas) == sign, axis=-1)
+    flipped = np.all(np.sign(areas) == -sign, axis=-1)
+    error = np.abs(lengths - np.asarray(reference.edge_lengths, dtype=float)).max(axis=-1)
+    desired = same & (error < tol)
+    return np.where(desired, "desired", np.where(flipped, "mirrored", "other"))
+
+
+def classify(trajectory: Trajectory, reference, tol: float = SHAPE_TOL) -> np.ndarray:
+    """The outcome of every run: one of :data:`OUTCOMES`.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    reference : object with ``edge_lengths`` and ``signed_areas``
+        The equilibrium the runs aim at, e.g. from :func:`formation.analysis.equilibrium`.
+    tol : float
+        As in :func:`classify_shapes`, m.
+
+    Returns
+    -------
+    ndarray (B,) of str
+        "diverged", else "not converged" (:func:`converged`), else the final shape's class
+        from :func:`classify_shapes`.
+    """
+    final = trajectory.positions[:, -1]
+    shape = classify_shapes(
+        geometry.edge_lengths(trajectory.formation, final),
+        geometry.signed_areas(trajectory.formation, final),
+        reference,
+        tol,
+    )
+    out = np.where(converged(trajectory), shape, "not converged")
+    return np.where(trajectory.diverged, "diverged", out).astype(object).astype(str)

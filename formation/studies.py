@@ -1,0 +1,563 @@
+"""Studies: many runs of one formation (random or given starts, parameter grids) -> one table.
+
+A :class:`Study` names what to run (a scenario name, a :class:`~formation.scenarios.Scenario`,
+a :class:`~formation.builders.Blueprint`, or a :class:`~formation.graph.Formation` with its
+desired shape), the starts, the :class:`~formation.law.Law`, the
+:class:`~formation.loop.LoopSpec` and the engine. :func:`run_study` cuts the runs into chunks
+of a fixed size, runs each chunk through :func:`formation.simulate` (in this process, a local
+process pool, or on a ``dask.distributed`` cluster) and reduces it with :mod:`formation.metrics`
+to one row per run. Starts come from one ``numpy.random.default_rng(seed)`` stream and the
+chunks are fixed whatever executes them, so the same seed gives the same table on every path.
+
+Grid keys (``params``) may be fields of the Formation (``k_t``, ``alpha``, ...), of the Law
+(``avoid_radius``, ``name``, ...) or of the LoopSpec (``control_period``, ``sensor_noise``, ...);
+every combination runs on the same starts, each against its own reference equilibrium.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import itertools
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from formation import geometry, metrics
+from formation.analysis import equilibrium
+from formation.engines import ENGINES, simulate
+from formation.errors import GraphError, OptionError, check_choice, check_number
+from formation.graph import Formation
+from formation.law import Law
+from formation.loop import LoopSpec
+from formation.scenarios import Scenario, get_scenario
+
+__all__ = [
+    "TABLE_SUFFIXES",
+    "Study",
+    "StudyTable",
+    "random_starts",
+    "resolve_source",
+    "run_study",
+]
+
+TABLE_SUFFIXES = (".csv", ".parquet")
+_LAW_FIELDS = {f.name for f in dataclasses.fields(Law)}
+_SPEC_FIELDS = {f.name for f in dataclasses.fields(LoopSpec)}
+_FORMATION_FIELDS = {"k", "s_star", "delta", "alpha", "k_t"}
+
+
+def resolve_source(source, desired=None) -> tuple[str, Formation, np.ndarray, LoopSpec]:
+    """(name, formation, desired shape, base spec) of a scenario, blueprint or formation.
+
+    Parameters
+    ----------
+    source : str, Scenario, Blueprint or Formation
+        A scenario name or object, a builder's Blueprint, or a bare Formation.
+    desired : array_like (N, 2), optional
+        The desired shape, m; needed for a bare Formation, else taken from the source.
+
+    Returns
+    -------
+    name : str
+    formation : Formation
+    desired : ndarray (N, 2)
+    spec : LoopSpec
+        The source's robots (a scenario's geometry), otherwise the default spec.
+
+    Raises
+    ------
+    OptionError
+        A bare Formation without ``desired``, or an unknown kind of source.
+    """
+    from formation.builders import Blueprint
+
+    if isinstance(source, str):
+        source = get_scenario(source)
+    if isinstance(source, Scenario):
+        shape = source.desired_shape if desired is None else desired
+        return source.name, source.formation, np.asarray(shape, float), source.spec()
+    if isinstance(source, Blueprint):
+        shape = source.positions if desired is None else desired
+        return f"{source.n_robots}-robot blueprint", source.formation, np.asarray(shape), LoopSpec()
+    if isinstance(source, Formation):
+        if desired is None:
+            raise OptionError(
+                "a study of a bare Formation needs its desired shape: pass desired=(N, 2) "
+                "positions, or use a Blueprint or a Scenario"
+            )
+        shape = np.asarray(desired, dtype=float)
+        if shape.shape != (source.n_robots, 2):
+            raise OptionError(f"desired must have shape ({source.n_robots}, 2), got {shape.shape}")
+        return f"{source.n_robots}-robot formation", source, shape, LoopSpec()
+    raise OptionError(
+        f"a study runs a scenario name, Scenario, Blueprint or Formation, got {type(source)!r}"
+    )
+
+
+def random_starts(
+    formation: Formation, runs: int, seed: int, spread: float, min_gap: float | None = None
+) -> np.ndarray:
+    """Uniform random starts with every pair of robots at least ``min_gap`` apart.
+
+    Parameters
+    ----------
+    formation : Formation
+    runs : int
+        Number of starts.
+    seed : int
+        Seed of ``numpy.random.default_rng``.
+    spread : float
+        Half-width of the square around the origin the robots are placed in, m.
+    min_gap : float, optional
+        Smallest distance between any two robots, m (default 1.2 delta).
+
+    Returns
+    -------
+    ndarray (runs, N, 2)
+        m.
+
+    Raises
+    ------
+    OptionError
+        The robots do not fit.
+    """
+    n = formation.n_robots
+    min_gap = 1.2 * formation.delta if min_gap is None else min_gap
+    rng = np.random.default_rng(seed)
+    accepted: list[np.ndarray] = []
+    count = 0
+    for _ in range(1000):
+        trial = rng.uniform(-spread, spread, size=(2 * runs, n, 2))
+        d = np.linalg.norm(trial[:, :, None] - trial[:, None], axis=-1)
+        d[:, np.arange(n), np.arange(n)] = np.inf
+        ok = trial[d.min(axis=(1, 2)) > min_gap]
+        accepted.append(ok)
+        count += len(ok)
+        if count >= runs:
+            return np.concatenate(accepted)[:runs]
+    raise OptionError(
+        f"could not place {n} robots {min_gap:g} m apart in a square of half-width "
+        f"{spread:g} m; increase spread"
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Study:
+    """What a study runs.
+
+    Parameters
+    ----------
+    source : str, Scenario, Blueprint or Formation
+        See :func:`resolve_source`.
+    runs : int, optional
+        Number of random starts (:func:`random_starts`); not with ``starts``.
+    starts : array_like (B, N, 2) or (B, N, 3), optional
+        Explicit starts (positions, optionally headings), m and rad.
+    seed : int
+        Seed of the random starts.
+    law : Law, str or None
+        The control law (default :class:`formation.Law`).
+    spec : LoopSpec, optional
+        Plant, timing, actuators, faults; default the source's robots with continuous control.
+    engine : str
+        As in :func:`formation.simulate` ("auto": batch for continuous, zoh for sampled).
+    t_final : float
+        Horizon, s.
+    dt : float, optional
+        Recording period of continuous control, s (default
+        :data:`formation.engines.SAMPLE_PERIOD`).
+    desired : array_like (N, 2), optional
+        The desired shape (a bare Formation needs it).
+    spread : float, optional
+        Half-width of the start square, m; default 1.2 x the largest desired edge.
+    min_gap : float, optional
+        Smallest start distance between robots, m; default 1.2 delta.
+    params : dict
+        Grid, e.g. ``{"k_t": [0.0, 5.0]}``; keys are Formation, Law or LoopSpec fields.
+    tol : float
+        Shape tolerance of the classification, m (:data:`formation.metrics.SHAPE_TOL`).
+    chunk_size : int
+        Runs simulated together (and the unit of parallel work).
+    rtol, atol : float
+        Integrator tolerances of the continuous engines.
+    """
+
+    source: object
+    runs: int | None = None
+    starts: np.ndarray | None = None
+    seed: int = 0
+    law: Law | str | None = None
+    spec: LoopSpec | None = None
+    engine: str = "auto"
+    t_final: float = 30.0
+    dt: float | None = None
+    desired: np.ndarray | None = None
+    spread: float | None = None
+    min_gap: float | None = None
+    params: dict = field(default_factory=dict)
+    tol: float = metrics.SHAPE_TOL
+    chunk_size: int = 250
+    rtol: float = 1e-10
+    atol: float = 1e-12
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        name, formation, desired, spec = resolve_source(self.source, self.desired)
+        set_(self, "law", Law.coerce(self.law))
+        set_(self, "spec", spec if self.spec is None else self.spec)
+        if not isinstance(self.spec, LoopSpec):
+            raise OptionError(f"spec must be a formation.LoopSpec, got {self.spec!r}")
+        if self.engine != "auto":
+            check_choice("engine", self.engine, ENGINES)
+        if (self.runs is None) == (self.starts is None):
+            raise OptionError("give either runs (random starts) or starts (an array), not both")
+        if self.runs is not None:
+            set_(self, "runs", check_number("runs", self.runs, "", integer=True))
+        set_(self, "seed", check_number("seed", self.seed, "", strict=False, integer=True))
+        for name_, unit in (("t_final", "s"), ("tol", "m")):
+            set_(self, name_, check_number(name_, getattr(self, name_), unit))
+        set_(self, "chunk_size", check_number("chunk_size", self.chunk_size, "", integer=True))
+        for key, values in self.params.items():
+            if key not in _LAW_FIELDS | _SPEC_FIELDS | _FORMATION_FIELDS:
+                raise OptionError(
+                    f"unknown grid parameter {key!r}; use a field of Formation "
+                    f"{sorted(_FORMATION_FIELDS)}, Law {sorted(_LAW_FIELDS)} or LoopSpec "
+                    f"{sorted(_SPEC_FIELDS)}"
+                )
+            if len(np.atleast_1d(values)) == 0:
+                raise OptionError(f"grid parameter {key!r} has no values")
+        set_(self, "_resolved", (name, formation, desired))
+
+    @property
+    def name(self) -> str:
+        """The source's name (a scenario name, or a description)."""
+        return self._resolved[0]
+
+    @property
+    def formation(self) -> Formation:
+        """The base formation (before grid changes)."""
+        return self._resolved[1]
+
+    @property
+    def desired_shape(self) -> np.ndarray:
+        """(N, 2) the desired shape, m."""
+        return self._resolved[2]
+
+    def settings(self) -> list[dict]:
+        """Every parameter combination of the grid (one empty dict without a grid).
+
+        Returns
+        -------
+        list of dict
+        """
+        keys = sorted(self.params)
+        values = [list(np.atleast_1d(self.params[k])) for k in keys]
+        return [dict(zip(keys, combo)) for combo in itertools.product(*values)]
+
+    def setup(self, setting: dict) -> tuple[Formation, Law, LoopSpec]:
+        """The formation, law and spec of one grid setting.
+
+        Parameters
+        ----------
+        setting : dict
+            One element of :meth:`settings`.
+
+        Returns
+        -------
+        tuple
+        """
+        pick = {k: _plain(v) for k, v in setting.items()}
+        f_changes = {k: v for k, v in pick.items() if k in _FORMATION_FIELDS}
+        law_changes = {k: v for k, v in pick.items() if k in _LAW_FIELDS}
+        spec_changes = {k: v for k, v in pick.items() if k in _SPEC_FIELDS - _LAW_FIELDS}
+        f = self.formation.with_params(**f_changes) if f_changes else self.formation
+        return f, self.law.replace(**law_changes), self.spec.replace(**spec_changes)
+
+    def start_states(self) -> np.ndarray:
+        """(B, N, 2|3) the starts: the given ones, or :func:`random_starts`.
+
+        Returns
+        -------
+        ndarray
+        """
+        if self.starts is not None:
+            return np.asarray(self.starts, dtype=float)
+        spread = self.spread or 1.2 * float(
+            geometry.edge_lengths(self.formation, self.desired_shape).max()
+        )
+        return random_starts(self.formation, self.runs, self.seed, spread, self.min_gap)
+
+
+def _plain(value):
+    """numpy scalars of a grid as Python numbers (the validators of Law/LoopSpec want them)."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def _run_chunk(study: Study, setting: dict, starts: np.ndarray, reference) -> dict:
+    """Simulate one chunk and reduce it to table columns (picklable for pools and Dask)."""
+    f, law, spec = study.setup(setting)
+    traj = simulate(
+        f,
+        starts,
+        study.t_final,
+        law=law,
+        spec=spec,
+        engine=study.engine,
+        dt=None if spec.sampled else study.dt,
+        rtol=study.rtol,
+        atol=study.atol,
+    )
+    final = traj.final_positions
+    lengths = geometry.edge_lengths(f, final)
+    desired = geometry.edge_lengths(f, study.desired_shape)
+    with np.errstate(invalid="ignore"):
+        neighbours = np.nanmin(np.where(np.isnan(traj.edge_lengths), np.inf, traj.edge_lengths), axis=(1, 2))
+    return {
+        "outcome": metrics.classify(traj, reference, study.tol),
+        "converged": metrics.converged(traj),
+        "diverged": traj.diverged.copy(),
+        "settling_time": metrics.settling_time(traj),
+        "min_pair_distance": metrics.closest_approach(traj),
+        "min_edge_distance": neighbours,
+        "max_edge_error": np.abs(lengths - desired).max(axis=1),
+        "equilibrium_error": np.abs(lengths - reference.edge_lengths).max(axis=1),
+        "final_lengths": lengths,
+        "final_areas": geometry.signed_areas(f, final),
+    }
+
+
+@dataclass
+class StudyTable:
+    """One row per run. ``columns`` maps a column name to a numpy array of length ``rows``.
+
+    Columns: ``run`` (start index), ``param_<key>`` per grid key, ``outcome``
+    (:func:`formation.metrics.classify`), ``converged``, ``diverged``, ``settling_time`` (s),
+    ``min_pair_distance`` (m, all pairs, sampled), ``min_edge_distance`` (m, neighbours),
+    ``max_edge_error`` (m, final edges against the desired shape), ``equilibrium_error`` (m,
+    against the reference equilibrium), ``edge_<i-j>`` (m) and ``area_<i-j-k>`` (m^2) final.
+    """
+
+    study: Study
+    columns: dict
+
+    @property
+    def rows(self) -> int:
+        """Number of rows."""
+        return len(self.columns["run"])
+
+    def where(self, **setting) -> np.ndarray:
+        """Boolean mask of the rows of one grid setting, e.g. ``where(k_t=5.0)``.
+
+        Parameters
+        ----------
+        **setting
+            Grid keys and values.
+
+        Returns
+        -------
+        ndarray (rows,) of bool
+        """
+        mask = np.ones(self.rows, bool)
+        for key, value in setting.items():
+            column = self.columns.get(f"param_{key}")
+            if column is None:
+                raise OptionError(f"{key!r} is not a grid parameter of this study")
+            mask &= column == value
+        return mask
+
+    def counts(self, mask=None) -> dict:
+        """Runs per outcome (:data:`formation.metrics.OUTCOMES`).
+
+        Parameters
+        ----------
+        mask : ndarray of bool, optional
+            Rows to count (default all).
+
+        Returns
+        -------
+        dict
+        """
+        out = self.columns["outcome"] if mask is None else self.columns["outcome"][mask]
+        return {o: int(np.sum(out == o)) for o in metrics.OUTCOMES}
+
+    def summary(self) -> str:
+        """Outcome counts, median settling time and closest approach per grid setting.
+
+        Returns
+        -------
+        str
+        """
+        s = self.study
+        delta = s.formation.delta
+        lines = [
+            f"{s.name}, {s.law.label()}, {s.spec.label()}: {self.rows} runs "
+            f"(seed {s.seed}, {s.t_final:g} s)"
+        ]
+        for setting in s.settings():
+            mask = self.where(**setting)
+            label = ", ".join(f"{k}={v}" for k, v in setting.items()) or "base"
+            counts = ", ".join(f"{o} {c}" for o, c in self.counts(mask).items())
+            settle = self.columns["settling_time"][mask]
+            dmin = self.columns["min_pair_distance"][mask]
+            median = np.nanmedian(settle) if np.isfinite(settle).any() else np.nan
+            lines.append(
+                f"  {label}: {counts}; settling median {median:.3f} s; "
+                f"min pair distance {np.nanmin(dmin):.4f} m (delta {delta:g} m, "
+                f"{int(np.sum(dmin < delta))} runs closer)"
+            )
+        return "\n".join(lines)
+
+    def write(self, path) -> Path:
+        """Write the table: CSV for ``.csv``, Parquet for ``.parquet`` (needs pyarrow).
+
+        Parameters
+        ----------
+        path : str or Path
+
+        Returns
+        -------
+        Path
+        """
+        path = Path(path)
+        if path.suffix == ".csv":
+            with path.open("w", newline="") as fh:
+                writer = csv.writer(fh)
+                writer.writerow(list(self.columns))
+                for r in range(self.rows):
+                    writer.writerow([_cell(self.columns[k][r]) for k in self.columns])
+        elif path.suffix == ".parquet":
+            try:
+                import pyarrow as pa
+                import pyarrow.parquet as pq
+            except ImportError:
+                raise ImportError(
+                    "writing Parquet needs pyarrow: pip install "
+                    "'formation[cluster]', or write a .csv file"
+                ) from None
+            pq.write_table(pa.table({k: np.asarray(v) for k, v in self.columns.items()}), path)
+        else:
+            raise OptionError(f"unknown table format {path.suffix!r}; use .csv or .parquet")
+        return path
+
+
+def _cell(value):
+    if isinstance(value, float | np.floating):
+        return repr(float(value))
+    if isinstance(value, np.bool_ | bool):
+        return str(bool(value))
+    return str(value)
+
+
+def run_study(
+    study: Study, client=None, workers: int | None = None, progress: bool = False
+) -> StudyTable:
+    """Run every chunk of the study and assemble the table.
+
+    Parameters
+    ----------
+    study : Study
+    client : dask.distributed.Client, optional
+        Run the chunks on this Dask cluster instead of locally.
+    workers : int, optional
+        Local processes (default: the machine's cores; 1 runs in this process).
+    progress : bool
+        Show a progress bar (tqdm, counting runs) on stderr.
+
+    Returns
+    -------
+    StudyTable
+
+    Examples
+    --------
+    >>> table = run_study(Study("paper-1-designed", runs=4, seed=1, t_final=5.0), workers=1)
+    >>> table.rows
+    4
+    """
+    if workers is not None:
+        workers = check_number("workers", workers, "", integer=True)
+    starts = study.start_states()
+    jobs = []
+    for setting in study.settings():
+        f, law, _ = study.setup(setting)
+        try:
+            reference = equilibrium(f, study.desired_shape, law)
+        except Exception as err:
+            raise GraphError(
+                f"no equilibrium near the desired shape for {setting or 'the base setting'}: "
+                f"{err}"
+            ) from None
+        for lo in range(0, len(starts), study.chunk_size):
+            jobs.append((setting, lo, starts[lo : lo + study.chunk_size], reference))
+    results = _execute(study, jobs, client, workers, progress)
+    return _assemble(study, jobs, results)
+
+
+def _execute(study, jobs, client, workers, progress):
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        total = sum(len(j[2]) for j in jobs)
+        bar = tqdm(total=total, desc=f"study {study.name}", unit="run")
+
+    def tick(job):
+        if bar is not None:
+            bar.update(len(job[2]))
+
+    if client is not None:
+        from dask.distributed import as_completed
+
+        futures = client.map(
+            _run_chunk,
+            [study] * len(jobs),
+            [j[0] for j in jobs],
+            [j[2] for j in jobs],
+            [j[3] for j in jobs],
+            pure=False,
+        )
+        index = {f.key: j for f, j in zip(futures, jobs)}
+        for fut in as_completed(futures):
+            tick(index[fut.key])
+        results = client.gather(futures)
+    else:
+        workers = workers or os.cpu_count() or 1
+        if workers == 1 or len(jobs) == 1:
+            results = []
+            for job in jobs:
+                results.append(_run_chunk(study, job[0], job[2], job[3]))
+                tick(job)
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                futures = [pool.submit(_run_chunk, study, j[0], j[2], j[3]) for j in jobs]
+                results = []
+                for fut, job in zip(futures, jobs):
+                    results.append(fut.result())
+                    tick(job)
+    if bar is not None:
+        bar.close()
+    return results
+
+
+def _assemble(study, jobs, results) -> StudyTable:
+    f = study.formation
+    columns: dict[str, list] = {"run": []}
+    keys = sorted(study.params)
+    for k in keys:
+        columns[f"param_{k}"] = []
+    for (setting, lo, starts, _), res in zip(jobs, results):
+        count = len(starts)
+        columns["run"].append(np.arange(lo, lo + count))
+        for k in keys:
+            columns[f"param_{k}"].append(np.full(count, _plain(setting[k])))
+        for name, values in res.items():
+            if name not in ("final_lengths", "final_areas"):
+                columns.setdefault(name, []).append(values)
+        for e, name in enumerate(f.edge_names()):
+            columns.setdefault(f"edge_{name}", []).append(res["final_lengths"][:, e])
+        for t, name in enumerate(f.triplet_names()):
+            columns.setdefault(f"area_{name}", []).append(res["final_areas"][:, t])
+    return StudyTable(study, {k: np.concatenate(v) for k, v in columns.items()})

@@ -1,0 +1,158 @@
+"""One result type for every engine: a batch of runs on one time grid.
+
+A single run is a batch of one. Metrics (edge lengths, areas, settling, classification) are
+computed from a trajectory by :mod:`formation.metrics`; the properties below that name a metric
+only call it, on first access.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from formation import metrics
+from formation.graph import Formation
+from formation.law import Law
+from formation.loop import LoopSpec
+
+__all__ = ["Trajectory"]
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """B runs of one formation, law and loop on a common time grid.
+
+    Attributes
+    ----------
+    formation : Formation
+    law : Law
+    spec : LoopSpec
+    engine : str
+        The engine that made it ("cvodes", "batch", "zoh", "mujoco").
+    time : ndarray (T,)
+        Sample times, s: the recording grid, or the control instants of a zero-order hold.
+    positions : ndarray (B, T, N, 2)
+        World positions, m (NaN after a run diverged).
+    headings : ndarray (B, T, N)
+        Headings theta, rad.
+    wheel_commands : ndarray (B, T, N, 4) or None
+        Commanded wheel speeds after saturation, rad/s, where the engine has them.
+    wheel_speeds : ndarray (B, T, N, 4) or None
+        Wheel speeds the motors deliver, rad/s (= the commands without a motor lag).
+    diverged : ndarray (B,) of bool
+        The run left the admissible region or blew up (:func:`formation.metrics.diverging`).
+    measured_twists : ndarray (B, T, N, 3) or None
+        Body twists measured by a physics engine (wheels may slip); None: the twists are the
+        forward kinematics (Eq. 5) of the wheel speeds.
+    """
+
+    formation: Formation
+    law: Law
+    spec: LoopSpec
+    engine: str
+    time: np.ndarray
+    positions: np.ndarray
+    headings: np.ndarray
+    wheel_commands: np.ndarray | None
+    wheel_speeds: np.ndarray | None
+    diverged: np.ndarray
+    measured_twists: np.ndarray | None = None
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs B."""
+        return self.positions.shape[0]
+
+    @property
+    def poses(self) -> np.ndarray:
+        """(B, T, N, 3) x (m), y (m), theta (rad)."""
+        return np.concatenate([self.positions, self.headings[..., None]], axis=-1)
+
+    @property
+    def final_positions(self) -> np.ndarray:
+        """(B, N, 2) positions at the last sample, m."""
+        return self.positions[:, -1]
+
+    @cached_property
+    def twists(self) -> np.ndarray:
+        """(B, T, N, 3) achieved body twists vx, vy (m/s), wz (rad/s).
+
+        Measured (physics engine), else the forward kinematics (Eq. 5) of the wheel speeds,
+        else (no wheels recorded) the law's command at every sample in the body frame: the
+        integrator plant, and the wheel plant without actuators, move exactly with it.
+        """
+        if self.measured_twists is not None:
+            return self.measured_twists
+        if self.wheel_speeds is not None:
+            return self.spec.geometry.forward(self.wheel_speeds)
+        u = self.law.function(self.formation)(self.positions)
+        rates = np.concatenate([u, np.zeros(u.shape[:-1] + (1,))], axis=-1)
+        return self.spec.geometry.world_to_body(self.headings, rates)
+
+    @cached_property
+    def world_velocities(self) -> np.ndarray:
+        """(B, T, N, 2) achieved world velocities, m/s (Eq. 6 of :attr:`twists`)."""
+        return self.spec.geometry.body_to_world(self.headings, self.twists)[..., :2]
+
+    def run(self, index: int) -> Trajectory:
+        """Run ``index`` of the batch as a batch of one.
+
+        Parameters
+        ----------
+        index : int
+
+        Returns
+        -------
+        Trajectory
+        """
+        pick = slice(index, index + 1 if index != -1 else None)
+
+        def take(a):
+            return None if a is None else a[pick]
+
+        return Trajectory(
+            self.formation,
+            self.law,
+            self.spec,
+            self.engine,
+            self.time,
+            self.positions[pick],
+            self.headings[pick],
+            take(self.wheel_commands),
+            take(self.wheel_speeds),
+            self.diverged[pick],
+            take(self.measured_twists),
+        )
+
+    # --- metrics, computed once on first access (formation.metrics has the definitions) -------
+    @cached_property
+    def edge_lengths(self) -> np.ndarray:
+        """(B, T, E) m; :func:`formation.metrics.edge_lengths`."""
+        return metrics.edge_lengths(self)
+
+    @cached_property
+    def signed_areas(self) -> np.ndarray:
+        """(B, T, Tr) m^2; :func:`formation.metrics.signed_areas`."""
+        return metrics.signed_areas(self)
+
+    @cached_property
+    def potential(self) -> np.ndarray:
+        """(B, T) the function the law descends; :func:`formation.metrics.potential`."""
+        return metrics.potential(self)
+
+    @cached_property
+    def min_pair_distance(self) -> np.ndarray:
+        """(B, T) m over all pairs, sampled; :func:`formation.metrics.min_pair_distance`."""
+        return metrics.min_pair_distance(self)[0]
+
+    @cached_property
+    def settling_time(self) -> np.ndarray:
+        """(B,) s; :func:`formation.metrics.settling_time`."""
+        return metrics.settling_time(self)
+
+    @cached_property
+    def converged(self) -> np.ndarray:
+        """(B,) bool; :func:`formation.metrics.converged`."""
+        return metrics.converged(self)
