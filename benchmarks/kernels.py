@@ -7,7 +7,7 @@ import timeit
 import numpy as np
 
 import formation as fm
-from formation import law, native
+from formation import native
 
 
 def python_loop_control(f: fm.Formation, p: np.ndarray) -> np.ndarray:
@@ -49,7 +49,8 @@ def main() -> None:
     print(f"  python loop baseline         : {base * 1e6:8.1f} us")
     backends = ("native", "numpy") if native.available() else ("numpy",)
     for backend in backends:
-        ours = min(timeit.repeat(lambda b=backend: fm.control(f, p, backend=b), number=n, repeat=3))
+        law = fm.Law(backend=backend)
+        ours = min(timeit.repeat(lambda law=law: fm.control(f, p, law), number=n, repeat=3))
         ours /= n
         print(
             f"  formation.control, {backend:6s}    : {ours * 1e6:8.1f} us   "
@@ -58,6 +59,7 @@ def main() -> None:
     batch = p + np.random.default_rng(0).uniform(-0.05, 0.05, (1000, 4, 2))
     print("control law, a batch of 1000 rhombi (as in sweeps), one evaluation, no checks")
     for backend in backends:
-        fn = law.control_function(f, backend=backend)
+        fn = fm.Law(backend=backend).function(f)
+        np.testing.assert_allclose(fn(batch)[7], python_loop_control(f, batch[7]), rtol=1e-10)
         t = min(timeit.repeat(lambda fn=fn: fn(batch), number=200, repeat=3)) / 200
-        print(f"  control_function, {backend:6s}     : {t * 1e6:8.1f} us")
+        print(f"  Law.function, {backend:6s}         : {t * 1e6:8.1f} us")

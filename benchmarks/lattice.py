@@ -8,9 +8,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from benchmarks.reference import numpy_control
-from formation import law, native
+from formation import native, simulate
 from formation.builders import triangular_lattice
-from formation.sweep import integrate_batch
+from formation.law import Law
 
 
 def _start(blueprint, seed=0):
@@ -24,9 +24,18 @@ def run(n: int, t_final: float = 10.0):
     f = bp.formation
     start = _start(bp)
     t_build = time.perf_counter() - t0
-    final, *_ = integrate_batch(
-        f, start[None], t_final, dt=t_final, rtol=1e-6, atol=1e-9, window=t_final, method="RK23"
+    traj = simulate(
+        f,
+        start,
+        t_final,
+        engine="batch",
+        dt=t_final,
+        rtol=1e-6,
+        atol=1e-9,
+        window=t_final,
+        method="RK23",
     )
+    final = traj.final_positions
     t_ours = time.perf_counter() - t0
     t0 = time.perf_counter()
     sol = solve_ivp(
@@ -39,7 +48,7 @@ def run(n: int, t_final: float = 10.0):
     )
     t_ref = time.perf_counter() - t0
     diff = np.abs(sol.y[:, -1].reshape(-1, 2) - final[0]).max()
-    residual = np.abs(law.control(f, final[0])).max()
+    residual = np.abs(Law().control(f, final[0])).max()
     return t_ours, t_ref, diff, residual, len(f.edges), t_build
 
 

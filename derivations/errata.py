@@ -281,7 +281,7 @@ _USES = {
     ),
     "Eq. 9": ("V_min from the numerical minimiser", ["formation.design.vmin"]),
     "Eq. 10": ("as printed", ["formation._generated.potentials.triplet_tension"]),
-    "Eq. 11": ("via Eq. 17 (equal)", ["formation.law.signed_areas"]),
+    "Eq. 11": ("via Eq. 17 (equal)", ["formation.geometry.signed_areas"]),
     "Eq. 12": ("law='gradient' descends it", ["formation.law.potential"]),
     "Eq. 13": (
         "closed form for potential='linear'; Brent root of Eq. 8 for 'quadratic'",

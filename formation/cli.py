@@ -105,6 +105,14 @@ def cmd_simulate(args) -> dict:
     law, spec = _law(args), _spec(args, s, engine)
     t_final = args.t_final or s.t_final
     traj = simulate(s.formation, s.initial_poses, t_final, law=law, spec=spec, engine=engine)
+    if traj.diverged[0]:
+        from formation.errors import SimulationError
+
+        raise SimulationError(
+            f"the closed loop diverged ({traj.engine} engine): the control period is above the "
+            "stability limit (formation stability NAME); use a smaller control period or "
+            "wheel-speed saturation"
+        )
     f = s.formation
     out = {
         "scenario": s.name,

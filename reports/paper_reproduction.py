@@ -39,17 +39,15 @@ from pathlib import Path
 import numpy as np
 from IPython.display import HTML, Image, Markdown, display
 
-from formation import design, plots
+from formation import SimulationError, design, plots, simulate
 from formation.analysis import equilibrium
 from formation.scenarios import get_scenario
-from formation.simulate import LoopOptions, SimulationError, simulate
 
 FAST = os.environ.get("FORMATION_FAST") == "1"
 OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/paper_reproduction"))
 OUT.mkdir(parents=True, exist_ok=True)
 T_FINAL = 3.0 if FAST else 30.0  # s; the paper's runs settle "under 15 seconds"
 T_COPPELIA = 8.0 if FAST else 30.0  # s; saturated runs are slower (and cheap: 0.05 s steps)
-RATE = 100.0  # recorded samples per second (the transients last well under a second)
 PAPER_SETTLING = 15.0  # s, the paper's claim
 DPI = 120
 GIF_FRAMES = 80
@@ -58,7 +56,7 @@ LAW_CASES = {  # case name -> (scenario suffix, law)
     "gradient": ("", "gradient"),
     "designed": ("-designed", "printed"),
 }
-COPPELIA = LoopOptions(law="printed", max_wheel_speed=10.0, control_period=0.05)
+COPPELIA = dict(max_wheel_speed=10.0, control_period=0.05)  # loop of the CoppeliaSim-like run
 
 
 def show(fig, name: str) -> Path:
@@ -69,16 +67,17 @@ def show(fig, name: str) -> Path:
     return path
 
 
-def run(name: str, options: LoopOptions, t_final: float = T_FINAL):
-    """Simulate scenario ``name`` with ``options`` over ``t_final`` s."""
+def run(name: str, law: str = "printed", t_final: float = T_FINAL, **loop):
+    """Simulate scenario ``name`` (cvodes engine) with ``law`` and LoopSpec fields ``loop``."""
     s = get_scenario(name)
-    n = None if options.control_period else int(round(RATE * t_final)) + 1
-    return simulate(s.formation, s.initial_poses, t_final, options=options, n_samples=n)
+    return simulate(
+        s.formation, s.initial_poses, t_final, law=law, spec=s.spec(**loop), engine="cvodes"
+    )
 
 
 def window(results, floor: float = 1.0) -> float:
     """Time span worth plotting: four settling times, at least ``floor`` s, at most the run."""
-    ts = results.settling_time
+    ts = results.settling_time[0]
     span = 4.0 * ts if np.isfinite(ts) else results.time[-1]
     return float(min(results.time[-1], max(floor, np.ceil(span * 2) / 2)))
 
@@ -102,11 +101,11 @@ for exp in ("paper-1", "paper-2"):
     for case, (suffix, law) in LAW_CASES.items():
         s = get_scenario(exp + suffix)
         SCEN[exp, case] = s
-        RUNS[exp, case] = run(s.name, LoopOptions(law=law))
+        RUNS[exp, case] = run(s.name, law)
         EQUILIBRIA[exp, case] = equilibrium(s.formation, s.desired_shape, law)
 for (exp, case), r in RUNS.items():
     print(
-        f"{exp:8s} {case:9s} settling {r.settling_time:6.3f} s, converged {r.converged()}, "
+        f"{exp:8s} {case:9s} settling {r.settling_time[0]:6.3f} s, converged {r.converged[0]}, "
         f"peak wheel speed {np.abs(r.wheel_speeds).max():7.1f} rad/s, "
         f"peak speed {np.linalg.norm(r.world_velocities, axis=-1).max():6.2f} m/s"
     )
@@ -128,9 +127,9 @@ def comparison_table(exp: str) -> str:
             ("predicted equilibrium", e.edge_lengths, e.signed_areas, None),
             (
                 f"simulated, t = {r.time[-1]:g} s",
-                r.edge_lengths[-1],
-                r.signed_areas[-1],
-                r.settling_time,
+                r.edge_lengths[0, -1],
+                r.signed_areas[0, -1],
+                r.settling_time[0],
             ),
         ):
             err = np.max(np.abs(lengths / s0.desired_lengths - 1.0))
@@ -196,23 +195,24 @@ display(
 * The area term: S* = {float(f1.s_star[0])} m^2 is the signed area of an equilateral triangle
   of side **{side_from_area:.4f} m**.
 * The two terms disagree, so the equilibrium is a compromise: the sides settle at
-  **{r1.edge_lengths[-1, 0]:.4f} m** and the 1-3 diagonal at **{r1.edge_lengths[-1, 4]:.4f} m**
+  **{r1.edge_lengths[0, -1, 0]:.4f} m** and the 1-3 diagonal at
+  **{r1.edge_lengths[0, -1, 4]:.4f} m**
   (predicted without simulation: {e1.edge_lengths[0]:.4f} m and {e1.edge_lengths[4]:.4f} m),
-  areas {r1.signed_areas[-1, 0]:.4f} m^2 instead of {float(f1.s_star[0])} m^2. The edge errors
-  of {100 * (r1.edge_lengths[-1, 0] - 1):.1f} % (sides) and
-  {100 * (r1.edge_lengths[-1, 4] - 1):.1f} % (diagonal) are the "small error" of Fig. 4; the
+  areas {r1.signed_areas[0, -1, 0]:.4f} m^2 instead of {float(f1.s_star[0])} m^2. The edge errors
+  of {100 * (r1.edge_lengths[0, -1, 0] - 1):.1f} % (sides) and
+  {100 * (r1.edge_lengths[0, -1, 4] - 1):.1f} % (diagonal) are the "small error" of Fig. 4; the
   shape is no longer a pair of equilateral triangles either (diagonal/side =
-  {r1.edge_lengths[-1, 4] / r1.edge_lengths[-1, 0]:.4f}).
+  {r1.edge_lengths[0, -1, 4] / r1.edge_lengths[0, -1, 0]:.4f}).
 * The exact gradient weighs the edge term by 2 and the area term by 3/2, shifting the
   compromise towards the edges' own length: sides
-  {RUNS["paper-1", "gradient"].edge_lengths[-1, 0]:.4f} m, diagonal
-  {RUNS["paper-1", "gradient"].edge_lengths[-1, 4]:.4f} m.
+  {RUNS["paper-1", "gradient"].edge_lengths[0, -1, 0]:.4f} m, diagonal
+  {RUNS["paper-1", "gradient"].edge_lengths[0, -1, 4]:.4f} m.
 * Design removes the conflict: `design_from_shape` picks k = {k1_designed:.8f} (the k
   whose single-edge minimiser is exactly 1 m at delta = {d1:g} m) and
   S* = {s1_designed:.6f} m^2. Then every term is at
   its own minimum at the rhombus, and the run ends at edges
-  {", ".join(f"{v:.6f}" for v in RUNS["paper-1", "designed"].edge_lengths[-1])} m
-  (largest error {np.abs(RUNS["paper-1", "designed"].edge_lengths[-1] - 1).max():.1e} m).
+  {", ".join(f"{v:.6f}" for v in RUNS["paper-1", "designed"].edge_lengths[0, -1])} m
+  (largest error {np.abs(RUNS["paper-1", "designed"].edge_lengths[0, -1] - 1).max():.1e} m).
 """)
 )
 
@@ -230,22 +230,22 @@ f2 = SCEN["paper-2", "printed"].formation
 k2, d2 = float(f2.k[0]), f2.delta
 r2 = RUNS["paper-2", "printed"]
 want2 = SCEN["paper-2", "printed"].desired_lengths[0]
-err1 = np.abs(r1.edge_lengths[-1] / SCEN["paper-1", "printed"].desired_lengths - 1).max()
-err2 = np.abs(r2.edge_lengths[-1] / SCEN["paper-2", "printed"].desired_lengths - 1).max()
+err1 = np.abs(r1.edge_lengths[0, -1] / SCEN["paper-1", "printed"].desired_lengths - 1).max()
+err2 = np.abs(r2.edge_lengths[0, -1] / SCEN["paper-2", "printed"].desired_lengths - 1).max()
 display(
     Markdown(f"""
 * Here the conflict points the other way: one edge with k = {k2} at delta = {d2:g} m rests at
   **{design.equilibrium_length(k2, d2):.4f} m**, shorter than the side
   **{want2:.4f} m** implied by S* = {float(f2.s_star[0])} m^2. The sides settle at
-  {r2.edge_lengths[-1, 0]:.4f} m ({100 * (r2.edge_lengths[-1, 0] / want2 - 1):+.1f} %) and the
-  diagonal at {r2.edge_lengths[-1, 4]:.4f} m
-  ({100 * (r2.edge_lengths[-1, 4] / want2 - 1):+.1f} %).
+  {r2.edge_lengths[0, -1, 0]:.4f} m ({100 * (r2.edge_lengths[0, -1, 0] / want2 - 1):+.1f} %) and the
+  diagonal at {r2.edge_lengths[0, -1, 4]:.4f} m
+  ({100 * (r2.edge_lengths[0, -1, 4] / want2 - 1):+.1f} %).
 * The largest relative edge error is {100 * err2:.1f} % against {100 * err1:.1f} % in
   experiment 1, which agrees with the paper's remark that the second experiment converged with
   less error. The error is a property of the gains, not of the simulator: the predicted
   equilibrium matches the simulation to the digits shown.
 * With designed gains (k = {SCEN["paper-2", "designed"].formation.k[0]:.6f}) the run ends at
-  {", ".join(f"{v:.6f}" for v in RUNS["paper-2", "designed"].edge_lengths[-1])} m.
+  {", ".join(f"{v:.6f}" for v in RUNS["paper-2", "designed"].edge_lengths[0, -1])} m.
 """)
 )
 
@@ -263,7 +263,7 @@ rows = [
     "|" + " --- |" * 7,
 ]
 for (exp, case), r in RUNS.items():
-    ts = r.settling_time
+    ts = r.settling_time[0]
     rows.append(
         f"| {exp} | {case} | {ts:.2f} | {'yes' if ts < PAPER_SETTLING else 'no'} | "
         f"{np.abs(r.wheel_speeds).max():.0f} | "
@@ -283,15 +283,15 @@ display(Markdown("\n".join(rows)))
 # %%
 COP = {}
 for exp in ("paper-1", "paper-2"):
-    COP[exp] = run(exp, COPPELIA, T_COPPELIA)
+    COP[exp] = run(exp, "printed", T_COPPELIA, **COPPELIA)
     RUNS[exp, "coppelia"] = COP[exp]
     SCEN[exp, "coppelia"] = SCEN[exp, "printed"]
     EQUILIBRIA[exp, "coppelia"] = EQUILIBRIA[exp, "printed"]
     r, c = RUNS[exp, "printed"], COP[exp]
     print(
-        f"{exp}: settling {c.settling_time:.2f} s (unsaturated continuous "
-        f"{r.settling_time:.2f} s); final edges {np.round(c.edge_lengths[-1], 4)} m "
-        f"(continuous {np.round(r.edge_lengths[-1], 4)} m); peak wheel speed "
+        f"{exp}: settling {c.settling_time[0]:.2f} s (unsaturated continuous "
+        f"{r.settling_time[0]:.2f} s); final edges {np.round(c.edge_lengths[0, -1], 4)} m "
+        f"(continuous {np.round(r.edge_lengths[0, -1], 4)} m); peak wheel speed "
         f"{np.abs(c.wheel_speeds).max():.2f} rad/s; closest pair "
         f"{c.min_pair_distance.min():.3f} m"
     )
@@ -309,10 +309,10 @@ figures("paper-2", "coppelia", "exp2_coppelia")
 SAMPLED = {}
 for exp in ("paper-1", "paper-2"):
     try:
-        r = run(exp, LoopOptions(law="printed", control_period=0.05))
-        SAMPLED[exp] = f"converges (settling {r.settling_time:.2f} s)"
+        r = run(exp, "printed", control_period=0.05)
+        SAMPLED[exp] = f"converges (settling {r.settling_time[0]:.2f} s)"
         print(
-            f"{exp}: no divergence; settling {r.settling_time:.2f} s, peak wheel speed "
+            f"{exp}: no divergence; settling {r.settling_time[0]:.2f} s, peak wheel speed "
             f"{np.abs(r.wheel_speeds).max():.0f} rad/s, closest pair "
             f"{r.min_pair_distance.min():.3f} m (delta {r.formation.delta:g} m)"
         )
@@ -323,20 +323,21 @@ for exp in ("paper-1", "paper-2"):
 # %%
 c1, c2 = COP["paper-1"], COP["paper-2"]
 shift = max(
-    np.abs(COP[exp].edge_lengths[-1] - RUNS[exp, "printed"].edge_lengths[-1]).max() for exp in COP
+    np.abs(COP[exp].edge_lengths[0, -1] - RUNS[exp, "printed"].edge_lengths[0, -1]).max()
+    for exp in COP
 )
 same = (
     "unchanged: saturation scales each robot's velocity but keeps its direction, so the "
     "equilibria are those of the unsaturated law and the hold does not move them (final "
     f"edges differ from the continuous run by at most {shift:.1e} m)."
-    if shift < 1e-3 and c1.converged() and c2.converged()
+    if shift < 1e-3 and c1.converged[0] and c2.converged[0]
     else f"not yet reached at the end of this {T_COPPELIA:g} s horizon (final edges still "
     f"differ from the continuous run by {shift:.1e} m)."
 )
 display(
     Markdown(f"""
-With saturation the transient stretches to {c1.settling_time:.2f} s (experiment 1) and
-{c2.settling_time:.2f} s (experiment 2), still under the paper's 15 s, and the final shape is
+With saturation the transient stretches to {c1.settling_time[0]:.2f} s (experiment 1) and
+{c2.settling_time[0]:.2f} s (experiment 2), still under the paper's 15 s, and the final shape is
 {same}
 Unsaturated, the law's initial wheel speeds
 ({np.abs(RUNS["paper-1", "printed"].wheel_speeds).max():.0f} and
@@ -366,7 +367,7 @@ GIFS = (
 )
 for exp, case, tag in GIFS:
     r = RUNS[exp, case]
-    t_gif = min(r.time[-1], max(0.5, 1.5 * r.settling_time))  # the motion, little standstill
+    t_gif = min(r.time[-1], max(0.5, 1.5 * r.settling_time[0]))  # the motion, little standstill
     path = plots.animate(r, OUT / f"{tag}.gif", t_max=t_gif, max_frames=20 if FAST else GIF_FRAMES)
     print(f"wrote {path} ({path.stat().st_size / 1e3:.0f} kB)")
     # an <img> data URI, because nbconvert's HTML export drops image/gif outputs

@@ -224,7 +224,8 @@ plt.show()
 # %% [markdown]
 # ## 6. The paper's experiments in MuJoCo against the kinematic loop
 #
-# `physics.simulate_mujoco` runs a scenario with the package's own closed loop: every 0.05 s
+# `formation.simulate(..., engine="mujoco")` runs a scenario with the package's own closed loop:
+# every 0.05 s
 # (the CoppeliaSim step the paper ran on) the poses are read from MuJoCo and the wheel commands
 # come from the *same* CasADi function as the kinematic simulator (control law, heading hold,
 # Eq. 7, saturation). Both engines use a 10 rad/s (0.5 m/s) wheel-speed limit: unsaturated,
@@ -232,9 +233,9 @@ plt.show()
 # while MuJoCo's torque-capped servos saturate by themselves. Solid: MuJoCo; dashed: CasADi.
 
 # %%
+from formation import simulate  # noqa: E402
 from formation.analysis import equilibrium  # noqa: E402
 from formation.scenarios import get_scenario  # noqa: E402
-from formation.simulate import LoopOptions, simulate  # noqa: E402
 
 names = (
     ("paper-1", "paper-1-designed")
@@ -242,17 +243,18 @@ names = (
     else ("paper-1", "paper-2", "paper-1-designed", "paper-2-designed")
 )
 horizon = 4.0 if FAST else 15.0
-options = LoopOptions(control_period=0.05, max_wheel_speed=10.0)
+loop = dict(control_period=0.05, max_wheel_speed=10.0)
 rows = []
 fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.8), squeeze=False)
 for ax, name in zip(axes[0], names):
     s = get_scenario(name)
-    phys = physics.simulate_mujoco(s, horizon, options)
-    kin = simulate(s.formation, s.initial_poses, horizon, geometry=s.geometry, options=options)
+    spec = s.spec(**loop)
+    phys = simulate(s.formation, s.initial_poses, horizon, spec=spec, engine="mujoco").run(0)
+    kin = simulate(s.formation, s.initial_poses, horizon, spec=spec, engine="cvodes").run(0)
     eq = equilibrium(s.formation, s.desired_shape)
     for e, label in enumerate(s.formation.edge_names()):
-        (line,) = ax.plot(phys.time, phys.edge_lengths[:, e], lw=1.2, label=f"edge {label}")
-        ax.plot(kin.time, kin.edge_lengths[:, e], "--", lw=1, color=line.get_color())
+        (line,) = ax.plot(phys.time, phys.edge_lengths[0, :, e], lw=1.2, label=f"edge {label}")
+        ax.plot(kin.time, kin.edge_lengths[0, :, e], "--", lw=1, color=line.get_color())
     ax.axhline(s.desired_lengths[0], color="k", lw=0.8, ls=":", label="desired")
     ax.set_title(name)
     ax.set_xlabel("time (s)")
@@ -260,10 +262,10 @@ for ax, name in zip(axes[0], names):
     rows.append(
         (
             name,
-            1e3 * np.abs(phys.edge_lengths[-1] - kin.edge_lengths[-1]).max(),
-            1e3 * np.abs(phys.edge_lengths[-1] - eq.edge_lengths).max(),
-            phys.settling_time,
-            kin.settling_time,
+            1e3 * np.abs(phys.edge_lengths[0, -1] - kin.edge_lengths[0, -1]).max(),
+            1e3 * np.abs(phys.edge_lengths[0, -1] - eq.edge_lengths).max(),
+            phys.settling_time[0],
+            kin.settling_time[0],
             np.abs(phys.wheel_speeds).max(),
             phys.min_pair_distance.min(),
         )

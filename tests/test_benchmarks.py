@@ -11,7 +11,7 @@ from benchmarks.kernels import python_loop_control
 from benchmarks.reference import numpy_control, wheel_level_rhs
 from formation.builders import triangular_lattice
 from formation.scenarios import get_scenario
-from formation.simulate import ClosedLoop, LoopOptions
+from formation.engines.cvodes import ClosedLoop
 
 
 def test_baseline_laws_equal_the_generated_law(rng):
@@ -30,7 +30,7 @@ def test_baseline_laws_equal_the_generated_law(rng):
 def test_baseline_wheel_level_loop_equals_the_casadi_loop(rng):
     s = get_scenario("paper-1")
     z = np.concatenate([s.initial_poses[:, 0], s.initial_poses[:, 1], rng.uniform(-1, 1, 4)])
-    loop = ClosedLoop(s.formation, s.geometry, LoopOptions())
+    loop = ClosedLoop(s.formation, fm.Law(), s.spec())
     np.testing.assert_allclose(
         wheel_level_rhs(0.0, z, s.formation, s.geometry),
         np.array(loop.rhs_continuous(z)).ravel(),

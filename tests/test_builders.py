@@ -5,16 +5,16 @@ import pytest
 from scipy.spatial import cKDTree
 
 import formation as fm
-from formation import builders, design
+from formation import builders, design, geometry, rigidity
 from formation.builders import Blueprint
-from formation.simulate import LoopOptions, simulate
+from formation.errors import GraphError, OptionError
 
 SIZES = (3, 4, 7, 12, 50)
 EQUILIBRIUM_TOL = 1e-9
 
 
 def _max_speed(bp: Blueprint, law: str, potential: str = "quadratic") -> float:
-    return float(np.abs(fm.control(bp.formation, bp.positions, law, potential)).max())
+    return float(np.abs(fm.control(bp.formation, bp.positions, fm.Law(law, attraction=potential))).max())
 
 
 def _euler(bp: Blueprint) -> int:
@@ -49,8 +49,8 @@ def test_builds_are_rigid_discs_with_designed_parameters(name):
     f, p = bp  # unpacks as a pair
     assert p is bp.positions and not p.flags.writeable
     assert _euler(bp) == 1  # triangulated disc: V - E + F = 1
-    assert builders.is_rigid(f, p, method="triangles")
-    assert builders.is_rigid(f, p, method="rank")
+    assert rigidity.is_rigid(f, p, method="triangles")
+    assert rigidity.is_rigid(f, p, method="rank")
     assert np.all(f.s_star > 0)  # default orientation: counter-clockwise
     np.testing.assert_allclose(bp.signed_areas, f.s_star, rtol=0, atol=0)
     assert f.delta == pytest.approx(0.5 * bp.edge_lengths.min())
@@ -126,7 +126,7 @@ def test_from_positions_drops_slivers_but_stays_valid():
     full = builders.from_positions(points)
     thin = builders.from_positions(points, min_angle=15.0)
     assert len(thin.formation.triplets) < len(full.formation.triplets)
-    assert builders.is_rigid(thin.formation, thin.positions, method="rank")
+    assert rigidity.is_rigid(thin.formation, thin.positions, method="rank")
     angles = builders._min_angles(thin.positions, np.array(thin.formation.triplets))
     dropped = len(full.formation.triplets) - len(thin.formation.triplets)
     assert dropped > 0 and angles.min() > 0
@@ -141,7 +141,7 @@ def test_from_positions_drops_flat_hull_triangle_and_keeps_labels():
     assert np.all(bp.formation.s_star < 0)
     assert len(bp.formation.triplets) == 3  # Delaunay's fourth triangle (1, 2, 3) is flat
     assert np.abs(bp.formation.s_star).min() > 0.1
-    assert builders.is_rigid(bp.formation, bp.positions)
+    assert rigidity.is_rigid(bp.formation, bp.positions)
 
 
 @pytest.mark.parametrize(
@@ -164,7 +164,7 @@ def test_builder_argument_errors():
         builders.regular_polygon(2)
     with pytest.raises(fm.FormationError, match="n_robots >= 3"):
         builders.triangular_lattice(2)
-    with pytest.raises(fm.FormationError, match="spacing must be a finite length"):
+    with pytest.raises(fm.FormationError, match="spacing must be > 0 in m"):
         builders.triangular_lattice(7, spacing=-1.0)
     with pytest.raises(fm.FormationError, match="below the shortest desired edge.*robots 1 and"):
         builders.regular_polygon(5, delta=1.0)
@@ -174,43 +174,48 @@ def test_builder_argument_errors():
         builders.from_positions([[0, 0], [1, 0], [0, 1]], min_angle=70)
 
 
-def _two_triangles(shared_vertex: bool):
-    if shared_vertex:  # a hinge at robot 3
-        edges = [(0, 1), (1, 2), (2, 0), (2, 3), (3, 4), (4, 2)]
-        tri = [(0, 1, 2), (2, 3, 4)]
-        p = [[0, 0], [1, 0], [0.5, 1], [1.5, 1.5], [0.5, 2]]
-    else:  # joined by the one edge 3-4
-        edges = [(0, 1), (1, 2), (2, 0), (2, 3), (3, 4), (4, 5), (5, 3)]
-        tri = [(0, 1, 2), (3, 4, 5)]
-        p = [[0, 0], [1, 0], [0.5, 1], [0.5, 2], [1.5, 2], [1, 3]]
-    f = fm.Formation(len(p), edges, tri, k=1.0, s_star=1.0, delta=0.1)
-    return f, np.array(p, dtype=float)
+def test_design_solves_k_once_per_distinct_length(monkeypatch):
+    bp = builders.triangular_lattice(19, spacing=0.9)
+    f, p = bp
+    calls = []
+    scalar_k = design._scalar_k
+
+    def counting(length, delta, potential):
+        calls.append(length)
+        return scalar_k(length, delta, potential)
+
+    monkeypatch.setattr(design, "_scalar_k", counting)
+    k, s_star = design.design_from_shape(p, f.edges, f.triplets, f.delta)
+    assert len(set(np.round(bp.edge_lengths, 12).tolist())) == 1 < len(f.edges)
+    assert len(calls) == len(np.unique(bp.edge_lengths)) < len(f.edges)
+    per_edge = [design.k_for_length(length, f.delta) for length in bp.edge_lengths]
+    np.testing.assert_array_equal(k, per_edge)  # deduplication changes no bit
 
 
-def test_rigidity_messages_say_what_to_add():
-    f, p = _two_triangles(shared_vertex=True)
-    assert not builders.is_rigid(f, p) and not builders.is_rigid(f, p, method="rank")
-    with pytest.raises(fm.FormationError, match=r"meet only at robot 3.*add a triangle"):
-        builders.check_rigid(f, p)
-    f, p = _two_triangles(shared_vertex=False)
-    assert not builders.is_rigid(f, p)
-    with pytest.raises(fm.FormationError, match="robots 3, 4 are only joined by one edge"):
-        builders.check_rigid(f, p)
-    braced = f.with_params(edges=[*f.edges, (1, 4), (0, 3)], k=1.0, alpha=1.0)
-    assert not builders.is_rigid(braced, p, method="triangles")
-    assert builders.is_rigid(braced, p)  # the rank test sees the extra bracing edges
-    assert builders.rigidity_rank(braced, p) == (9, 9)
+def test_raw_index_geometry_equals_the_formation_geometry():
+    bp = BUILDS["points-50"]
+    f, p = bp
+    np.testing.assert_array_equal(design.edge_lengths_of(p, f.edges), geometry.edge_lengths(f, p))
+    np.testing.assert_array_equal(
+        design.signed_areas_of(p, f.triplets), geometry.signed_areas(f, p)
+    )
+    for t, area in zip(f.triplets, f.s_star, strict=True):
+        assert design.signed_area(*p[list(t)]) == area
+    batch = np.stack([p, 2.0 * p])  # leading batch dimension; areas scale with the square
+    np.testing.assert_allclose(design.signed_areas_of(batch, f.triplets)[1], 4.0 * f.s_star)
 
 
-def test_flat_triplet_is_reported():
-    f = fm.Formation(3, [(0, 1), (1, 2), (2, 0)], [(0, 1, 2)], k=1.0, s_star=0.0, delta=0.1)
-    with pytest.raises(fm.FormationError, match="triplet 1-2-3 is flat"):
-        builders.check_rigid(f, [[0, 0], [1, 0], [2, 0]])
-
-
-def test_triangle_components_numbering():
-    count, piece = builders.triangle_components(7, [(4, 5, 6), (0, 1, 2), (1, 2, 3)])
-    assert count == 2 and piece.tolist() == [0, 1, 1]
+def test_design_from_shape_errors():
+    p = np.array([[0, 0], [1, 0], [0, 2]], dtype=float)
+    edges, tri = [(0, 1), (1, 2), (2, 0)], [(0, 1, 2)]
+    with pytest.raises(GraphError, match=r"below the shortest desired edge, 1 m .*robots a and b"):
+        design.design_from_shape(p, edges, tri, 1.0, labels="abc")
+    with pytest.raises(OptionError, match="delta must be >= 0"):
+        design.design_from_shape(p, edges, tri, -0.1)
+    with pytest.raises(GraphError, match="edges hold point index 3"):
+        design.design_from_shape(p, [(0, 1), (1, 3)], tri, 0.1)
+    with pytest.raises(GraphError, match=r"triangles must be an integer array of shape \(M, 3\)"):
+        design.signed_areas_of(p, [(0, 1)])
 
 
 @pytest.mark.parametrize("n, law", [(7, "printed"), (12, "gradient")])
@@ -218,7 +223,7 @@ def test_perturbed_lattice_converges_to_designed_shape(n, law, rng):
     bp = builders.triangular_lattice(n)
     start = bp.positions + rng.uniform(-0.1, 0.1, size=(n, 2))
     poses = np.column_stack([start, rng.uniform(-0.5, 0.5, size=n)])
-    res = simulate(bp.formation, poses, 20.0, n_samples=21, options=LoopOptions(law=law))
-    np.testing.assert_allclose(res.edge_lengths[-1], bp.edge_lengths, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(res.signed_areas[-1], bp.formation.s_star, rtol=0, atol=1e-6)
-    assert res.converged()
+    res = fm.simulate(bp.formation, poses, 20.0, law=law, dt=0.5)
+    np.testing.assert_allclose(res.edge_lengths[0, -1], bp.edge_lengths, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(res.signed_areas[0, -1], bp.formation.s_star, rtol=0, atol=1e-6)
+    assert res.converged[0]

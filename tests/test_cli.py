@@ -11,7 +11,7 @@ from formation.analysis import equilibrium
 from formation.cli import main
 from formation.design import k_for_length
 from formation.scenarios import get_scenario
-from formation.simulate import LoopOptions, simulate
+import formation as fm
 
 
 def run_json(capsys, *argv):
@@ -22,13 +22,57 @@ def run_json(capsys, *argv):
 def test_simulate_json_matches_the_api(capsys):
     out = run_json(capsys, "simulate", "paper-1", "--law", "gradient", "--t-final", "5")
     s = get_scenario("paper-1")
-    r = simulate(s.formation, s.initial_poses, 5.0, options=LoopOptions(law="gradient"))
+    r = fm.simulate(s.formation, s.initial_poses, 5.0, law="gradient")
     assert list(out["final_edge_lengths"]) == ["1-2", "2-3", "3-4", "4-1", "1-3"]
-    np.testing.assert_allclose(list(out["final_edge_lengths"].values()), r.edge_lengths[-1])
-    np.testing.assert_allclose(list(out["final_signed_areas"].values()), r.signed_areas[-1])
+    np.testing.assert_allclose(list(out["final_edge_lengths"].values()), r.edge_lengths[0, -1])
+    np.testing.assert_allclose(list(out["final_signed_areas"].values()), r.signed_areas[0, -1])
     assert out["min_pair_distance"] == pytest.approx(r.min_pair_distance.min())
-    assert out["settling_time"] == pytest.approx(r.settling_time)
+    assert out["settling_time"] == pytest.approx(r.settling_time[0])
     assert out["converged"] is True
+
+
+KEYS = {
+    "scenario",
+    "law",
+    "engine",
+    "t_final",
+    "final_edge_lengths",
+    "final_signed_areas",
+    "min_pair_distance",
+    "settling_time",
+    "converged",
+}
+
+
+@pytest.mark.parametrize(
+    "engine, extra",
+    [
+        ("cvodes", []),
+        ("batch", []),
+        ("zoh", ["--control-period", "0.05", "--max-wheel-speed", "10"]),
+        ("mujoco", []),
+        ("kinematic", []),  # the old name of cvodes
+    ],
+)
+def test_every_engine_gives_the_same_json_keys(capsys, engine, extra):
+    argv = ["simulate", "paper-1-designed", "--engine", engine, "--t-final", "20", *extra]
+    out = run_json(capsys, *argv)
+    assert set(out) == KEYS
+    assert out["engine"] == ("cvodes" if engine == "kinematic" else engine)
+    tol = 2e-3 if engine == "mujoco" else 1e-6  # physics: rollers slip and the servos lag
+    np.testing.assert_allclose(list(out["final_edge_lengths"].values()), 1.0, atol=tol)
+
+
+def test_law_options_reach_every_command(capsys):
+    s = get_scenario("paper-1")
+    law = fm.Law("gradient", avoid_radius=1.0)
+    out = run_json(capsys, "equilibrium", "paper-1", "--law", "gradient", "--avoid-radius", "1")
+    e = equilibrium(s.formation, s.desired_shape, law)
+    np.testing.assert_allclose(list(out["edge_lengths"].values()), e.edge_lengths, rtol=1e-12)
+    out = run_json(capsys, "stability", "paper-1", "--potential", "linear")
+    assert out["max_control_period"] == pytest.approx(
+        fm.stability(s.formation, s.desired_shape, fm.Law(attraction="linear")).max_control_period
+    )
 
 
 def test_equilibrium_and_design_json(capsys):
@@ -52,7 +96,8 @@ def test_scenarios_lists_the_paper_experiments(capsys):
     [
         (["simulate", "nope"], "unknown scenario 'nope'"),
         (["design", "--distance", "0.3", "--delta", "0.5"], "must exceed the safety distance"),
-        (["simulate", "paper-1", "--control-period", "0.05", "--t-final", "3"], "diverged"),
+        (["simulate", "paper-1", "--control-period", "0.05", "--engine", "cvodes"], "diverged"),
+        (["simulate", "paper-1", "--engine", "batch", "--max-wheel-speed", "5"], "use engine"),
     ],
 )
 def test_user_errors_exit_nonzero_with_one_line(capsys, argv, message):
@@ -69,3 +114,22 @@ def test_console_script_rejects_bad_values():
     )
     assert proc.returncode == 2
     assert "must be a positive number" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_sweep_json_counts_outcomes(capsys, tmp_path):
+    out = run_json(
+        capsys,
+        "sweep",
+        "paper-1",
+        "--runs",
+        "6",
+        "--t-final",
+        "5",
+        "--workers",
+        "1",
+        "--out",
+        str(tmp_path / "t.csv"),
+    )
+    assert out["runs"] == 6 and sum(out["outcomes"].values()) == 6
+    assert set(out["outcomes"]) == {"desired", "mirrored", "other", "not converged", "diverged"}
+    assert (tmp_path / "t.csv").read_text().startswith("run,")

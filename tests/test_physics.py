@@ -208,10 +208,12 @@ FORMATION_TOL = 5e-3  # m
 def test_four_robot_physics_run_ends_near_the_kinematic_equilibrium(mujoco):
     from formation.analysis import equilibrium
     from formation.scenarios import get_scenario
-    from formation.simulate import LoopOptions
+    import formation as fm
 
     s = get_scenario("paper-1-designed")
-    r = physics.simulate_mujoco(s, 6.0, LoopOptions(control_period=0.05, max_wheel_speed=10.0))
+    spec = s.spec(control_period=0.05, max_wheel_speed=10.0)
+    r = fm.simulate(s.formation, s.initial_poses, 6.0, spec=spec, engine="mujoco")
     e = equilibrium(s.formation, s.desired_shape)
-    assert np.abs(r.edge_lengths[-1] - e.edge_lengths).max() < FORMATION_TOL
+    assert r.engine == "mujoco" and r.measured_twists.shape == (1, 121, 4, 3)
+    assert np.abs(r.edge_lengths[0, -1] - e.edge_lengths).max() < FORMATION_TOL
     assert r.min_pair_distance.min() > s.formation.delta

@@ -7,7 +7,7 @@ from PIL import Image
 
 from formation import plots
 from formation.scenarios import get_scenario
-from formation.simulate import LoopOptions, simulate
+import formation as fm
 
 T_FINAL = 2.0  # s: long enough for the unsaturated paper-1 run to settle (~0.25 s)
 
@@ -19,15 +19,13 @@ def scenario():
 
 @pytest.fixture(scope="module")
 def run(scenario):
-    return simulate(scenario.formation, scenario.initial_poses, T_FINAL, n_samples=81)
+    return fm.simulate(scenario.formation, scenario.initial_poses, T_FINAL, dt=0.025)
 
 
 @pytest.fixture(scope="module")
 def saturated(scenario):
-    options = LoopOptions(max_wheel_speed=10.0)
-    return simulate(
-        scenario.formation, scenario.initial_poses, T_FINAL, options=options, n_samples=81
-    )
+    spec = scenario.spec(max_wheel_speed=10.0)
+    return fm.simulate(scenario.formation, scenario.initial_poses, T_FINAL, spec=spec, dt=0.025)
 
 
 def _line_labels(ax):
@@ -45,7 +43,7 @@ def test_plot_positions_draws_edges_trajectories_and_safety_circles(run, scenari
     circles = [p for p in ax.patches if hasattr(p, "radius")]
     assert len(circles) == f.n_robots
     assert all(c.radius == pytest.approx(f.delta) for c in circles)
-    np.testing.assert_allclose([c.center for c in circles], run.positions[-1])
+    np.testing.assert_allclose([c.center for c in circles], run.positions[0, -1])
     legend = [t.get_text() for t in ax.get_legend().get_texts()]
     assert f"safety distance delta = {f.delta:g} m" in legend
     texts = [t.get_text() for t in ax.texts]
@@ -67,7 +65,7 @@ def test_plot_velocities_three_axes_with_units(run):
     for k, ax in enumerate(fig.axes):
         robots = [line for line in ax.get_lines() if line.get_label().startswith("robot")]
         assert [line.get_label() for line in robots] == ["robot 1", "robot 2", "robot 3", "robot 4"]
-        np.testing.assert_allclose(robots[0].get_ydata(), run.twists[:, 0, k])
+        np.testing.assert_allclose(robots[0].get_ydata(), run.twists[0, :, 0, k])
 
 
 def test_plot_edge_lengths_names_desired_and_settling(run, scenario):
@@ -96,7 +94,7 @@ def test_plot_wheel_speeds_one_axes_per_robot_and_saturation(saturated):
     for r, ax in enumerate(axes):
         wheels = [line for line in ax.get_lines() if line.get_label().startswith("wheel")]
         assert len(wheels) == 4
-        np.testing.assert_allclose(wheels[2].get_ydata(), saturated.wheel_speeds[:, r, 2])
+        np.testing.assert_allclose(wheels[2].get_ydata(), saturated.wheel_speeds[0, :, r, 2])
         assert "[rad/s]" in ax.get_ylabel()
         limits = [line for line in ax.get_lines() if not line.get_label().startswith("wheel")]
         assert sorted(line.get_ydata()[0] for line in limits) == [-10.0, 10.0]
