@@ -13,7 +13,6 @@ the numeric cross-checks need the runtime); nothing in :mod:`formation` imports 
 from __future__ import annotations
 
 import importlib
-import inspect
 from dataclasses import dataclass
 
 import numpy as np
@@ -324,9 +323,9 @@ def package_uses(equation: str) -> str:
         resolve(name)
     if equation == "Eq. 14":
         from formation._generated import potentials as gen
-        from formation.law import control
+        from formation.law import Law
 
-        default = inspect.signature(control).parameters["law"].default
+        default = Law().name
         text = (
             f"law='{default}' (default) = Eq. 14-16 as printed; law='gradient' = "
             f"{gen.EDGE_WEIGHT['gradient']:g} U_N + {gen.TRIPLET_WEIGHT['gradient']:g} U_T "

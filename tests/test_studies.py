@@ -160,19 +160,31 @@ def test_grid_over_a_formation_field_reuses_the_starts(local_table):
 
 def test_grid_over_a_law_field(local_table):
     study = Study(
-        "paper-1", runs=12, seed=7, t_final=8.0, chunk_size=5, params={"avoid_radius": [1.0]}
+        "paper-1",
+        runs=12,
+        seed=7,
+        t_final=8.0,
+        chunk_size=5,
+        engine="batch",
+        params={"avoid_radius": [None, 1.0]},
     )
     table = run_study(study, workers=1)
+    assert table.rows == 24
+    off, on = table.where(avoid_radius=None), table.where(avoid_radius=1.0)
+    assert off.sum() == on.sum() == 12
+    # None is the paper's law: those rows are the study without a grid
+    np.testing.assert_array_equal(_edges(table)[off], _edges(local_table))
     alone = run_study(
         Study("paper-1", runs=12, seed=7, t_final=8.0, chunk_size=5, law=fm.Law(avoid_radius=1.0)),
         workers=1,
     )
-    np.testing.assert_allclose(_edges(table), _edges(alone), rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(table.columns["outcome"], alone.columns["outcome"])
+    np.testing.assert_allclose(_edges(table)[on], _edges(alone), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(table.columns["outcome"][on], alone.columns["outcome"])
     # the barrier keeps every pair of robots (not only neighbours) outside delta = 0.5 m ...
-    assert np.all(table.columns["min_pair_distance"] > SCEN.formation.delta)
-    # ... and changes the runs against the law without it
-    assert np.abs(_edges(table) - _edges(local_table)).max() > 1e-6
+    assert np.all(table.columns["min_pair_distance"][on] > SCEN.formation.delta)
+    # ... and changes the runs
+    assert np.abs(_edges(table)[on] - _edges(local_table)).max() > 1e-6
+    assert "avoid_radius=None" in table.summary() and "avoid_radius=1.0" in table.summary()
 
 
 def test_grid_over_a_loop_spec_field_with_the_zoh_engine():
