@@ -441,14 +441,14 @@ def _blueprint(
     check_choice("orientation", orientation, ORIENTATIONS)
     p = np.asarray(positions, dtype=float)
     tri = np.asarray(triangles, dtype=np.int64).reshape(-1, 3).copy()
-    area = design.signed_areas_of(p, tri)
+    area = geometry.signed_areas_of(p, tri)
     flip = area < 0 if orientation == "ccw" else area > 0
     tri[flip] = tri[flip][:, [0, 2, 1]]
     if edges is None:
         edges, _ = triangle_sides(len(p), tri)
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     if delta is None:
-        delta = 0.5 * float(design.edge_lengths_of(p, edges).min())
+        delta = 0.5 * float(geometry.edge_lengths_of(p, edges).min())
     k, s_star = design.design_from_shape(p, edges, tri, delta, potential, labels=labels)
     formation = Formation(
         len(p),

@@ -8,9 +8,9 @@ the inverse maps are unique too. Root finding uses SciPy's bracketed Brent metho
 
 :func:`design_from_shape` turns a desired shape into k per edge and S* per triplet. It solves
 for k once per distinct edge length (a lattice of 10^4 edges has one), and evaluates lengths and
-Eq. 17 areas in one vectorised call each: :func:`edge_lengths_of` and :func:`signed_areas_of`
-work on raw index arrays, before a :class:`~formation.graph.Formation` exists (for a Formation,
-use :mod:`formation.geometry`).
+Eq. 17 areas in one vectorised call each (:func:`formation.geometry.edge_lengths_of` and
+:func:`formation.geometry.signed_areas_of`, which work on raw index arrays, before a
+:class:`~formation.graph.Formation` exists).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.optimize import brentq
 
+from formation import geometry
 from formation._generated import potentials as gen
 from formation._mathns import NUMPY
 from formation.errors import GraphError, OptionError, check_choice, check_number
@@ -27,13 +28,11 @@ from formation.errors import GraphError, OptionError, check_choice, check_number
 __all__ = [
     "POTENTIALS",
     "design_from_shape",
-    "edge_lengths_of",
     "equilateral_area",
     "equilateral_side",
     "equilibrium_length",
     "k_for_length",
     "signed_area",
-    "signed_areas_of",
     "vmin",
 ]
 
@@ -217,81 +216,6 @@ def equilateral_side(area: float) -> float:
     return float(np.sqrt(4.0 * area / np.sqrt(3.0)))
 
 
-def _index_array(name: str, value, width: int, n_points: int) -> np.ndarray:
-    """Integer (M, width) array of point indices, checked against n_points."""
-    arr = np.asarray(value)
-    if arr.size == 0:
-        return np.zeros((0, width), dtype=np.intp)
-    if arr.ndim != 2 or arr.shape[1] != width or not np.issubdtype(arr.dtype, np.integer):
-        raise GraphError(
-            f"{name} must be an integer array of shape (M, {width}) of point indices, "
-            f"got shape {arr.shape} of {arr.dtype}"
-        )
-    outside = arr[(arr < 0) | (arr >= n_points)]
-    if outside.size:
-        raise GraphError(
-            f"{name} hold point index {int(outside[0])}, but there are {n_points} points; "
-            f"use 0-based indices 0..{n_points - 1}"
-        )
-    return arr.astype(np.intp, copy=False)
-
-
-def _points(points) -> np.ndarray:
-    p = np.asarray(points, dtype=float)
-    if p.ndim < 2 or p.shape[-1] != 2:
-        raise GraphError(f"points must have shape (..., N, 2) (x, y in m), got {p.shape}")
-    return p
-
-
-def edge_lengths_of(points, edges) -> np.ndarray:
-    """|P_i - P_j| for index pairs (i, j), without a Formation.
-
-    Parameters
-    ----------
-    points : array_like (..., N, 2)
-        Positions, m; leading dimensions are a batch.
-    edges : array_like of int (E, 2)
-        0-based point indices of every pair.
-
-    Returns
-    -------
-    ndarray (..., E)
-        Lengths, m; the same floats as :func:`formation.geometry.edge_lengths`.
-    """
-    p = _points(points)
-    e = _index_array("edges", edges, 2, p.shape[-2])
-    d = p[..., e[:, 0], :] - p[..., e[:, 1], :]
-    return np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)
-
-
-def signed_areas_of(points, triangles) -> np.ndarray:
-    """Eq. 17: the signed area of every index triangle (i, j, k), without a Formation.
-
-    The one numpy call of the generated Eq. 17 kernel on raw index arrays (e.g. the simplices
-    of a Delaunay mesh before the formation exists); :func:`formation.geometry.signed_areas`
-    is the same kernel over a Formation's triplets.
-
-    Parameters
-    ----------
-    points : array_like (..., N, 2)
-        Positions, m; leading dimensions are a batch.
-    triangles : array_like of int (T, 3)
-        0-based point indices of every triangle.
-
-    Returns
-    -------
-    ndarray (..., T)
-        Signed areas, m^2, > 0 where (i, j, k) runs counter-clockwise.
-    """
-    p = _points(points)
-    t = _index_array("triangles", triangles, 3, p.shape[-2])
-    a, b, c = p[..., t[:, 0], :], p[..., t[:, 1], :], p[..., t[:, 2], :]
-    out = gen.eq17_signed_area(
-        NUMPY, a[..., 0], a[..., 1], b[..., 0], b[..., 1], c[..., 0], c[..., 1]
-    )
-    return np.asarray(out, dtype=float)
-
-
 def signed_area(pi, pj, pk) -> float:
     """Eq. 17 signed area of one triangle (P_i, P_j, P_k), > 0 counter-clockwise.
 
@@ -303,9 +227,9 @@ def signed_area(pi, pj, pk) -> float:
     Returns
     -------
     float
-        Signed area, m^2; the scalar form of :func:`signed_areas_of`.
+        Signed area, m^2; the scalar form of :func:`formation.geometry.signed_areas_of`.
     """
-    return float(signed_areas_of([pi, pj, pk], [[0, 1, 2]])[0])
+    return float(geometry.signed_areas_of([pi, pj, pk], [[0, 1, 2]])[0])
 
 
 def design_from_shape(
@@ -358,9 +282,9 @@ def design_from_shape(
     if p.ndim != 2 or p.shape[1] != 2:
         raise GraphError(f"shape must have shape (N, 2) (x, y in m), got {p.shape}")
     delta = check_number("delta", delta, "m", minimum=0.0, strict=False)
-    e = _index_array("edges", edges, 2, len(p))
-    lengths = edge_lengths_of(p, e)
-    s_star = signed_areas_of(p, triplets)
+    lengths = geometry.edge_lengths_of(p, edges)
+    s_star = geometry.signed_areas_of(p, triplets)
+    e = np.asarray(edges, dtype=np.intp).reshape(-1, 2)
     if len(lengths) == 0:
         return np.zeros(0), s_star
     shortest = int(np.argmin(lengths))

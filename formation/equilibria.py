@@ -770,7 +770,9 @@ class EquilibriumSearch:
 def _group(formation: Formation, group):
     if isinstance(group, str):
         if group != "auto":
-            raise OptionError(f"group must be 'auto', None or a sequence of Symmetry, got {group!r}")
+            raise OptionError(
+                f"group must be 'auto', None or a sequence of Symmetry, got {group!r}"
+            )
         return symmetry_group(formation) if formation.n_robots <= MAX_SYMMETRY_ROBOTS else ()
     return tuple(group or ())
 

@@ -12,14 +12,17 @@ from scipy.spatial import cKDTree
 
 from formation._generated import potentials as gen
 from formation._mathns import NUMPY
+from formation.errors import GraphError
 from formation.graph import Formation
 
 __all__ = [
     "DENSE_PAIRS_UP_TO",
     "edge_lengths",
+    "edge_lengths_of",
     "min_pair_distance",
     "non_neighbour_pairs",
     "signed_areas",
+    "signed_areas_of",
 ]
 
 DENSE_PAIRS_UP_TO = 64  # robots; beyond this the all-pairs minimum uses a k-d tree
@@ -72,12 +75,85 @@ def signed_areas(formation: Formation, positions) -> np.ndarray:
     ndarray (..., Tr)
         Signed areas, m^2, in the order of ``formation.triplets``.
     """
-    p = np.asarray(positions, dtype=float)
-    a, b, c = formation.triplet_index
+    return _areas(np.asarray(positions, dtype=float), *formation.triplet_index)
+
+
+def _areas(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Eq. 17 for index arrays a, b, c: the one numpy call of the generated kernel."""
     x, y = p[..., 0], p[..., 1]
-    return gen.eq17_signed_area(
+    out = gen.eq17_signed_area(
         NUMPY, x[..., a], y[..., a], x[..., b], y[..., b], x[..., c], y[..., c]
     )
+    return np.asarray(out, dtype=float)
+
+
+def _index_array(name: str, value, width: int, n_points: int) -> np.ndarray:
+    """Integer (M, width) array of point indices, checked against n_points."""
+    arr = np.asarray(value)
+    if arr.size == 0:
+        return np.zeros((0, width), dtype=np.intp)
+    if arr.ndim != 2 or arr.shape[1] != width or not np.issubdtype(arr.dtype, np.integer):
+        raise GraphError(
+            f"{name} must be an integer array of shape (M, {width}) of point indices, "
+            f"got shape {arr.shape} of {arr.dtype}"
+        )
+    outside = arr[(arr < 0) | (arr >= n_points)]
+    if outside.size:
+        raise GraphError(
+            f"{name} hold point index {int(outside[0])}, but there are {n_points} points; "
+            f"use 0-based indices 0..{n_points - 1}"
+        )
+    return arr.astype(np.intp, copy=False)
+
+
+def _points(points) -> np.ndarray:
+    p = np.asarray(points, dtype=float)
+    if p.ndim < 2 or p.shape[-1] != 2:
+        raise GraphError(f"points must have shape (..., N, 2) (x, y in m), got {p.shape}")
+    return p
+
+
+def edge_lengths_of(points, edges) -> np.ndarray:
+    """|P_i - P_j| for index pairs (i, j), without a Formation.
+
+    Parameters
+    ----------
+    points : array_like (..., N, 2)
+        Positions, m; leading dimensions are a batch.
+    edges : array_like of int (E, 2)
+        0-based point indices of every pair.
+
+    Returns
+    -------
+    ndarray (..., E)
+        Lengths, m; the same floats as :func:`edge_lengths`.
+    """
+    p = _points(points)
+    e = _index_array("edges", edges, 2, p.shape[-2])
+    return _distances(p, e[:, 0], e[:, 1])
+
+
+def signed_areas_of(points, triangles) -> np.ndarray:
+    """Eq. 17: the signed area of every index triangle (i, j, k), without a Formation.
+
+    For raw index arrays (e.g. the simplices of a Delaunay mesh before the formation exists);
+    :func:`signed_areas` is the same kernel over a Formation's triplets.
+
+    Parameters
+    ----------
+    points : array_like (..., N, 2)
+        Positions, m; leading dimensions are a batch.
+    triangles : array_like of int (T, 3)
+        0-based point indices of every triangle.
+
+    Returns
+    -------
+    ndarray (..., T)
+        Signed areas, m^2, > 0 where (i, j, k) runs counter-clockwise.
+    """
+    p = _points(points)
+    t = _index_array("triangles", triangles, 3, p.shape[-2])
+    return _areas(p, t[:, 0], t[:, 1], t[:, 2])
 
 
 def non_neighbour_pairs(formation: Formation) -> tuple[np.ndarray, np.ndarray]:

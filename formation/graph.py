@@ -88,9 +88,7 @@ class Formation:
         set_(self, "k_t", _per_item("k_t", self.k_t, nt, positive=True, allow_zero=True))
         set_(self, "s_star", _per_item("s_star", self.s_star, nt, positive=False))
         if not (np.isfinite(self.delta) and self.delta >= 0):
-            raise GraphError(
-                f"delta must be a finite safety distance >= 0 m, got {self.delta!r}"
-            )
+            raise GraphError(f"delta must be a finite safety distance >= 0 m, got {self.delta!r}")
         set_(self, "delta", float(self.delta))
         self._check_coverage_and_connectivity()
         # index arrays built once: the law gathers and scatters with them at every evaluation
@@ -120,9 +118,7 @@ class Formation:
                         f"0..{self.n_robots - 1} (indices are 0-based)"
                     )
             if i == j:
-                raise GraphError(
-                    f"edge {edge!r} joins robot {self._name(i)} to itself; remove it"
-                )
+                raise GraphError(f"edge {edge!r} joins robot {self._name(i)} to itself; remove it")
             key = frozenset((i, j))
             if key in seen:
                 raise GraphError(

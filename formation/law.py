@@ -91,8 +91,8 @@ class Law:
 
     Examples
     --------
-    >>> Law()
-    Law(name='printed', attraction='quadratic', avoid_radius=None, avoid_gain=1.0, avoid_width=None, backend='auto')
+    >>> Law().label()
+    'printed law'
     >>> Law("gradient", avoid_radius=1.0).label()
     'gradient law, barrier R_s = 1 m'
     """
@@ -109,7 +109,11 @@ class Law:
         check_choice("attraction", self.attraction, ATTRACTIONS)
         check_choice("backend", self.backend, BACKENDS)
         set_ = object.__setattr__
-        set_(self, "avoid_radius", check_number("avoid_radius", self.avoid_radius, "m", optional=True))
+        set_(
+            self,
+            "avoid_radius",
+            check_number("avoid_radius", self.avoid_radius, "m", optional=True),
+        )
         set_(self, "avoid_gain", check_number("avoid_gain", self.avoid_gain, ""))
         set_(self, "avoid_width", check_number("avoid_width", self.avoid_width, "m", optional=True))
         if self.backend == "native" and self.avoid_radius is not None:

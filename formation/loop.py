@@ -101,16 +101,34 @@ class LoopSpec:
         if not isinstance(self.geometry, MecanumGeometry):
             raise OptionError(f"geometry must be a MecanumGeometry, got {self.geometry!r}")
         set_ = object.__setattr__
-        set_(self, "heading_gain", check_number("heading_gain", self.heading_gain, "1/s", strict=False))
+        set_(
+            self,
+            "heading_gain",
+            check_number("heading_gain", self.heading_gain, "1/s", strict=False),
+        )
         for name, unit in (
             ("control_period", "s"),
             ("max_wheel_speed", "rad/s"),
             ("motor_time_constant", "s"),
         ):
             set_(self, name, check_number(name, getattr(self, name), unit, optional=True))
-        set_(self, "delay_steps", check_number("delay_steps", self.delay_steps, "control periods", strict=False, integer=True))
-        set_(self, "sensor_noise", check_number("sensor_noise", self.sensor_noise, "m", strict=False))
-        set_(self, "stopped_robot", check_number("stopped_robot", self.stopped_robot, "", strict=False, optional=True, integer=True))
+        set_(
+            self,
+            "delay_steps",
+            check_number(
+                "delay_steps", self.delay_steps, "control periods", strict=False, integer=True
+            ),
+        )
+        set_(
+            self, "sensor_noise", check_number("sensor_noise", self.sensor_noise, "m", strict=False)
+        )
+        set_(
+            self,
+            "stopped_robot",
+            check_number(
+                "stopped_robot", self.stopped_robot, "", strict=False, optional=True, integer=True
+            ),
+        )
         set_(self, "stop_time", check_number("stop_time", self.stop_time, "s", strict=False))
         set_(self, "seed", check_number("seed", self.seed, "", minimum=None, integer=True))
         if self.control_period is None and (self.delay_steps or self.sensor_noise):

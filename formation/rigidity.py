@@ -21,7 +21,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from formation import design
+from formation import geometry
 from formation.errors import GraphError, check_choice
 from formation.graph import Formation
 
@@ -107,8 +107,8 @@ def flat_triangles(points, triangles) -> np.ndarray:
         True where the corners are (nearly) collinear, so the area cannot hold the shape.
     """
     tri = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
-    area = np.abs(design.signed_areas_of(points, tri))
-    sides = [design.edge_lengths_of(points, tri[:, [a, b]]) for a, b in ((0, 1), (1, 2), (2, 0))]
+    area = np.abs(geometry.signed_areas_of(points, tri))
+    sides = [geometry.edge_lengths_of(points, tri[:, [a, b]]) for a, b in ((0, 1), (1, 2), (2, 0))]
     longest = np.max(np.stack(sides), axis=0)
     return area <= FLAT_TOL * longest**2
 

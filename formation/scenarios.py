@@ -22,7 +22,14 @@ from formation.graph import Formation
 from formation.kinematics import DEFAULT_GEOMETRY, MecanumGeometry
 from formation.loop import LoopSpec
 
-__all__ = ["RHOMBUS_EDGES", "RHOMBUS_TRIPLETS", "SCENARIOS", "Scenario", "get_scenario", "rhombus_shape"]
+__all__ = [
+    "RHOMBUS_EDGES",
+    "RHOMBUS_TRIPLETS",
+    "SCENARIOS",
+    "Scenario",
+    "get_scenario",
+    "rhombus_shape",
+]
 RHOMBUS_EDGES = ((0, 1), (1, 2), (2, 3), (3, 0), (0, 2))
 RHOMBUS_TRIPLETS = ((0, 1, 2), (0, 2, 3))
 

@@ -315,7 +315,9 @@ def _run_chunk(study: Study, setting: dict, starts: np.ndarray, reference) -> di
     lengths = geometry.edge_lengths(f, final)
     desired = geometry.edge_lengths(f, study.desired_shape)
     with np.errstate(invalid="ignore"):
-        neighbours = np.nanmin(np.where(np.isnan(traj.edge_lengths), np.inf, traj.edge_lengths), axis=(1, 2))
+        neighbours = np.nanmin(
+            np.where(np.isnan(traj.edge_lengths), np.inf, traj.edge_lengths), axis=(1, 2)
+        )
     return {
         "outcome": metrics.classify(traj, reference, study.tol),
         "converged": metrics.converged(traj),
@@ -487,8 +489,7 @@ def run_study(
             reference = equilibrium(f, study.desired_shape, law)
         except Exception as err:
             raise GraphError(
-                f"no equilibrium near the desired shape for {setting or 'the base setting'}: "
-                f"{err}"
+                f"no equilibrium near the desired shape for {setting or 'the base setting'}: {err}"
             ) from None
         for lo in range(0, len(starts), study.chunk_size):
             jobs.append((setting, lo, starts[lo : lo + study.chunk_size], reference))

@@ -14,7 +14,9 @@ EQUILIBRIUM_TOL = 1e-9
 
 
 def _max_speed(bp: Blueprint, law: str, potential: str = "quadratic") -> float:
-    return float(np.abs(fm.control(bp.formation, bp.positions, fm.Law(law, attraction=potential))).max())
+    return float(
+        np.abs(fm.control(bp.formation, bp.positions, fm.Law(law, attraction=potential))).max()
+    )
 
 
 def _euler(bp: Blueprint) -> int:
@@ -195,14 +197,14 @@ def test_design_solves_k_once_per_distinct_length(monkeypatch):
 def test_raw_index_geometry_equals_the_formation_geometry():
     bp = BUILDS["points-50"]
     f, p = bp
-    np.testing.assert_array_equal(design.edge_lengths_of(p, f.edges), geometry.edge_lengths(f, p))
+    np.testing.assert_array_equal(geometry.edge_lengths_of(p, f.edges), geometry.edge_lengths(f, p))
     np.testing.assert_array_equal(
-        design.signed_areas_of(p, f.triplets), geometry.signed_areas(f, p)
+        geometry.signed_areas_of(p, f.triplets), geometry.signed_areas(f, p)
     )
     for t, area in zip(f.triplets, f.s_star, strict=True):
         assert design.signed_area(*p[list(t)]) == area
     batch = np.stack([p, 2.0 * p])  # leading batch dimension; areas scale with the square
-    np.testing.assert_allclose(design.signed_areas_of(batch, f.triplets)[1], 4.0 * f.s_star)
+    np.testing.assert_allclose(geometry.signed_areas_of(batch, f.triplets)[1], 4.0 * f.s_star)
 
 
 def test_design_from_shape_errors():
@@ -215,7 +217,7 @@ def test_design_from_shape_errors():
     with pytest.raises(GraphError, match="edges hold point index 3"):
         design.design_from_shape(p, [(0, 1), (1, 3)], tri, 0.1)
     with pytest.raises(GraphError, match=r"triangles must be an integer array of shape \(M, 3\)"):
-        design.signed_areas_of(p, [(0, 1)])
+        geometry.signed_areas_of(p, [(0, 1)])
 
 
 @pytest.mark.parametrize("n, law", [(7, "printed"), (12, "gradient")])

@@ -11,7 +11,7 @@ import pytest
 import formation as fm
 from formation import law, native
 from formation.builders import triangular_lattice
-from formation.errors import UnknownNameError
+from formation.errors import OptionError, StateError, UnknownNameError
 from tests.conftest import REL_TOL_SAME_FORMULA, rhombus
 
 pytestmark = pytest.mark.skipif(not native.available(), reason="no C compiler on this machine")
@@ -37,16 +37,17 @@ def _formations():
 
 @pytest.mark.parametrize("name", list(_formations()))
 @pytest.mark.parametrize("law_name", fm.LAWS)
-@pytest.mark.parametrize("potential", law.POTENTIALS)
-def test_native_equals_numpy_kernels_on_batches(rng, name, law_name, potential):
+@pytest.mark.parametrize("attraction", fm.ATTRACTIONS)
+def test_native_equals_numpy_kernels_on_batches(rng, name, law_name, attraction):
     f = _formations()[name]
     p = _safe_batch(f, rng, 64, 1.5 * np.sqrt(f.n_robots))
     assert len(p) > 5
-    got = law.control(f, p, law_name, potential, backend="native")
-    expected = law.control(f, p, law_name, potential, backend="numpy")
+    native_law = fm.Law(law_name, attraction, backend="native")
+    got = native_law.control(f, p)
+    expected = fm.Law(law_name, attraction, backend="numpy").control(f, p)
     scale = np.abs(expected).max()
     np.testing.assert_allclose(got, expected, rtol=0, atol=REL_TOL_SAME_FORMULA * scale)
-    one = law.control(f, p[3], law_name, potential, backend="native")
+    one = native_law.control(f, p[3])
     np.testing.assert_allclose(one, got[3], rtol=0, atol=REL_TOL_SAME_FORMULA * scale)
 
 
@@ -54,9 +55,9 @@ def test_native_equals_casadi(rng):
     f = rhombus(k=[0.5, 0.9, 1.3, 0.7, 2.0])
     p = _safe_batch(f, rng, 10, 2.0)[0]
     sym = ca.SX.sym("p", 4, 2)
-    fun = ca.Function("u", [sym], [law.control(f, sym, "gradient", "linear")])
+    fun = ca.Function("u", [sym], [fm.Law("gradient", "linear").control(f, sym)])
     np.testing.assert_allclose(
-        law.control(f, p, "gradient", "linear", backend="native"),
+        fm.Law("gradient", "linear", backend="native").control(f, p),
         np.array(fun(p)),
         rtol=REL_TOL_SAME_FORMULA,
         atol=1e-14,
@@ -67,30 +68,32 @@ def test_native_long_edges_do_not_overflow():
     """A 1 km edge: csch^2 underflows to 0, the pull is exactly the attraction -alpha l."""
     f = fm.Formation(3, [(0, 1), (1, 2), (2, 0)], [(0, 1, 2)], k=0.85, s_star=0.0, delta=0.5)
     p = np.array([[0.0, 0.0], [1000.0, 0.0], [500.0, 800.0]])
-    u = law.control(f, p, backend="native")
+    u = law.control(f, p, fm.Law(backend="native"))
     assert np.all(np.isfinite(u))
-    np.testing.assert_allclose(u, law.control(f, p, backend="numpy"), rtol=1e-13)
+    np.testing.assert_allclose(u, law.control(f, p, fm.Law(backend="numpy")), rtol=1e-13)
 
 
 def test_auto_backend_uses_numpy_with_the_proximity_barrier(rng):
     f = rhombus()
     p = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-    auto = law.control(f, p, avoid_radius=2.0)
-    np.testing.assert_array_equal(auto, law.control(f, p, avoid_radius=2.0, backend="numpy"))
-    with pytest.raises(ValueError, match="proximity barrier"):
-        law.control(f, p, avoid_radius=2.0, backend="native")
+    auto = fm.Law(avoid_radius=2.0).control(f, p)
+    np.testing.assert_array_equal(auto, fm.Law(avoid_radius=2.0, backend="numpy").control(f, p))
+    # the barrier changes the command (else the comparison above would prove nothing)
+    assert np.abs(auto - fm.Law(backend="numpy").control(f, p)).max() > 1e-6
+    with pytest.raises(OptionError, match="proximity barrier"):
+        fm.Law(avoid_radius=2.0, backend="native")
     with pytest.raises(UnknownNameError, match="backend"):
-        law.control(f, p, backend="fortran")
+        fm.Law(backend="fortran")
 
 
 def test_empty_batch_and_non_contiguous_input(rng):
     f = rhombus()
-    assert law.control(f, np.zeros((0, 4, 2)), backend="native").shape == (0, 4, 2)
+    native_law = fm.Law(backend="native")
+    assert native_law.control(f, np.zeros((0, 4, 2))).shape == (0, 4, 2)
     p = _safe_batch(f, rng, 40, 2.0)
     strided = np.asfortranarray(p)[::2]
     np.testing.assert_array_equal(
-        law.control(f, strided, backend="native"),
-        law.control(f, np.ascontiguousarray(strided), backend="native"),
+        native_law.control(f, strided), native_law.control(f, np.ascontiguousarray(strided))
     )
 
 
@@ -147,8 +150,8 @@ def test_native_barrier_near_delta_and_far(gap):
     f = fm.Formation(3, [(0, 1), (1, 2), (2, 0)], [(0, 1, 2)], k=0.85, s_star=0.0, delta=0.5)
     r = f.delta + gap * 0.85
     p = np.array([[0.0, 0.0], [r, 0.0], [r / 2, r * np.sqrt(3) / 2]])  # equilateral: all edges r
-    got = law.control(f, p, backend="native")
-    expected = law.control(f, p, backend="numpy")
+    got = fm.Law(backend="native").control(f, p)
+    expected = fm.Law(backend="numpy").control(f, p)
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-15 * np.abs(expected).max())
 
 
@@ -156,18 +159,32 @@ def test_batch_paths_agree(rng):
     """Batches of >= 16 are vectorised across formations, smaller ones flattened: same values."""
     f = _formations()["per-edge parameters"]
     p = _safe_batch(f, rng, 200, 2.0)[:40]
-    across = law.control(f, p, "gradient", "linear", backend="native")
-    flat = np.concatenate(
-        [law.control(f, p[i : i + 5], "gradient", "linear") for i in range(0, 40, 5)]
-    )
+    native_law = fm.Law("gradient", "linear", backend="native")
+    across = native_law.control(f, p)
+    flat = np.concatenate([native_law.control(f, p[i : i + 5]) for i in range(0, 40, 5)])
     np.testing.assert_allclose(across, flat, rtol=0, atol=1e-13 * np.abs(flat).max())
 
 
 def test_wrong_shape_is_refused_even_without_validation():
-    from formation.errors import StateError
-
-    fn = law.control_function(rhombus(), backend="native")
+    native_law = fm.Law(backend="native")
+    fn = native_law.function(rhombus())
     with pytest.raises(StateError, match=r"\(\.\.\., 4, 2\)"):
         fn(np.zeros((3, 2)))
     with pytest.raises(StateError):
-        law.control(rhombus(), np.zeros((2, 4, 3)), validate=False, backend="native")
+        native_law.control(rhombus(), np.zeros((2, 4, 3)), validate=False)
+
+
+def test_bound_function_equals_control(rng):
+    """Law.function (the batch evaluator of the engines) binds the compiled kernels once."""
+    f = _formations()["per-edge parameters"]
+    p = _safe_batch(f, rng, 200, 2.0)[:30]
+    for name in fm.LAWS:
+        for attraction in fm.ATTRACTIONS:
+            native_law = fm.Law(name, attraction, backend="native")
+            expected = fm.Law(name, attraction, backend="numpy").control(f, p)
+            np.testing.assert_allclose(
+                native_law.function(f)(p),
+                expected,
+                rtol=0,
+                atol=REL_TOL_SAME_FORMULA * np.abs(expected).max(),
+            )

@@ -11,6 +11,7 @@ import formation as fm
 from derivations import potentials as pot
 from formation._generated import potentials as gen
 from formation._mathns import CASADI, NUMPY
+from formation.scenarios import get_scenario
 from tests.conftest import REL_TOL_FINITE_DIFF, REL_TOL_SAME_FORMULA, rhombus, spread_positions
 
 
@@ -97,18 +98,19 @@ def _finite_difference_gradient(fun, p, h=1e-6):
     return grad
 
 
-@pytest.mark.parametrize("law", fm.LAWS)
-@pytest.mark.parametrize("potential", ["quadratic", "linear"])
-def test_control_is_minus_gradient_ad_and_finite_differences(rng, law, potential):
+@pytest.mark.parametrize("name", fm.LAWS)
+@pytest.mark.parametrize("attraction", fm.ATTRACTIONS)
+def test_control_is_minus_gradient_ad_and_finite_differences(rng, name, attraction):
     f = rhombus()
     p = spread_positions(rng)
-    u = fm.control(f, p, law, potential)
+    law = fm.Law(name, attraction)
+    u = law.control(f, p)
     sym = ca.SX.sym("P", 4, 2)
-    ad = ca.Function("g", [sym], [-ca.gradient(fm.potential(f, sym, law, potential), sym)])
+    ad = ca.Function("g", [sym], [-ca.gradient(law.potential(f, sym), sym)])
     np.testing.assert_allclose(np.array(ad(p)), u, rtol=REL_TOL_SAME_FORMULA * 100, atol=1e-10)
-    fd = -_finite_difference_gradient(lambda q: fm.potential(f, q, law, potential), p)
+    fd = -_finite_difference_gradient(lambda q: law.potential(f, q), p)
     np.testing.assert_allclose(fd, u, rtol=REL_TOL_FINITE_DIFF, atol=1e-6)
-    casadi_u = ca.Function("u", [sym], [fm.control(f, sym, law, potential)])
+    casadi_u = ca.Function("u", [sym], [law.control(f, sym)])
     np.testing.assert_allclose(np.array(casadi_u(p)), u, rtol=REL_TOL_SAME_FORMULA)
 
 
@@ -235,7 +237,7 @@ def test_batched_errors_name_the_batch_item(rng):
 
 
 def test_min_pair_distance_batched_equals_brute_force(rng):
-    from formation.law import min_pair_distance
+    from formation.geometry import min_pair_distance
 
     batch = rng.normal(size=(6, 5, 2))
     dist, pair = min_pair_distance(batch)
@@ -250,16 +252,49 @@ def test_min_pair_distance_batched_equals_brute_force(rng):
         assert min_pair_distance(batch[b]) == (pytest.approx(brute[0], rel=1e-15), brute[1])
 
 
-def test_min_pair_distance_k_d_tree_path_equals_dense(rng):
-    from formation import law
+def test_min_pair_distance_k_d_tree_path_equals_dense(rng, monkeypatch):
+    from formation import geometry
 
     p = rng.uniform(0, 10, size=(3, 90, 2))  # above the dense limit of 64 robots
-    tree_dist, tree_pair = law.min_pair_distance(p)
-    limit = law.DENSE_PAIRS_UP_TO
-    try:
-        law.DENSE_PAIRS_UP_TO = 10**6
-        dense_dist, dense_pair = law.min_pair_distance(p)
-    finally:
-        law.DENSE_PAIRS_UP_TO = limit
+    assert p.shape[1] > geometry.DENSE_PAIRS_UP_TO
+    tree_dist, tree_pair = geometry.min_pair_distance(p)
+    monkeypatch.setattr(geometry, "DENSE_PAIRS_UP_TO", 10**6)
+    dense_dist, dense_pair = geometry.min_pair_distance(p)
     np.testing.assert_allclose(tree_dist, dense_dist, rtol=1e-14)
     np.testing.assert_array_equal(tree_pair, dense_pair)
+
+
+def test_bound_function_equals_control_on_every_backend(rng):
+    """Law.function (the batch evaluator the engines use) gives Law.control's values."""
+    s = get_scenario("paper-2-designed")
+    f = s.formation
+    p = s.desired_shape + rng.normal(0, 0.05, (4, 2))
+    batch = s.desired_shape + rng.normal(0, 0.05, (6, 4, 2))
+    expected = fm.Law("gradient", "linear", backend="numpy").control(f, p)
+    for backend in ("auto", "numpy"):
+        fn = fm.Law("gradient", "linear", backend=backend).function(f)
+        np.testing.assert_allclose(fn(p), expected, rtol=1e-12)
+        np.testing.assert_allclose(fn(batch)[4], fm.Law("gradient", "linear").control(f, batch[4]), rtol=1e-12)
+    avoid = fm.Law(avoid_radius=3.5)
+    np.testing.assert_array_equal(avoid.function(f)(p), avoid.control(f, p))
+    assert np.abs(avoid.control(f, p) - fm.Law().control(f, p)).max() > 1e-6
+
+
+def test_law_options_are_validated():
+    f = rhombus()  # delta = 0.5 m
+    p = np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]])
+    with pytest.raises(fm.OptionError, match="avoid_raduis"):
+        fm.Law().replace(avoid_raduis=1.0)
+    with pytest.raises(fm.OptionError, match="avoid_radius must be > 0"):
+        fm.Law(avoid_radius=-1.0)
+    with pytest.raises(fm.OptionError, match="sensing radius > delta"):
+        fm.Law(avoid_radius=0.4).control(f, p)
+    with pytest.raises(fm.UnknownNameError, match="unknown attraction 'cubic'"):
+        fm.Law(attraction="cubic")
+    with pytest.raises(fm.OptionError, match="formation.Law"):
+        fm.control(f, p, law=3)
+    # a name is the Law of that name
+    np.testing.assert_array_equal(
+        fm.control(f, p, "gradient"), fm.Law("gradient").control(f, p)
+    )
+    assert fm.Law.coerce(None) == fm.Law() and fm.Law.coerce("gradient") == fm.Law("gradient")

@@ -1,18 +1,17 @@
 """Engines: backends that run one :class:`~formation.loop.LoopSpec` and return a Trajectory.
 
-========  ====================================================  =====================================
-engine    what it is                                            parts of a spec it implements
-========  ====================================================  =====================================
-cvodes    CasADi/CVODES, one run at a time, to rtol 1e-10       continuous or ZOH, wheel or integrator
-                                                                plant, wheel limit, motor lag
-batch     SciPy DOP853 over a batch of runs, compiled kernels   continuous control, no actuators
-zoh       exact batched sampled-data loop (held commands)       ZOH, wheel limit, motor lag, delay,
-                                                                sensor noise, stopped robot
-mujoco    MuJoCo physics: rollers, contacts, friction           ZOH, wheel plant, wheel limit
-========  ====================================================  =====================================
+- ``cvodes``: CasADi/CVODES, one run at a time, to rtol 1e-10. Continuous or zero-order hold,
+  wheel or integrator plant, wheel limit, motor lag.
+- ``batch``: SciPy DOP853 over a batch of runs with the compiled kernels. Continuous control,
+  no actuators (the wheel plant without actuators moves exactly like the integrator).
+- ``zoh``: the exact batched sampled-data loop. Zero-order hold with wheel limit, motor lag,
+  delay, sensor noise and a stopped robot.
+- ``mujoco``: MuJoCo physics (rollers, contacts, friction). Zero-order hold, wheel plant,
+  wheel limit.
 
-An engine asked for a part it does not implement raises :class:`~formation.errors.UnsupportedError`
-naming the part and the engines that can. ``engine="auto"`` picks one that can.
+An engine asked for a part it does not implement raises
+:class:`~formation.errors.UnsupportedError` naming the part and the engines that can;
+``engine="auto"`` picks one that can.
 """
 
 from __future__ import annotations

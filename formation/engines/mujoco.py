@@ -47,7 +47,10 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None, params=None)
     from formation.physics import MujocoFleet, run_closed_loop
 
     b, n, t_count = len(poses), formation.n_robots, len(time)
-    out = {k: np.empty((b, t_count, n, w)) for k, w in (("pose", 3), ("cmd", 4), ("meas", 4), ("tw", 3))}
+    out = {
+        k: np.empty((b, t_count, n, w))
+        for k, w in (("pose", 3), ("cmd", 4), ("meas", 4), ("tw", 3))
+    }
     for r, pose in enumerate(poses):
         loop = closed_loop(formation, law, spec, pose[:, 2])
         fleet = MujocoFleet(spec.geometry, n, pose, params=params)

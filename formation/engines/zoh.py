@@ -146,5 +146,14 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
 
     headings = np.broadcast_to(theta[:, None], (b, steps + 1, n))
     return Trajectory(
-        formation, law, spec, "zoh", time, positions, headings, wheel_commands, wheel_speeds, diverged
+        formation,
+        law,
+        spec,
+        "zoh",
+        time,
+        positions,
+        headings,
+        wheel_commands,
+        wheel_speeds,
+        diverged,
     )

@@ -188,7 +188,9 @@ def _draw_sweep(
 
     ax = axes[1]
     ax.plot(x, col("settle_median"), "o-", color="C1", label="median ('desired' runs)")
-    ax.fill_between(x, col("settle_q25"), col("settle_q75"), color="C1", alpha=0.25, label="25-75 %")
+    ax.fill_between(
+        x, col("settle_q25"), col("settle_q75"), color="C1", alpha=0.25, label="25-75 %"
+    )
     ax.plot(x, col("settle_p90"), "v--", color="C1", lw=1, label="90 %")
     ax.set_ylim(bottom=0.0)
     ax.set_ylabel("settling time [s]")
