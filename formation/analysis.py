@@ -279,6 +279,18 @@ def sampled_spectral_radius(system, period: float) -> float:
 
     The plant dz/dt = v is discretised with ``control.c2d`` (zero-order hold); the held command
     is the linearised law v_k = A z_k, so the loop matrix is Ad + Bd A. Zero modes excluded.
+
+    Parameters
+    ----------
+    system : control.StateSpace
+        The continuous linearisation (:func:`linearize`).
+    period : float
+        Control period, s.
+
+    Returns
+    -------
+    float
+        Largest |eigenvalue| of the sampled loop; < 1 is stable.
     """
     import control
 

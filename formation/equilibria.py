@@ -682,6 +682,8 @@ class CensusEntry:
 
     Attributes
     ----------
+    formation : Formation
+        The formation (with the parameters) the equilibrium belongs to.
     positions : ndarray (N, 2)
         The equilibrium (m): Newton's solution, or the representative final state where Newton
         failed (``equilibrium`` None).
@@ -705,6 +707,7 @@ class CensusEntry:
         Indices of the states in it.
     """
 
+    formation: Formation
     positions: np.ndarray
     equilibrium: Equilibrium | None
     count: int
@@ -714,6 +717,11 @@ class CensusEntry:
     verdict: str
     eigenvalues: np.ndarray
     members: np.ndarray
+
+    @property
+    def invariants(self) -> np.ndarray:
+        """(E + Tr,) edge lengths (m) and signed areas (m^2) of :attr:`positions`."""
+        return invariants(self.formation, self.positions)
 
     @property
     def class_label(self) -> str:
@@ -795,6 +803,7 @@ def _entries(formation, law, found, total, reference, group, shape_tol) -> list[
             word = verdict(eigs)
         out.append(
             CensusEntry(
+                formation=formation,
                 positions=p,
                 equilibrium=eq,
                 count=len(members),
@@ -992,33 +1001,52 @@ def find_equilibria(
     return EquilibriumSearch(tuple(entries), len(g), failed)
 
 
-def census_markdown(entries, formation: Formation, count_label: str = "runs") -> str:
+def census_markdown(entries, count_label: str = "runs", by_class: bool = False) -> str:
     """A Markdown table of census entries: class, outcome, count, invariants, residual, verdict.
 
     Parameters
     ----------
     entries : sequence of CensusEntry
-    formation : Formation
-        For the edge and triplet names.
+        Of one formation (its edge and triplet names head the columns).
     count_label : str
         Header of the count column ("runs", "guesses").
+    by_class : bool
+        One row per symmetry class (its most frequent member's invariants, the number of
+        equilibria in the class, their total count and share) instead of one per entry.
 
     Returns
     -------
     str
     """
+    entries = list(entries)
+    if not entries:
+        return "(no equilibria)"
+    formation = entries[0].formation
     head = (
-        ["class", "outcome", count_label, "share"]
+        ["class"]
+        + (["equilibria"] if by_class else [])
+        + ["outcome", count_label, "share"]
         + [f"{e} (m)" for e in formation.edge_names()]
         + [f"S {t} (m^2)" for t in formation.triplet_names()]
         + ["max abs U (m/s)", "largest non-zero eigenvalue (1/s)", "verdict"]
     )
+    if by_class:
+        classes = sorted({e.symmetry_class for e in entries})
+        rows = [[e for e in entries if e.symmetry_class == c] for c in classes]
+    else:
+        rows = [[e] for e in entries]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for e in entries:
+    for members in rows:
+        e = members[0]
+        count = sum(m.count for m in members)
+        share = sum(m.share for m in members)
+        residual = max(m.residual for m in members)
         cells = (
-            [e.class_label, e.outcome, str(e.count), f"{100 * e.share:.1f} %"]
-            + [f"{x:.4f}" for x in invariants(formation, e.positions)]
-            + [f"{e.residual:.1e}", f"{e.largest_rate:.3f}", _verdict_text(e)]
+            [e.class_label]
+            + ([str(len(members))] if by_class else [])
+            + [e.outcome, str(count), f"{100 * share:.1f} %"]
+            + [f"{x:.4f}" for x in e.invariants]
+            + [f"{residual:.1e}", f"{e.largest_rate:.3f}", _verdict_text(e)]
         )
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

@@ -13,6 +13,8 @@ import numpy as np
 
 from formation.errors import GraphError
 
+__all__ = ["Formation"]
+
 
 def _per_item(name: str, value, count: int, *, positive: bool, allow_zero: bool = False):
     arr = np.asarray(value, dtype=float)
@@ -187,6 +189,16 @@ class Formation:
 
     # --- convenient views ---------------------------------------------------------------------
     @property
+    def edge_array(self) -> np.ndarray:
+        """(E, 2) read-only int array of edge end points, 0-based."""
+        return self._edge_array
+
+    @property
+    def triplet_array(self) -> np.ndarray:
+        """(Tr, 3) read-only int array of triplet vertices, 0-based."""
+        return self._triplet_array
+
+    @property
     def edge_index(self) -> tuple[np.ndarray, np.ndarray]:
         """Arrays (i, j) of edge end points."""
         e = self._edge_array
@@ -199,15 +211,42 @@ class Formation:
         return t[:, 0], t[:, 1], t[:, 2]
 
     def edge_names(self) -> list[str]:
-        """Edge names "i-j" with robot labels, e.g. "1-2"."""
+        """Edge names "i-j" with robot labels.
+
+        Returns
+        -------
+        list of str
+            E.g. ``["1-2", "2-3"]``, in the order of ``edges``.
+        """
         return [f"{self._name(i)}-{self._name(j)}" for i, j in self.edges]
 
     def triplet_names(self) -> list[str]:
-        """Triplet names "i-j-k" with robot labels, e.g. "1-2-3"."""
+        """Triplet names "i-j-k" with robot labels.
+
+        Returns
+        -------
+        list of str
+            E.g. ``["1-2-3"]``, in the order of ``triplets``.
+        """
         return ["-".join(self._name(v) for v in t) for t in self.triplets]
 
     def with_params(self, **changes) -> Formation:
-        """A copy with some parameters replaced (k, s_star, delta, alpha, k_t), re-validated."""
+        """A copy with some parameters replaced, validated again.
+
+        Parameters
+        ----------
+        **changes
+            Fields to replace: k, s_star, delta, alpha, k_t (or the graph fields).
+
+        Returns
+        -------
+        Formation
+
+        Raises
+        ------
+        GraphError
+            An unknown field or an invalid value.
+        """
         fields = dict(
             n_robots=self.n_robots,
             edges=self.edges,

@@ -89,12 +89,28 @@ class MecanumGeometry:
         ----------
         twist : array_like, shape (..., 3), or CasADi (3, n)
             vx (m/s, forward), vy (m/s, left), wz (rad/s) in the body frame.
+
+        Returns
+        -------
+        ndarray (..., 4) or CasADi (4, n)
+            Wheel speeds, rad/s, in the order FL, FR, RL, RR.
         """
         m, (vx, vy, wz) = _components(twist, 3, "twist")
         return _stack(m, gen.eq4_wheel_speeds(m, vx, vy, wz, *self._geometry))
 
     def forward(self, wheel_speeds):
-        """Eq. 5 (corrected): body twists (..., 3) from wheel angular speeds (..., 4) in rad/s."""
+        """Eq. 5 (corrected): body twists from wheel angular speeds.
+
+        Parameters
+        ----------
+        wheel_speeds : array_like, shape (..., 4), or CasADi (4, n)
+            Wheel speeds FL, FR, RL, RR, rad/s.
+
+        Returns
+        -------
+        ndarray (..., 3) or CasADi (3, n)
+            vx, vy (m/s) and wz (rad/s) in the body frame.
+        """
         m, w = _components(wheel_speeds, 4, "wheel_speeds")
         return _stack(m, gen.eq5_body_twist(m, *w, *self._geometry))
 
@@ -107,19 +123,50 @@ class MecanumGeometry:
             Heading of the body x axis in the world frame, rad.
         world_rates : array_like, shape (..., 3), or CasADi (3, n)
             xdot, ydot (m/s) and thetadot (rad/s) in the world frame.
+
+        Returns
+        -------
+        ndarray (..., 4) or CasADi (4, n)
+            Wheel speeds, rad/s.
         """
         m, (xd, yd, td) = _components(world_rates, 3, "world_rates")
         return _stack(m, gen.eq7_wheel_speeds(m, _heading(theta, m), xd, yd, td, *self._geometry))
 
     @staticmethod
     def body_to_world(theta, twist):
-        """Eq. 6: world rates (..., 3) from body twists (..., 3) at heading theta (rad)."""
+        """Eq. 6: world rates from body twists at heading theta.
+
+        Parameters
+        ----------
+        theta : array_like, shape (...), or CasADi (1, n)
+            Heading, rad.
+        twist : array_like, shape (..., 3), or CasADi (3, n)
+            vx, vy (m/s), wz (rad/s) in the body frame.
+
+        Returns
+        -------
+        ndarray (..., 3) or CasADi (3, n)
+            xdot, ydot (m/s), thetadot (rad/s) in the world frame.
+        """
         m, (vx, vy, wz) = _components(twist, 3, "twist")
         return _stack(m, gen.eq6_world_rates(m, _heading(theta, m), vx, vy, wz))
 
     @staticmethod
     def world_to_body(theta, world_rates):
-        """Inverse of Eq. 6: body twists (..., 3) from world rates (..., 3) at heading theta."""
+        """Inverse of Eq. 6: body twists from world rates at heading theta.
+
+        Parameters
+        ----------
+        theta : array_like, shape (...), or CasADi (1, n)
+            Heading, rad.
+        world_rates : array_like, shape (..., 3), or CasADi (3, n)
+            xdot, ydot (m/s), thetadot (rad/s) in the world frame.
+
+        Returns
+        -------
+        ndarray (..., 3) or CasADi (3, n)
+            vx, vy (m/s), wz (rad/s) in the body frame.
+        """
         m, (xd, yd, td) = _components(world_rates, 3, "world_rates")
         return _stack(m, gen.eq6_body_twist(m, _heading(theta, m), xd, yd, td))
 

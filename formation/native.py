@@ -31,18 +31,26 @@ import numpy as np
 from formation._generated import potentials as gen
 from formation.errors import StateError
 
+__all__ = ["NativeUnavailable", "available", "bind", "build", "cache_dir", "control"]
+
 SOURCE = Path(__file__).resolve().parent / "_generated" / "native.c"
 # Plain IEEE arithmetic (no -ffast-math); -fno-math-errno lets the compiler treat exp and sqrt
 # as pure functions, and -fopenmp-simd honours the `omp simd` loops (no OpenMP runtime).
 FLAGS = ("-O3", "-std=gnu99", "-fPIC", "-shared", "-fno-math-errno", "-fopenmp-simd")
 
 
-class NativeUnavailable(RuntimeError):
+class NativeUnavailable(RuntimeError):  # internal: callers fall back to numpy, users never see it
     """The compiled kernels cannot be built or loaded on this machine."""
 
 
 def cache_dir() -> Path:
-    """Folder holding the compiled library (created on first build)."""
+    """Folder holding the compiled library (created on first build).
+
+    Returns
+    -------
+    pathlib.Path
+        ``$FORMATION_CACHE_DIR``, else ``$XDG_CACHE_HOME/formation`` or ``~/.cache/formation``.
+    """
     if os.environ.get("FORMATION_CACHE_DIR"):
         return Path(os.environ["FORMATION_CACHE_DIR"])
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
@@ -61,6 +69,11 @@ def build() -> Path:
 
     The library is written to a temporary name and renamed, so concurrent processes (a pool of
     sweep workers) never load a half-written file.
+
+    Returns
+    -------
+    pathlib.Path
+        The shared library.
 
     Raises
     ------
@@ -114,7 +127,12 @@ def _library():
 
 
 def available() -> bool:
-    """True if the compiled kernels are built and loaded (building them if needed)."""
+    """Whether the compiled kernels are built and loaded (building them if needed).
+
+    Returns
+    -------
+    bool
+    """
     return _library() is not None
 
 
@@ -137,16 +155,16 @@ def _formation_arrays(formation) -> dict:
     cached = _ARGS.get(formation)
     if cached is None:
         n = formation.n_robots
-        edge_start, edge_terms = _incidence(formation._edge_array, n)
-        tri_start, tri_terms = _incidence(formation._triplet_array, n)
+        edge_start, edge_terms = _incidence(formation.edge_array, n)
+        tri_start, tri_terms = _incidence(formation.triplet_array, n)
         as_int, as_float = (lambda a: np.ascontiguousarray(a, dtype=np.int64)), np.ascontiguousarray
         arrays = {
-            "edges": as_int(formation._edge_array),
+            "edges": as_int(formation.edge_array),
             "k": as_float(formation.k, dtype=np.float64),
             "alpha": as_float(formation.alpha, dtype=np.float64),
             "edge_start": edge_start,
             "edge_terms": edge_terms,
-            "triplets": as_int(formation._triplet_array),
+            "triplets": as_int(formation.triplet_array),
             "k_t": as_float(formation.k_t, dtype=np.float64),
             "s_star": as_float(formation.s_star, dtype=np.float64),
             "tri_start": tri_start,
@@ -162,6 +180,18 @@ def bind(formation, law: str, potential: str):
 
     The fastest way to evaluate Eq. 14 repeatedly (integrators): every argument but the
     positions is converted once. ``law`` and ``potential`` must be valid names.
+
+    Parameters
+    ----------
+    formation : Formation
+    law : {"printed", "gradient"}
+    potential : {"quadratic", "linear"}
+        The attraction.
+
+    Returns
+    -------
+    callable
+        ``f(positions (..., N, 2)) -> velocities (..., N, 2)``, m to m/s.
 
     Raises
     ------
@@ -214,6 +244,20 @@ def control(formation, positions: np.ndarray, law: str, potential: str) -> np.nd
     """Eq. 14 for numpy positions (..., N, 2), like :func:`formation.law.control` (no checks).
 
     ``law`` and ``potential`` must already be valid names; the caller validates them.
+
+    Parameters
+    ----------
+    formation : Formation
+    positions : ndarray (..., N, 2)
+        m.
+    law : {"printed", "gradient"}
+    potential : {"quadratic", "linear"}
+        The attraction.
+
+    Returns
+    -------
+    ndarray (..., N, 2)
+        Velocities, m/s.
 
     Raises
     ------

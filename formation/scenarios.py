@@ -35,7 +35,18 @@ RHOMBUS_TRIPLETS = ((0, 1, 2), (0, 2, 3))
 
 
 def rhombus_shape(side: float) -> np.ndarray:
-    """Desired positions (4, 2), m: robot 1 at the origin, 3 at (side, 0), 2 above, 4 below."""
+    """The desired rhombus: robot 1 at the origin, 3 at (side, 0), 2 above, 4 below.
+
+    Parameters
+    ----------
+    side : float
+        Side (and 1-3 diagonal) length, m.
+
+    Returns
+    -------
+    ndarray (4, 2)
+        Positions, m.
+    """
     h = np.sqrt(3.0) / 2.0 * side
     return np.array([[0.0, 0.0], [side / 2, h], [side, 0.0], [side / 2, -h]])
 
@@ -159,6 +170,21 @@ SCENARIOS: dict[str, Scenario] = {
 
 
 def get_scenario(name: str) -> Scenario:
-    """The scenario called ``name``; raises UnknownNameError listing the known names."""
+    """The scenario called ``name``.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`SCENARIOS`.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    UnknownNameError
+        Listing the known names.
+    """
     check_choice("scenario", name, tuple(SCENARIOS))
     return SCENARIOS[name]

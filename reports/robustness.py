@@ -40,8 +40,7 @@
 import os
 from pathlib import Path
 
-import numpy as np
-from IPython.display import Markdown, display
+from IPython.display import Image, Markdown, display
 
 from formation import simulate
 from formation.analysis import equilibrium
@@ -180,24 +179,24 @@ fig = plot_fault_sweeps(
     ),
 )
 fig.savefig(OUT / "fault_sweeps.png", dpi=100)
-display(fig)
+display(Image(filename=OUT / "fault_sweeps.png"))
 
 # %% [markdown]
 # Reading the figure (full build):
 #
 # * **Sensor noise** never makes a run diverge, but it leaves the formation jittering: the
-#   median final edge error is about 1.6 sigma (3 mm at sigma = 2 mm, 1.6 cm at 1 cm), so
-#   the share of final shapes within the 1 cm tolerance drops from 71 % to 61 % at 5 mm and
-#   19 % at 1 cm. With noise the settling time is the last excursion outside the 2 % band,
-#   so once the jitter reaches about 2 cm the runs stop counting as converged, and the desired
-#   share falls faster than the final-shape share. The loop amplifies noise because T = 50 ms
-#   is close to its stability limit: the fastest mode moves a robot by T |lambda_max| ~ 1.5
-#   times a position error per period.
+#   median final edge error is about 1.5-1.6 sigma (3.2 mm at sigma = 2 mm, 1.5 cm at 1 cm),
+#   so the share of final shapes within the 1 cm tolerance drops from 71 % to 62 % at 5 mm
+#   and 16 % at 1 cm. With noise the settling time is the last excursion outside the 2 %
+#   band (2 cm on a 1 m edge), so the jitter also stops runs from counting as converged: the
+#   desired share is 49 % at 5 mm (median settling 14 s, the last excursion) and 0 from 1 cm
+#   on. The loop amplifies noise because T = 50 ms is close to its stability limit: the
+#   fastest mode moves a robot by T |lambda_max| ~ 1.5 times a position error per period.
 # * **Delay** of one or two periods (50-100 ms) costs little (settling 2.7 -> 3.0 s); from
-#   three periods on the capped loop stops settling and keeps oscillating, bounded by the cap,
-#   and the desired share collapses (11 % at 3 periods, 0.5 % at 6).
+#   three periods on the capped loop stops settling and keeps oscillating, bounded by the cap:
+#   no run converges, and only 11 % (3 periods) to 0.5 % (6) end within 1 cm of the rhombus.
 # * **Saturation** does not change where the runs end (68-73 % desired for every cap), only
-#   how fast: the median settling time falls from 13 s at 2 rad/s to 1.2 s at 40 rad/s,
+#   how fast: the median settling time falls from 13 s at 2 rad/s to 1.15 s at 40 rad/s,
 #   roughly 1 / cap at low caps since the transient is spent at the cap.
 # * **Motor lag** up to tau = 0.1 s is harmless (settling +0.15 s); at 0.2 s it is 3.5 s and at
 #   0.5 s 6.1 s, with the formation overshooting, but the desired share does not move.
@@ -227,7 +226,7 @@ stopped = simulate(SCENARIO.formation, start, HORIZON, spec=failing, engine="zoh
 reference = equilibrium(SCENARIO.formation, SCENARIO.desired_shape)
 fig = plot_stopped_robot(stopped, healthy, reference, t_max=5.0)
 fig.savefig(OUT / "stopped_robot.png", dpi=110)
-display(fig)
+display(Image(filename=OUT / "stopped_robot.png"))
 single = Study(SCENARIO, starts=start[None], spec=failing, engine="zoh", t_final=HORIZON)
 one = run_study(single, workers=1).columns
 print(

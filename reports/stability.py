@@ -25,7 +25,8 @@ import numpy as np
 from IPython.display import Markdown, display
 from matplotlib.ticker import NullFormatter, ScalarFormatter
 
-from formation.analysis import sampled_spectral_radius, stability
+from formation import Law, simulate
+from formation.analysis import equilibrium, max_control_period, sampled_spectral_radius, stability
 from formation.scenarios import SCENARIOS, get_scenario
 
 FAST = os.environ.get("FORMATION_FAST", "0") == "1"
@@ -39,7 +40,7 @@ rows = [
 ]
 for name, s in SCENARIOS.items():
     for law in ("printed", "gradient"):
-        st = stability(s.formation, s.desired_shape, law)
+        st = stability(s.formation, s.desired_shape, Law(law), spec=s.spec())
         rho = sampled_spectral_radius(st.system, 0.05)
         rows.append(
             f"| {name} | {law} | {st.zero_modes} | {st.slowest_rate:.3f} | "
@@ -55,13 +56,11 @@ display(Markdown("\n".join(rows)))
 # ## Predicted against simulated
 # The slowest mode predicts the time a small error needs to shrink to 2 %: ln(50) /
 # slowest rate. Below, each equilibrium is perturbed by 2 % of its size and simulated
-# (continuous loop); then the sampled-data loop is run at 0.95 and 1.05 times the largest
-# safe period from the same perturbed start.
+# (continuous loop, `cvodes` engine); then the sampled-data loop (`zoh` engine, exact for the
+# held commands) is run at 0.95 and 1.05 times the largest safe period from the same
+# perturbed start.
 
 # %%
-from formation.analysis import equilibrium  # noqa: E402
-from formation.simulate import LoopOptions, SimulationError, simulate  # noqa: E402
-
 check = [
     "| scenario | law | predicted 2 % time (s) | simulated (s) | ZOH at 0.95 T_max | "
     "ZOH at 1.05 T_max |",
@@ -70,25 +69,21 @@ check = [
 for name in ("paper-1", "paper-2") if FAST else tuple(SCENARIOS):
     s = get_scenario(name)
     for law in ("printed", "gradient"):
-        st = stability(s.formation, s.desired_shape, law)
-        eq = equilibrium(s.formation, s.desired_shape, law)
+        st = stability(s.formation, s.desired_shape, Law(law), spec=s.spec())
+        eq = equilibrium(s.formation, s.desired_shape, Law(law))
         start = np.column_stack([eq.positions * 1.02, np.zeros(4)])
-        run = simulate(s.formation, start, 5.0, options=LoopOptions(law=law), n_samples=2001)
-        err = np.abs(run.edge_lengths - eq.edge_lengths).max(axis=1)
-        t_sim = run.time[np.nonzero(err > 0.02 * err[0])[0][-1] + 1]
+        run = simulate(s.formation, start, 5.0, law=law, spec=s.spec(), engine="cvodes", dt=0.0025)
+        err = np.abs(run.edge_lengths[0] - eq.edge_lengths).max(axis=1)
+        t_sim = run.time[np.nonzero(err > 0.02 * err[0])[0][-1] + 1]  # last sample above 2 %
         verdicts = []
         for factor in (0.95, 1.05):
-            try:
-                zoh = simulate(
-                    s.formation,
-                    start,
-                    20.0,
-                    options=LoopOptions(law=law, control_period=factor * st.max_control_period),
-                )
-                e_end = np.abs(zoh.edge_lengths[-1] - eq.edge_lengths).max()
-                verdicts.append(f"converges (error {e_end:.1e} m)")
-            except SimulationError:
+            spec = s.spec(control_period=factor * st.max_control_period)
+            zoh = simulate(s.formation, start, 20.0, law=law, spec=spec, engine="zoh")
+            if zoh.diverged[0]:
                 verdicts.append("diverges")
+            else:
+                e_end = np.abs(zoh.edge_lengths[0, -1] - eq.edge_lengths).max()
+                verdicts.append(f"converges (error {e_end:.1e} m)")
         check.append(
             f"| {name} | {law} | {st.predicted_settling_time:.3f} | {t_sim:.3f} | "
             f"{verdicts[0]} | {verdicts[1]} |"
@@ -117,7 +112,7 @@ for col, (label, (field, values)) in enumerate(sweeps.items()):
     slow, period = [], []
     for v in values:
         f = base.formation.with_params(**{field: v})
-        st = stability(f, base.desired_shape)
+        st = stability(f, base.desired_shape, spec=base.spec())
         slow.append(st.slowest_rate)
         period.append(1e3 * st.max_control_period)
     axes[0, col].plot(values, slow, "o-")
@@ -139,7 +134,8 @@ axes[1, 0].legend(fontsize=8)
 fig.suptitle("paper-1, printed law: one parameter varied (dotted: the paper's value)")
 fig.tight_layout()
 fig.savefig(OUT / "gain_maps.png", dpi=120)
-plt.show()
+display(fig)
+plt.close(fig)
 
 # %% [markdown]
 # Every parameter of the paper sits near the 50 ms line: raising K_T, alpha or delta above the
@@ -151,16 +147,14 @@ plt.show()
 # ## Wheel level: motor lag and saturation
 #
 # With a first-order motor lag the sampled plant has wheel-speed states too;
-# `analysis.max_control_period(..., motor_time_constant=tau)` discretises the linearised
-# wheel-level plant with `control.c2d` (zero-order hold), closes it with the Jacobian of the
-# command (law, heading hold, Eq. 7) and bisects the period at which the spectral radius
-# reaches 1. Wheel-speed saturation does not act at the equilibrium (commands are zero
-# there), so it leaves the local margin unchanged; its effect is on large transients, where it
-# keeps the 50 ms loop from diverging (see the robustness report).
+# `analysis.max_control_period(..., spec=scenario.spec(motor_time_constant=tau))` discretises
+# the linearised wheel-level plant with `control.c2d` (zero-order hold), closes it with the
+# Jacobian of the command (law, heading hold, Eq. 7) and bisects the period at which the
+# spectral radius reaches 1. Wheel-speed saturation does not act at the equilibrium (commands
+# are zero there), so it leaves the local margin unchanged; its effect is on large transients,
+# where it keeps the 50 ms loop from diverging (see the robustness report).
 
 # %%
-from formation.analysis import max_control_period  # noqa: E402
-
 taus = np.array([0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.1, 0.2]) if not FAST else np.array([0, 0.03])
 fig, ax = plt.subplots(figsize=(6.5, 4))
 lag_rows = [
@@ -172,7 +166,7 @@ for name in ("paper-1", "paper-2"):
     periods = [
         1e3
         * max_control_period(
-            s.formation, s.desired_shape, motor_time_constant=(t if t > 0 else None)
+            s.formation, s.desired_shape, spec=s.spec(motor_time_constant=(t if t > 0 else None))
         )
         for t in taus
     ]
@@ -186,7 +180,8 @@ ax.grid(alpha=0.3)
 ax.legend()
 fig.tight_layout()
 fig.savefig(OUT / "lag_margin.png", dpi=120)
-plt.show()
+display(fig)
+plt.close(fig)
 display(Markdown("\n".join(lag_rows)))
 
 # %% [markdown]

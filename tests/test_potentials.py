@@ -275,7 +275,7 @@ def test_bound_function_equals_control_on_every_backend(rng):
         fn = fm.Law("gradient", "linear", backend=backend).function(f)
         np.testing.assert_allclose(fn(p), expected, rtol=1e-12)
         np.testing.assert_allclose(fn(batch)[4], fm.Law("gradient", "linear").control(f, batch[4]), rtol=1e-12)
-    avoid = fm.Law(avoid_radius=3.5)
+    avoid = fm.Law(avoid_radius=6.0)  # robots 2 and 4 (no edge) are 5.5 m apart
     np.testing.assert_array_equal(avoid.function(f)(p), avoid.control(f, p))
     assert np.abs(avoid.control(f, p) - fm.Law().control(f, p)).max() > 1e-6
 

@@ -132,12 +132,36 @@ class ClosedLoop:
         return z
 
     def positions_of(self, states: np.ndarray) -> np.ndarray:
-        """(T, N, 2) positions from (T, n_states) states."""
+        """Positions from states.
+
+        Parameters
+        ----------
+        states : ndarray (T, n_states)
+
+        Returns
+        -------
+        ndarray (T, N, 2)
+            m.
+        """
         n = self.n
         return np.stack([states[:, :n], states[:, n : 2 * n]], axis=-1)
 
     def integrator(self, time: np.ndarray, cvodes: dict) -> tuple[ca.Function, dict]:
-        """CVODES over the grid ``time`` (built once per grid and tolerances) and its DAE."""
+        """CVODES over the grid ``time``, built once per grid and tolerances.
+
+        Parameters
+        ----------
+        time : ndarray (T,)
+            Output grid, s, starting at 0.
+        cvodes : dict
+            CVODES options.
+
+        Returns
+        -------
+        integrator : casadi.Function
+        dae : dict
+            Its DAE (for re-running pieces of the grid when it fails).
+        """
         key = (time[-1], len(time), tuple(sorted(cvodes.items())))
         hit = self._integrators.get(key)
         if hit is None:

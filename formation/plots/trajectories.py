@@ -167,7 +167,7 @@ def plot_positions(results, ax: Axes | None = None, desired=None, run: int = 0) 
     if desired is not None:
         shape = np.asarray(desired, dtype=float)
         if shape.shape != p.shape[1:]:
-            raise ValueError(
+            raise OptionError(
                 f"desired must have shape {p.shape[1:]} (x, y in m per robot), got {shape.shape}"
             )
         fit = _aligned(shape, p[-1])
