@@ -14,7 +14,6 @@ from formation.metrics import CONVERGED_TAIL, SETTLING_BAND
 from formation.scenarios import get_scenario
 from formation.studies import Study, run_study
 
-
 AGREEMENT = 1e-6  # m: final edges and all-pair minimum of the study vs the reference
 
 

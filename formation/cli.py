@@ -60,30 +60,14 @@ def _table(title: str, rows: list[tuple[str, str]]) -> str:
 def _law(args):
     from formation.law import Law
 
-    return Law(
-        args.law,
-        attraction=args.potential,
-        avoid_radius=args.avoid_radius,
-        avoid_gain=args.avoid_gain,
-        avoid_width=args.avoid_width,
-        backend=args.backend,
-    )
+    return Law(**{field: getattr(args, "law_" + field) for _, field, _ in _law_options()})
 
 
 def _spec(args, scenario, engine: str | None = None):
-    period = args.control_period
-    if engine == "mujoco" and period is None:
-        period = MUJOCO_PERIOD
-    return scenario.spec(
-        plant=args.plant,
-        heading_gain=args.heading_gain,
-        control_period=period,
-        delay_steps=args.delay_steps,
-        max_wheel_speed=args.max_wheel_speed,
-        motor_time_constant=args.motor_time_constant,
-        sensor_noise=args.sensor_noise,
-        seed=args.noise_seed,
-    )
+    fields = {field: getattr(args, "loop_" + field) for _, field, _ in _loop_options()}
+    if engine == "mujoco" and fields["control_period"] is None:
+        fields["control_period"] = MUJOCO_PERIOD
+    return scenario.spec(**fields)
 
 
 def cmd_scenarios(args) -> dict:
@@ -167,7 +151,7 @@ def cmd_stability(args) -> dict:
 
     s = get_scenario(args.name)
     law = _law(args)
-    st = stability(s.formation, s.desired_shape, law, s.spec(heading_gain=args.heading_gain))
+    st = stability(s.formation, s.desired_shape, law, s.spec())
     out = {
         "scenario": s.name,
         "law": law.name,
@@ -273,103 +257,98 @@ def cmd_design(args) -> dict:
     return out
 
 
-def _add_law_options(p: argparse.ArgumentParser) -> None:
-    """The fields of formation.Law, with its defaults (defined there only)."""
-    from formation.law import ATTRACTIONS, BACKENDS, LAWS, Law
+def _law_options():
+    """(flags, field, argparse keywords) of every formation.Law field the CLI sets."""
+    from formation.law import ATTRACTIONS, BACKENDS, LAWS
 
-    d = Law()
-    g = p.add_argument_group("control law")
-    g.add_argument(
-        "--law",
-        choices=LAWS,
-        default=d.name,
-        help=f"Eq. 14-16 as printed, or the exact gradient of Eq. 12 (default {d.name})",
+    return (
+        (
+            ("--law",),
+            "name",
+            dict(choices=LAWS, help="Eq. 14-16 as printed, or the exact gradient of Eq. 12"),
+        ),
+        (
+            ("--potential", "--attraction"),
+            "attraction",
+            dict(choices=ATTRACTIONS, help="attraction term of Eq. 8"),
+        ),
+        (
+            ("--avoid-radius",),
+            "avoid_radius",
+            dict(
+                type=_positive,
+                help="sensing radius of the barrier between non-neighbours, m (default off)",
+            ),
+        ),
+        (("--avoid-gain",), "avoid_gain", dict(type=_positive, help="gain of that barrier")),
+        (
+            ("--avoid-width",),
+            "avoid_width",
+            dict(type=_positive, help="width k_p of that barrier, m (default the median k)"),
+        ),
+        (("--backend",), "backend", dict(choices=BACKENDS, help="kernels for numpy input")),
     )
-    g.add_argument(
-        "--potential",
-        "--attraction",
-        dest="potential",
-        choices=ATTRACTIONS,
-        default=d.attraction,
-        help=f"attraction term of Eq. 8 (default {d.attraction})",
+
+
+def _loop_options():
+    """(flags, field, argparse keywords) of every formation.LoopSpec field the CLI sets."""
+    from formation.loop import PLANTS
+
+    return (
+        (("--plant",), "plant", dict(choices=PLANTS, help="mecanum wheels, or P_dot = U")),
+        (("--heading-gain",), "heading_gain", dict(type=_non_negative, help="heading hold, 1/s")),
+        (
+            ("--control-period",),
+            "control_period",
+            dict(type=_positive, help="zero-order-hold period, s (default: continuous control)"),
+        ),
+        (
+            ("--delay-steps",),
+            "delay_steps",
+            dict(type=int, help="age of the positions the law sees, control periods"),
+        ),
+        (
+            ("--max-wheel-speed",),
+            "max_wheel_speed",
+            dict(type=_positive, help="wheel-speed saturation, rad/s (default none)"),
+        ),
+        (
+            ("--motor-time-constant",),
+            "motor_time_constant",
+            dict(type=_positive, help="first-order motor lag, s (default none)"),
+        ),
+        (
+            ("--sensor-noise",),
+            "sensor_noise",
+            dict(type=_non_negative, help="std of the neighbour positions a robot sees, m"),
+        ),
+        (("--noise-seed",), "seed", dict(type=int, help="seed of the sensor noise")),
     )
-    g.add_argument(
-        "--avoid-radius",
-        type=_positive,
-        default=d.avoid_radius,
-        help="sensing radius of the barrier between non-neighbours, m (default off)",
-    )
-    g.add_argument(
-        "--avoid-gain",
-        type=_positive,
-        default=d.avoid_gain,
-        help=f"gain of that barrier (default {d.avoid_gain:g})",
-    )
-    g.add_argument(
-        "--avoid-width",
-        type=_positive,
-        default=d.avoid_width,
-        help="width k_p of that barrier, m (default the median k)",
-    )
-    g.add_argument(
-        "--backend",
-        choices=BACKENDS,
-        default=d.backend,
-        help=f"kernels for numpy input (default {d.backend})",
-    )
+
+
+def _add_options(p: argparse.ArgumentParser, title: str, prefix: str, options, defaults) -> None:
+    """Add ``options`` as ``prefix + field``, with the defaults of ``defaults`` (defined there)."""
+    group = p.add_argument_group(title)
+    for flags, field, kwargs in options:
+        default = getattr(defaults, field)
+        help_ = kwargs.pop("help")
+        if default is not None and "(default" not in help_:
+            help_ += (
+                f" (default {default:g})" if isinstance(default, float) else f" (default {default})"
+            )
+        group.add_argument(*flags, dest=prefix + field, default=default, help=help_, **kwargs)
+
+
+def _add_law_options(p: argparse.ArgumentParser) -> None:
+    from formation.law import Law
+
+    _add_options(p, "control law", "law_", _law_options(), Law())
 
 
 def _add_loop_options(p: argparse.ArgumentParser) -> None:
-    """The fields of formation.LoopSpec, with its defaults (defined there only)."""
-    from formation.loop import PLANTS, LoopSpec
+    from formation.loop import LoopSpec
 
-    d = LoopSpec()
-    g = p.add_argument_group("closed loop")
-    g.add_argument(
-        "--plant", choices=PLANTS, default=d.plant, help=f"wheels or P_dot = U (default {d.plant})"
-    )
-    g.add_argument(
-        "--heading-gain",
-        type=_non_negative,
-        default=d.heading_gain,
-        help=f"heading hold, 1/s (default {d.heading_gain:g})",
-    )
-    g.add_argument(
-        "--control-period",
-        type=_positive,
-        default=d.control_period,
-        help="zero-order-hold period, s (default: continuous control)",
-    )
-    g.add_argument(
-        "--delay-steps",
-        type=int,
-        default=d.delay_steps,
-        help=f"age of the positions the law sees, control periods (default {d.delay_steps})",
-    )
-    g.add_argument(
-        "--max-wheel-speed",
-        type=_positive,
-        default=d.max_wheel_speed,
-        help="wheel-speed saturation, rad/s (default none)",
-    )
-    g.add_argument(
-        "--motor-time-constant",
-        type=_positive,
-        default=d.motor_time_constant,
-        help="first-order motor lag, s (default none)",
-    )
-    g.add_argument(
-        "--sensor-noise",
-        type=_non_negative,
-        default=d.sensor_noise,
-        help=f"std of the neighbour positions a robot sees, m (default {d.sensor_noise:g})",
-    )
-    g.add_argument(
-        "--noise-seed",
-        type=int,
-        default=d.seed,
-        help=f"seed of the sensor noise (default {d.seed})",
-    )
+    _add_options(p, "closed loop", "loop_", _loop_options(), LoopSpec())
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -405,9 +384,6 @@ def build_parser() -> argparse.ArgumentParser:
     _add_law_options(p)
     p = add("stability", cmd_stability, "linearise at the equilibrium: modes, safe period")
     p.add_argument("name")
-    p.add_argument(
-        "--heading-gain", type=_non_negative, default=2.0, help="heading hold, 1/s (default 2)"
-    )
     _add_law_options(p)
     p = add("sweep", cmd_sweep, "many random starts: outcome table and summary")
     p.add_argument("name")

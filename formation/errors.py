@@ -15,6 +15,7 @@ __all__ = [
     "EquilibriumError",
     "FormationError",
     "GraphError",
+    "NativeUnavailableError",
     "OptionError",
     "PhysicsUnavailableError",
     "SafetyDistanceError",
@@ -68,6 +69,10 @@ class EquilibriumError(FormationError, RuntimeError):
 
 class PhysicsUnavailableError(FormationError, ImportError):
     """MuJoCo (the ``physics`` extra) is not installed."""
+
+
+class NativeUnavailableError(FormationError, RuntimeError):
+    """The compiled kernels cannot be built or loaded (``backend="native"`` was asked for)."""
 
 
 def check_choice(kind: str, value: str, choices) -> str:

@@ -29,18 +29,14 @@ from pathlib import Path
 import numpy as np
 
 from formation._generated import potentials as gen
-from formation.errors import StateError
+from formation.errors import NativeUnavailableError, StateError
 
-__all__ = ["NativeUnavailable", "available", "bind", "build", "cache_dir", "control"]
+__all__ = ["available", "bind", "build", "cache_dir", "control"]
 
 SOURCE = Path(__file__).resolve().parent / "_generated" / "native.c"
 # Plain IEEE arithmetic (no -ffast-math); -fno-math-errno lets the compiler treat exp and sqrt
 # as pure functions, and -fopenmp-simd honours the `omp simd` loops (no OpenMP runtime).
 FLAGS = ("-O3", "-std=gnu99", "-fPIC", "-shared", "-fno-math-errno", "-fopenmp-simd")
-
-
-class NativeUnavailable(RuntimeError):  # internal: callers fall back to numpy, users never see it
-    """The compiled kernels cannot be built or loaded on this machine."""
 
 
 def cache_dir() -> Path:
@@ -60,7 +56,9 @@ def cache_dir() -> Path:
 def _compiler() -> str:
     cc = os.environ.get("CC") or "cc"
     if shutil.which(cc) is None:
-        raise NativeUnavailable(f"no C compiler {cc!r} on PATH (set CC, or FORMATION_NATIVE=0)")
+        raise NativeUnavailableError(
+            f"no C compiler {cc!r} on PATH (set CC, or FORMATION_NATIVE=0)"
+        )
     return cc
 
 
@@ -77,7 +75,7 @@ def build() -> Path:
 
     Raises
     ------
-    NativeUnavailable
+    NativeUnavailableError
         No compiler, or the compiler failed (its message is included).
     """
     source = SOURCE.read_bytes()
@@ -96,7 +94,7 @@ def build() -> Path:
             [cc, *FLAGS, str(SOURCE), "-o", tmp, "-lm"], capture_output=True, text=True
         )
         if run.returncode != 0:
-            raise NativeUnavailable(f"{cc} failed to compile {SOURCE.name}:\n{run.stderr}")
+            raise NativeUnavailableError(f"{cc} failed to compile {SOURCE.name}:\n{run.stderr}")
         os.replace(tmp, target)
     finally:
         if os.path.exists(tmp):
@@ -114,7 +112,7 @@ def _library():
         return None
     try:
         lib = ctypes.CDLL(str(build()))
-    except (NativeUnavailable, OSError) as err:
+    except (NativeUnavailableError, OSError) as err:
         warnings.warn(
             f"compiled kernels unavailable, using numpy ({err})", RuntimeWarning, stacklevel=3
         )
@@ -195,12 +193,12 @@ def bind(formation, law: str, potential: str):
 
     Raises
     ------
-    NativeUnavailable
+    NativeUnavailableError
         If the library is not available (check :func:`available` first).
     """
     lib = _library()
     if lib is None:
-        raise NativeUnavailable("compiled kernels are not available; use formation.law.control")
+        raise NativeUnavailableError('compiled kernels are not available; use Law(backend="numpy")')
     cached = _formation_arrays(formation)
     evaluate = cached["bound"].get((law, potential))
     if evaluate is not None:
@@ -261,7 +259,7 @@ def control(formation, positions: np.ndarray, law: str, potential: str) -> np.nd
 
     Raises
     ------
-    NativeUnavailable
+    NativeUnavailableError
         If the library is not available (check :func:`available` first).
     """
     return bind(formation, law, potential)(positions)

@@ -157,7 +157,7 @@ FAULTS = {  # level axis label: (grid key, levels, base spec)
     "sensor noise sigma [m]": ("sensor_noise", SIGMAS, BASE.replace(seed=1)),
     f"delay [control periods of {1e3 * PERIOD:g} ms]": ("delay_steps", DELAYS, BASE),
     "max wheel speed [rad/s]": ("max_wheel_speed", CAPS, BASE),
-    "motor time constant tau [s]": ("motor_time_constant", TAUS, BASE),
+    "motor time constant tau [s] (0: ideal)": ("motor_time_constant", TAUS, BASE),
 }
 sweeps = {}
 for label, (key, levels, spec) in FAULTS.items():
@@ -179,7 +179,7 @@ fig = plot_fault_sweeps(
     ),
 )
 fig.savefig(OUT / "fault_sweeps.png", dpi=100)
-display(Image(filename=OUT / "fault_sweeps.png"))
+display(Image(filename=str(OUT / "fault_sweeps.png")))
 
 # %% [markdown]
 # Reading the figure (full build):
@@ -226,7 +226,7 @@ stopped = simulate(SCENARIO.formation, start, HORIZON, spec=failing, engine="zoh
 reference = equilibrium(SCENARIO.formation, SCENARIO.desired_shape)
 fig = plot_stopped_robot(stopped, healthy, reference, t_max=5.0)
 fig.savefig(OUT / "stopped_robot.png", dpi=110)
-display(Image(filename=OUT / "stopped_robot.png"))
+display(Image(filename=str(OUT / "stopped_robot.png")))
 single = Study(SCENARIO, starts=start[None], spec=failing, engine="zoh", t_final=HORIZON)
 one = run_study(single, workers=1).columns
 print(

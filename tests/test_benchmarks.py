@@ -10,8 +10,8 @@ import formation as fm
 from benchmarks.kernels import python_loop_control
 from benchmarks.reference import numpy_control, wheel_level_rhs
 from formation.builders import triangular_lattice
-from formation.scenarios import get_scenario
 from formation.engines.cvodes import ClosedLoop
+from formation.scenarios import get_scenario
 
 
 def test_baseline_laws_equal_the_generated_law(rng):

@@ -1,4 +1,4 @@
-"""Formation graph validation: every rule raises a FormationError that says what to change."""
+"""Formation graph validation: every rule raises a GraphError that says what to change."""
 
 import pytest
 
@@ -40,18 +40,23 @@ def test_valid_rhombus():
     ],
 )
 def test_invalid_formations_raise(changes, message):
-    with pytest.raises((fm.FormationError, ValueError), match=message):
+    with pytest.raises(fm.GraphError, match=message):
         make(**changes)
+
+
+def test_graph_errors_are_formation_errors_and_value_errors():
+    assert issubclass(fm.GraphError, fm.FormationError)
+    assert issubclass(fm.GraphError, ValueError)  # code written against ValueError still works
 
 
 def test_disconnected_graph_is_rejected():
     edges = [(0, 1), (1, 2), (2, 0), (3, 4), (4, 5), (5, 3)]
-    with pytest.raises(fm.FormationError, match="not connected: robots 4, 5, 6"):
+    with pytest.raises(fm.GraphError, match="not connected: robots 4, 5, 6"):
         fm.Formation(6, edges, [(0, 1, 2), (3, 4, 5)], k=1, s_star=0.4, delta=0.1)
 
 
 def test_with_params_revalidates():
     f = make()
     assert make().with_params(k_t=0.0).k_t.tolist() == [0.0, 0.0]
-    with pytest.raises(fm.FormationError, match="unknown Formation fields"):
+    with pytest.raises(fm.GraphError, match="unknown Formation fields"):
         f.with_params(gain=2)

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 import formation as fm
 from derivations import kinematics as kin
+from formation.kinematics import DEFAULT_GEOMETRY, saturate
 from tests.conftest import REL_TOL_SAME_FORMULA
 
 GEOM = fm.MecanumGeometry(wheel_radius=0.05, l1=0.15, l2=0.2)
@@ -102,7 +103,7 @@ def test_forward_inverts_inverse(twist, theta):
 
 
 def test_bad_geometry_and_inputs_raise_clearly():
-    with pytest.raises(ValueError, match="wheel_radius must be a positive number"):
+    with pytest.raises(fm.OptionError, match="wheel_radius must be a positive number"):
         fm.MecanumGeometry(-0.05, 0.15, 0.2)
     with pytest.raises(fm.StateError, match=r"shape \(\.\.\., 3\)"):
         GEOM.inverse([1.0, 2.0])
@@ -110,3 +111,50 @@ def test_bad_geometry_and_inputs_raise_clearly():
         GEOM.forward([1.0, np.nan, 0, 0])
     with pytest.raises(fm.StateError, match="theta"):
         GEOM.inverse_world(np.inf, [0, 0, 0])
+
+
+def _rotation(theta):
+    """Body-to-world rotation of a heading theta: the body x axis points at (cos, sin)."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+@pytest.mark.parametrize("theta", [0.5, -1.3, 2.8])
+def test_world_wheel_map_is_the_body_map_of_the_rotated_twist(rng, theta):
+    """Eq. 7 at heading theta = Eq. 4 of (R(theta)^T v, thetadot); a flipped rotation fails."""
+    world = rng.normal(size=3)
+    body = np.concatenate([_rotation(theta).T @ world[:2], world[2:]])
+    np.testing.assert_allclose(GEOM.inverse_world(theta, world), GEOM.inverse(body), rtol=1e-12)
+    np.testing.assert_allclose(GEOM.world_to_body(theta, world), body, rtol=1e-12, atol=1e-15)
+    back = np.concatenate([_rotation(theta) @ body[:2], body[2:]])
+    np.testing.assert_allclose(GEOM.body_to_world(theta, body), back, rtol=1e-12, atol=1e-15)
+    # the check discriminates: R(-theta) (the sign error) gives different wheel speeds here
+    flipped = np.concatenate([_rotation(-theta).T @ world[:2], world[2:]])
+    assert np.abs(GEOM.inverse_world(theta, world) - GEOM.inverse(flipped)).max() > 1e-3
+    # hand-checkable: driving along the world x axis with the robot turned by +90 degrees is
+    # driving to the robot's right, vy = -1 m/s: wheels (20, -20, -20, 20) rad/s (R = 0.05 m)
+    np.testing.assert_allclose(
+        GEOM.inverse_world(np.pi / 2, [1.0, 0.0, 0.0]), [20, -20, -20, 20], atol=1e-12
+    )
+
+
+def test_saturate_keeps_direction_and_caps_the_peak(rng):
+    limit = 5.0
+    w = rng.normal(scale=8.0, size=(9, 4))
+    w[0] = [1.0, -2.0, 0.5, 3.0]  # already inside the limit: untouched
+    w[1] = [0.0, 0.0, 0.0, 0.0]  # standing still: untouched, no division by zero
+    w[2] = [-10.0, 4.0, 2.0, 1.0]  # peak 10 on a negative wheel: halved
+    got = saturate(w, limit)
+    peak = np.abs(w).max(axis=1)
+    np.testing.assert_allclose(np.abs(got).max(axis=1), np.minimum(peak, limit), rtol=1e-14)
+    np.testing.assert_array_equal(got[:2], w[:2])
+    np.testing.assert_allclose(got[2], [-5.0, 2.0, 1.0, 0.5], rtol=1e-15)
+    # one positive factor per robot: the same direction of the wheel vector, hence of the twist
+    scale = np.where(peak > limit, limit / np.where(peak > 0, peak, 1.0), 1.0)
+    np.testing.assert_allclose(got, w * scale[:, None], rtol=1e-14)
+    twist, saturated = DEFAULT_GEOMETRY.forward(w), DEFAULT_GEOMETRY.forward(got)
+    np.testing.assert_allclose(saturated, twist * scale[:, None], rtol=1e-12, atol=1e-15)
+    # CasADi (wheels on the rows, robots on the columns) gives the same values
+    sym = ca.SX.sym("w", 4, len(w))
+    fn = ca.Function("sat", [sym], [saturate(sym, limit)])
+    np.testing.assert_allclose(np.array(fn(w.T)).T, got, rtol=1e-14, atol=1e-300)

@@ -11,7 +11,7 @@ import pytest
 import formation as fm
 from formation import law, native
 from formation.builders import triangular_lattice
-from formation.errors import OptionError, StateError, UnknownNameError
+from formation.errors import NativeUnavailableError, OptionError, StateError, UnknownNameError
 from tests.conftest import REL_TOL_SAME_FORMULA, rhombus
 
 pytestmark = pytest.mark.skipif(not native.available(), reason="no C compiler on this machine")
@@ -138,7 +138,7 @@ def test_compiler_errors_are_reported(tmp_path, monkeypatch):
     bad.write_text("this is not C\n")
     monkeypatch.setattr(native, "SOURCE", bad)
     monkeypatch.setenv("FORMATION_CACHE_DIR", str(tmp_path / "cache"))
-    with pytest.raises(native.NativeUnavailable, match="failed to compile"):
+    with pytest.raises(NativeUnavailableError, match="failed to compile"):
         native.build()
     assert not list((tmp_path / "cache").iterdir())
 

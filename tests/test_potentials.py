@@ -274,7 +274,9 @@ def test_bound_function_equals_control_on_every_backend(rng):
     for backend in ("auto", "numpy"):
         fn = fm.Law("gradient", "linear", backend=backend).function(f)
         np.testing.assert_allclose(fn(p), expected, rtol=1e-12)
-        np.testing.assert_allclose(fn(batch)[4], fm.Law("gradient", "linear").control(f, batch[4]), rtol=1e-12)
+        np.testing.assert_allclose(
+            fn(batch)[4], fm.Law("gradient", "linear").control(f, batch[4]), rtol=1e-12
+        )
     avoid = fm.Law(avoid_radius=6.0)  # robots 2 and 4 (no edge) are 5.5 m apart
     np.testing.assert_array_equal(avoid.function(f)(p), avoid.control(f, p))
     assert np.abs(avoid.control(f, p) - fm.Law().control(f, p)).max() > 1e-6
@@ -294,7 +296,5 @@ def test_law_options_are_validated():
     with pytest.raises(fm.OptionError, match="formation.Law"):
         fm.control(f, p, law=3)
     # a name is the Law of that name
-    np.testing.assert_array_equal(
-        fm.control(f, p, "gradient"), fm.Law("gradient").control(f, p)
-    )
+    np.testing.assert_array_equal(fm.control(f, p, "gradient"), fm.Law("gradient").control(f, p))
     assert fm.Law.coerce(None) == fm.Law() and fm.Law.coerce("gradient") == fm.Law("gradient")

@@ -1,4 +1,4 @@
-"""Studies: identical tables on every execution path, accuracy against single runs, sources, grids."""
+"""Studies: identical tables on every execution path, accuracy against single runs, grids."""
 
 import csv
 
@@ -58,7 +58,7 @@ def test_dask_local_cluster_gives_the_identical_table(local_table):
             _assert_identical(local_table, run_study(STUDY, client=client))
 
 
-# --- accuracy -------------------------------------------------------------------------------------
+# --- accuracy ------------------------------------------------------------------------------------
 def test_rows_match_single_cvodes_runs(local_table):
     starts = random_starts(SCEN.formation, STUDY.runs, STUDY.seed, spread=1.2)  # 1.2 x 1 m edges
     np.testing.assert_array_equal(starts, STUDY.start_states())
@@ -106,7 +106,9 @@ def test_outcomes_are_consistent_with_the_equilibrium(local_table):
     desired = outcome == "desired"
     assert desired.any()
     np.testing.assert_allclose(
-        _edges(local_table)[desired], np.broadcast_to(eq.edge_lengths, (desired.sum(), 5)), atol=1e-2
+        _edges(local_table)[desired],
+        np.broadcast_to(eq.edge_lengths, (desired.sum(), 5)),
+        atol=1e-2,
     )
     assert set(outcome) <= set(metrics.OUTCOMES)
     # every column describes the same rows: max_edge_error is against the 1 m desired shape
@@ -128,9 +130,7 @@ def test_the_same_starts_through_a_study_and_simulate_give_the_same_classificati
     outcome = metrics.classify(traj, reference)
     np.testing.assert_array_equal(outcome, local_table.columns["outcome"])
     # one batch of 12 here, chunks of 5 in the study: DOP853 steps differ, values to rtol
-    _same_settling(
-        metrics.settling_time(traj), local_table.columns["settling_time"], SAMPLE_PERIOD
-    )
+    _same_settling(metrics.settling_time(traj), local_table.columns["settling_time"], SAMPLE_PERIOD)
     np.testing.assert_allclose(
         metrics.closest_approach(traj),
         local_table.columns["min_pair_distance"],
@@ -139,11 +139,9 @@ def test_the_same_starts_through_a_study_and_simulate_give_the_same_classificati
     )
 
 
-# --- grids -----------------------------------------------------------------------------------------
+# --- grids ---------------------------------------------------------------------------------------
 def test_grid_over_a_formation_field_reuses_the_starts(local_table):
-    study = Study(
-        "paper-1", runs=12, seed=7, t_final=8.0, chunk_size=5, params={"k_t": [0.0, 5.0]}
-    )
+    study = Study("paper-1", runs=12, seed=7, t_final=8.0, chunk_size=5, params={"k_t": [0.0, 5.0]})
     table = run_study(study, workers=1)
     assert table.rows == 24
     assert sorted(set(table.columns["param_k_t"])) == [0.0, 5.0]
@@ -211,7 +209,8 @@ def test_grid_over_a_loop_spec_field_with_the_zoh_engine():
             engine="zoh",
         )
         np.testing.assert_allclose(
-            table.columns["edge_1-2"][rows], geometry.edge_lengths(SCEN.formation, traj.final_positions)[:, 0]
+            table.columns["edge_1-2"][rows],
+            geometry.edge_lengths(SCEN.formation, traj.final_positions)[:, 0],
         )
         # a zero-order hold records at its control instants: settling times are on that grid
         settle = table.columns["settling_time"][rows]
@@ -223,7 +222,7 @@ def test_grid_over_a_loop_spec_field_with_the_zoh_engine():
     assert not np.array_equal(a, b)
 
 
-# --- sources and starts -----------------------------------------------------------------------------
+# --- sources and starts --------------------------------------------------------------------------
 def test_a_scenario_object_is_the_same_study_as_its_name(local_table):
     by_object = run_study(
         Study(SCEN, runs=12, seed=7, t_final=8.0, chunk_size=5, engine="batch"), workers=1
@@ -283,7 +282,7 @@ def test_tables_written_as_csv_and_parquet(local_table, tmp_path):
         local_table.write(tmp_path / "t.txt")
 
 
-# --- bad input --------------------------------------------------------------------------------------
+# --- bad input -----------------------------------------------------------------------------------
 def test_bad_study_input():
     with pytest.raises(OptionError, match="runs must be"):
         Study("paper-1", runs=0)

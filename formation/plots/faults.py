@@ -43,6 +43,7 @@ from formation.errors import OptionError
 from formation.plots.trajectories import robot_colors
 
 __all__ = [
+    "ERROR_FLOOR",
     "STATISTICS",
     "fault_statistics",
     "level_statistics",
@@ -51,6 +52,9 @@ __all__ = [
     "plot_stopped_robot",
 ]
 
+#: Smallest final edge error drawn, m: the exact loops reach the equilibrium to ~1e-16 m, and
+#: errors below this are drawn at it so the axis shows the range that matters.
+ERROR_FLOOR = 1e-7
 #: The keys of :func:`fault_statistics`, with their units.
 STATISTICS = {
     "runs": "number of rows",
@@ -66,6 +70,7 @@ STATISTICS = {
     "error_median": "median final edge error against the reference equilibrium, m (runs that "
     "did not diverge)",
     "min_pair": "smallest distance between any two robots over all runs, m",
+    "pair_median": "median over the runs of each run's smallest distance between any two robots, m",
     "closer": "runs in which two robots came closer than delta",
     "min_edge": "smallest distance between neighbours over all runs, m",
 }
@@ -125,6 +130,7 @@ def fault_statistics(table, mask=None) -> dict:
         "settle_p90": _quantile(settle, 90),
         "error_median": float(np.nanmedian(error[alive])) if alive.any() else np.nan,
         "min_pair": float(np.nanmin(pair)),
+        "pair_median": float(np.nanmedian(pair)),
         "closer": int(np.sum(pair < f.delta)),
         "min_edge": float(np.nanmin(edge)),
     }
@@ -167,7 +173,14 @@ def _as_numbers(levels, none_level: float) -> np.ndarray:
 
 
 def _draw_sweep(
-    axes, table, key: str, label: str, baseline: dict | None, none_level: float, log_x: bool
+    axes,
+    table,
+    key: str,
+    label: str,
+    baseline: dict | None,
+    none_level: float,
+    log_x: bool,
+    legend: bool = True,
 ):
     """Draw one sweep into a column of four axes."""
     levels, stats = level_statistics(table, key)
@@ -196,22 +209,25 @@ def _draw_sweep(
     ax.set_ylabel("settling time [s]")
 
     ax = axes[2]
-    ax.plot(x, col("error_median"), "o-", color="C2", label="median (not diverged)")
+    error = col("error_median")
+    ax.plot(x, np.maximum(error, ERROR_FLOOR), "o-", color="C2", label="median (not diverged)")
     ax.axhline(tol, color="k", ls="--", lw=1, label=f"shape tolerance {100 * tol:g} cm")
     ax.set_yscale("log")
-    ax.set_ylabel("final edge error [m]")
+    ax.set_ylim(0.5 * ERROR_FLOOR, 1.0)
+    ax.set_ylabel(f"final edge error [m] (floor {ERROR_FLOOR:g})")
 
     ax = axes[3]
-    ax.plot(x, col("min_edge"), "o-", color="C4", label="closest neighbours")
-    ax.plot(x, col("min_pair"), "D:", color="C5", label="closest pair (any robots)")
+    ax.plot(x, col("min_edge"), "o-", color="C4", label="closest neighbours, all runs")
+    ax.plot(x, col("pair_median"), "D:", color="C5", label="closest pair (any robots),\nmedian run")
     ax.axhline(delta, color="C3", ls="--", lw=1, label=f"safety distance delta = {delta:g} m")
     ax.set_ylim(bottom=0.0)
-    ax.set_ylabel("min distance, all runs [m]")
+    ax.set_ylabel("smallest distance [m]")
     ax.set_xlabel(label)
 
     for a in axes:
         a.grid(alpha=0.3)
-        a.legend(fontsize=7)
+        if legend:
+            a.legend(fontsize=7)
         if log_x:
             a.set_xscale("log")
             a.set_xticks(x, [f"{v:g}" for v in x])
@@ -235,8 +251,9 @@ def plot_fault_sweep(
     Four stacked axes sharing the level axis: (1) runs [%] with outcome "desired", whose final
     shape is the reference's (converged or not), and diverged; (2) settling time [s], median
     and quartiles of the "desired" runs, and their 90 % quantile; (3) median final edge error
-    [m] against the reference equilibrium, with the study's shape tolerance; (4) the smallest
-    neighbour and any-pair distance [m] over all runs, with the safety distance delta.
+    [m] against the reference equilibrium (values below :data:`ERROR_FLOOR` drawn at it),
+    with the study's shape tolerance; (4) the smallest neighbour distance over all runs and
+    the median run's smallest any-pair distance [m], with the safety distance delta.
 
     Parameters
     ----------
@@ -266,7 +283,7 @@ def plot_fault_sweep(
 
 def _sweep_title(table, key: str | None = None) -> str:
     s = table.study
-    runs = len(s.start_states())
+    runs = table.rows // len(s.settings())
     spec = s.spec.label()
     varied = f"; {key} varied" if key else ""
     return (
@@ -302,7 +319,8 @@ def plot_fault_sweeps(
     Returns
     -------
     matplotlib.figure.Figure
-        4 rows (outcome shares, settling, final error, distances) by ``len(sweeps)`` columns.
+        4 rows (outcome shares, settling, final error, distances; as in
+        :func:`plot_fault_sweep`) by ``len(sweeps)`` columns; the legends are in the first.
 
     Raises
     ------
@@ -314,7 +332,9 @@ def plot_fault_sweeps(
     fig = Figure(figsize=(4.2 * len(sweeps), 12.5), layout="constrained")
     axes = fig.subplots(4, len(sweeps), sharex="col", squeeze=False)
     for j, (label, (table, key)) in enumerate(sweeps.items()):
-        _draw_sweep(axes[:, j], table, key, label, baseline, none_level, label in log_x)
+        _draw_sweep(
+            axes[:, j], table, key, label, baseline, none_level, label in log_x, legend=j == 0
+        )
     first = next(iter(sweeps.values()))[0]
     fig.suptitle(title or _sweep_title(first))
     return fig
@@ -402,7 +422,7 @@ def plot_stopped_robot(
     ax.add_patch(Circle(p[k_stop, robot], f.delta, color="C3", fill=False, ls="--", lw=0.8))
     handles += [
         Line2D([], [], ls="", marker="o", color="0.4", mfc="white", label="start"),
-        Line2D([], [], ls="", marker="o", color="0.4", label="end"),
+        Line2D([], [], ls="", marker="o", color="0.4", label=f"end, {runs[0][2]}"),
         Line2D([], [], ls="", marker="x", color="k", mew=2, ms=9, label=f"{name} stopped here"),
         Line2D([], [], ls="--", color="C3", lw=0.8, label=f"safety distance delta = {f.delta:g} m"),
     ]
