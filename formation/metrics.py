@@ -34,6 +34,7 @@ __all__ = [
     "diverging",
     "edge_lengths",
     "min_pair_distance",
+    "pair_distances",
     "potential",
     "settling_index",
     "settling_time",
@@ -63,9 +64,30 @@ def edge_lengths(trajectory: Trajectory) -> np.ndarray:
     Returns
     -------
     ndarray (B, T, E)
-        m.
+        m. For up to :data:`formation.geometry.DENSE_PAIRS_UP_TO` robots taken from the
+        trajectory's all-pair distances (computed once), the same floats.
     """
+    if trajectory.pair_distances is not None:  # gather whole rows of the pairs-first layout
+        rows = np.moveaxis(trajectory.pair_distances, -1, 0)
+        return np.moveaxis(rows[geometry.edge_pairs(trajectory.formation)], 0, -1)
     return geometry.edge_lengths(trajectory.formation, trajectory.positions)
+
+
+def pair_distances(trajectory: Trajectory) -> np.ndarray | None:
+    """All-pair distances at every sample, for up to ``DENSE_PAIRS_UP_TO`` robots.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+
+    Returns
+    -------
+    ndarray (B, T, P) or None
+        m (:func:`formation.geometry.pair_distances`); None for larger formations.
+    """
+    if trajectory.formation.n_robots > geometry.DENSE_PAIRS_UP_TO:
+        return None
+    return geometry.pair_distances(trajectory.positions)
 
 
 def signed_areas(trajectory: Trajectory) -> np.ndarray:
@@ -111,6 +133,8 @@ def min_pair_distance(trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
     pair : ndarray (B, T, 2)
         0-based robot indices, i < j.
     """
+    if trajectory.pair_distances is not None:
+        return geometry.closest_pair(trajectory.pair_distances, trajectory.formation.n_robots)
     return geometry.min_pair_distance(trajectory.positions)
 
 
@@ -126,9 +150,12 @@ def closest_approach(trajectory: Trajectory) -> np.ndarray:
     ndarray (B,)
         m (NaN samples of a diverged run are skipped).
     """
-    distance = min_pair_distance(trajectory)[0]
+    if trajectory.pair_distances is not None:  # no need for the pair: a plain minimum
+        distance = np.fmin.reduce(trajectory.pair_distances, axis=-1)
+    else:
+        distance = min_pair_distance(trajectory)[0]
     with np.errstate(invalid="ignore"):
-        return np.nanmin(np.where(np.isnan(distance), np.inf, distance), axis=1)
+        return np.fmin.reduce(distance, axis=1)
 
 
 def settling_index(lengths: np.ndarray, band: float = SETTLING_BAND, rows: int = 32) -> np.ndarray:

@@ -128,6 +128,11 @@ class Trajectory:
 
     # --- metrics, computed once on first access (formation.metrics has the definitions) -------
     @cached_property
+    def pair_distances(self) -> np.ndarray | None:
+        """(B, T, P) m, all pairs, or None for large formations; :func:`metrics.pair_distances`."""
+        return metrics.pair_distances(self)
+
+    @cached_property
     def edge_lengths(self) -> np.ndarray:
         """(B, T, E) m; :func:`formation.metrics.edge_lengths`."""
         return metrics.edge_lengths(self)

@@ -74,9 +74,10 @@ def run(
     window = check_number("window", window, "s")
     b, n = poses.shape[:2]
     dt = float(time[1] - time[0])
-    positions = np.empty((b, len(time), n, 2))
+    store = np.empty((b, n, 2, len(time)))  # time last: windows are written as whole rows
+    positions = np.moveaxis(store, -1, 1)  # the (B, T, N, 2) view the Trajectory holds
     state = poses[..., :2].copy()
-    positions[:, 0] = state
+    store[..., 0] = state
     velocity = law.function(formation)
     active = np.arange(b)
     start_k = 0
@@ -103,13 +104,13 @@ def run(
                 f"{method} failed between t = {t_eval[0]:g} and {t_eval[-1]:g} s: {sol.message}"
             )
         traj = sol.y.reshape(*shape, len(t_eval))  # (B, N, 2, K)
-        positions[active, start_k + 1 : stop_k + 1] = np.moveaxis(traj[..., 1:], -1, 1)
+        store[active, ..., start_k + 1 : stop_k + 1] = traj[..., 1:]
         state[active] = traj[..., -1]
         speed = np.abs(velocity(state[active])).max(axis=(1, 2))
         settled = speed < speed_tol
         if settled.any() and stop_k < len(time) - 1:  # frozen: the rest of the grid is constant
             done = active[settled]
-            positions[done, stop_k + 1 :] = state[done][:, None]
+            store[done, ..., stop_k + 1 :] = state[done][..., None]
         active = active[~settled]
         start_k = stop_k
     headings = np.broadcast_to(poses[:, None, :, 2], (b, len(time), n))

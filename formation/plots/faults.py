@@ -210,11 +210,18 @@ def _draw_sweep(
 
     ax = axes[2]
     error = col("error_median")
-    ax.plot(x, np.maximum(error, ERROR_FLOOR), "o-", color="C2", label="median (not diverged)")
+    floor = f"1e{int(np.round(np.log10(ERROR_FLOOR)))}"
+    ax.plot(
+        x,
+        np.maximum(error, ERROR_FLOOR),
+        "o-",
+        color="C2",
+        label=f"median (not diverged);\nbelow {floor} m drawn at {floor}",
+    )
     ax.axhline(tol, color="k", ls="--", lw=1, label=f"shape tolerance {100 * tol:g} cm")
     ax.set_yscale("log")
     ax.set_ylim(0.5 * ERROR_FLOOR, 1.0)
-    ax.set_ylabel(f"final edge error [m] (floor {ERROR_FLOOR:g})")
+    ax.set_ylabel("final edge error [m]")
 
     ax = axes[3]
     ax.plot(x, col("min_edge"), "o-", color="C4", label="closest neighbours, all runs")

@@ -39,6 +39,7 @@ from formation.plots.trajectories import robot_colors
 
 __all__ = [
     "PARAMETER_NAMES",
+    "SAME_PLACE",
     "SHAPE_OUTCOMES",
     "plot_closest_approach",
     "plot_equilibria",
@@ -204,19 +205,24 @@ def _fit(p: np.ndarray, reference: np.ndarray | None) -> np.ndarray:
     return q @ (u @ np.diag([1.0, d]) @ vt)
 
 
+#: Robots closer than this (m) share one label in :func:`plot_equilibria` ("2, 4").
+SAME_PLACE = 0.02
+
+
 def plot_equilibria(
     panels: Mapping,
     reference=None,
     cols: int = 4,
     count_label: str = "runs",
     title: str | None = None,
+    per_class: bool = False,
 ) -> Figure:
-    """Gallery of equilibria: one panel per census entry.
+    """Gallery of equilibria: one panel per census entry (or per symmetry class).
 
     Each panel shows the graph's edges (solid), the non-neighbour pairs (dotted), a disc of
     diameter delta around each robot (two discs overlap exactly when the robots are closer
-    than delta), the robot numbers, and in its title the symmetry class, outcome, share and
-    stability verdict.
+    than delta), the robot numbers (robots on one spot share a label, "2, 4"), and in its title
+    the symmetry class, outcome, share and stability verdict.
 
     Parameters
     ----------
@@ -231,36 +237,55 @@ def plot_equilibria(
         What the shares count ("runs", "guesses").
     title : str, optional
         Figure title.
+    per_class : bool
+        One panel per symmetry class and outcome of each setting: its most frequent entry,
+        titled with the share of all entries it stands for.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    items = [(name, e) for name, entries in panels.items() for e in entries]
+    items = []  # (setting name, entry drawn, share, entries it stands for)
+    for name, entries in panels.items():
+        if not per_class:
+            items += [(name, e, e.share, 1) for e in entries]
+            continue
+        kinds: dict = {}
+        for e in entries:
+            kinds.setdefault((e.symmetry_class, e.outcome), []).append(e)
+        items += [
+            (name, group[0], sum(e.share for e in group), len(group)) for group in kinds.values()
+        ]
     if not items:
         raise OptionError("plot_equilibria needs at least one census entry")
     ref = None if reference is None else np.asarray(reference, dtype=float)
-    shapes = [_fit(e.positions, ref) for _, e in items]
+    shapes = [_fit(item[1].positions, ref) for item in items]
     cols = max(1, min(cols, len(items)))
     rows = int(np.ceil(len(items) / cols))
     half = max(float(np.abs(np.concatenate(shapes)).max()), 0.1)
     fig = Figure(figsize=(3.2 * cols, 3.3 * rows + 0.4), layout="constrained")
     axes = np.atleast_2d(fig.subplots(rows, cols, squeeze=False))
-    for n, (ax, (name, e), p) in enumerate(zip(axes.ravel(), items, shapes)):
+    for n, (ax, (name, e, share, members), p) in enumerate(zip(axes.ravel(), items, shapes)):
         f = e.formation
         delta = f.delta
         for i, j in f.edges:
             ax.plot(p[[i, j], 0], p[[i, j], 1], "-", color="0.15", lw=1.5)
         for i, j in zip(*non_neighbour_pairs(f)):
             ax.plot(p[[i, j], 0], p[[i, j], 1], ":", color="tab:red", lw=1.0)
+        labelled = set()
         for i, (color, (x, y)) in enumerate(zip(robot_colors(f.n_robots), p)):
             ax.add_patch(Circle((x, y), delta / 2, color=color, alpha=0.18, lw=0))
             ax.plot(x, y, "o", color=color, ms=5)
-            ax.annotate(f.labels[i], (x, y), xytext=(4, 4), textcoords="offset points")
+            if i in labelled:
+                continue
+            here = [k for k in range(f.n_robots) if np.hypot(*(p[k] - p[i])) < SAME_PLACE]
+            labelled.update(here)
+            text = ", ".join(f.labels[k] for k in here)
+            ax.annotate(text, (x, y), xytext=(4, 4), textcoords="offset points")
         word = e.verdict if e.unstable_modes == 0 else f"{e.verdict} ({e.unstable_modes} unstable)"
+        kind = f"class {e.class_label}" + (f" ({members} equilibria)" if members > 1 else "")
         ax.set_title(
-            f"{name}: class {e.class_label}\n{e.outcome}, {100 * e.share:.1f} % of "
-            f"{count_label}, {word}",
+            f"{name}: {kind}\n{e.outcome}, {100 * share:.1f} % of {count_label}, {word}",
             fontsize=8,
         )
         ax.set_aspect("equal")
@@ -459,6 +484,8 @@ def plot_proximity_barrier(formation, law: Law, r_max: float | None = None) -> F
         ax.set_ylim(-0.03 * top, top)
         ax.legend(fontsize=8)
     fig.suptitle(
-        f"Proximity barrier of the {law.label()}: zero, with zero slope, beyond R_s", fontsize=10
+        f"Proximity barrier (R_s = {radius:g} m) added to the "
+        f"{law.replace(avoid_radius=None).label()}: zero, with zero slope, beyond R_s",
+        fontsize=10,
     )
     return fig
