@@ -36,6 +36,7 @@ from formation.loop import LoopSpec
 from formation.scenarios import Scenario, get_scenario
 
 __all__ = [
+    "STATISTICS",
     "TABLE_SUFFIXES",
     "Study",
     "StudyTable",
@@ -45,6 +46,26 @@ __all__ = [
 ]
 
 TABLE_SUFFIXES = (".csv", ".parquet")
+#: The keys of :meth:`StudyTable.statistics`, with their units.
+STATISTICS = {
+    "runs": "number of rows",
+    "desired": "% of runs with outcome 'desired' (converged to the reference shape)",
+    "final_shape": "% of runs whose final shape is the reference's (column final_shape "
+    "'desired': edges within the study's tolerance, areas of its signs), converged or not",
+    "other": "% of runs that converged to another shape (outcome 'mirrored' or 'other')",
+    "not_converged": "% of runs with outcome 'not converged'",
+    "diverged": "% of runs with outcome 'diverged'",
+    "settle_median": "median settling time of the 'desired' runs, s",
+    "settle_q25": "25 % quantile of the same, s",
+    "settle_q75": "75 % quantile of the same, s",
+    "settle_p90": "90 % quantile of the same, s",
+    "error_median": "median final edge error against the reference equilibrium, m (runs that "
+    "did not diverge)",
+    "min_pair": "smallest distance between any two robots over all runs, m",
+    "pair_median": "median over the runs of each run's smallest distance between any two robots, m",
+    "closer": "runs in which two robots came closer than delta",
+    "min_edge": "smallest distance between neighbours over all runs, m",
+}
 _LAW_FIELDS = {f.name for f in dataclasses.fields(Law)}
 _SPEC_FIELDS = {f.name for f in dataclasses.fields(LoopSpec)}
 _FORMATION_FIELDS = {"k", "s_star", "delta", "alpha", "k_t"}
@@ -318,8 +339,10 @@ def _run_chunk(study: Study, setting: dict, starts: np.ndarray, reference) -> di
         neighbours = np.nanmin(
             np.where(np.isnan(traj.edge_lengths), np.inf, traj.edge_lengths), axis=(1, 2)
         )
+    areas = geometry.signed_areas(f, final)
     return {
         "outcome": metrics.classify(traj, reference, study.tol),
+        "final_shape": metrics.classify_shapes(lengths, areas, reference, study.tol),
         "converged": metrics.converged(traj),
         "diverged": traj.diverged.copy(),
         "settling_time": metrics.settling_time(traj),
@@ -328,7 +351,7 @@ def _run_chunk(study: Study, setting: dict, starts: np.ndarray, reference) -> di
         "max_edge_error": np.abs(lengths - desired).max(axis=1),
         "equilibrium_error": np.abs(lengths - reference.edge_lengths).max(axis=1),
         "final_lengths": lengths,
-        "final_areas": geometry.signed_areas(f, final),
+        "final_areas": areas,
     }
 
 
@@ -337,8 +360,9 @@ class StudyTable:
     """One row per run. ``columns`` maps a column name to a numpy array of length ``rows``.
 
     Columns: ``run`` (start index), ``param_<key>`` per grid key, ``outcome``
-    (:func:`formation.metrics.classify`), ``converged``, ``diverged``, ``settling_time`` (s),
-    ``min_pair_distance`` (m, all pairs, sampled), ``min_edge_distance`` (m, neighbours),
+    (:func:`formation.metrics.classify`), ``final_shape`` (the final state's class,
+    :func:`formation.metrics.classify_shapes`, converged or not), ``converged``, ``diverged``,
+    ``settling_time`` (s),    ``min_pair_distance`` (m, all pairs, sampled), ``min_edge_distance`` (m, neighbours),
     ``max_edge_error`` (m, final edges against the desired shape), ``equilibrium_error`` (m,
     against the reference equilibrium), ``edge_<i-j>`` (m) and ``area_<i-j-k>`` (m^2) final.
     """
@@ -413,6 +437,84 @@ class StudyTable:
             )
         return "\n".join(lines)
 
+    def statistics(self, mask=None) -> dict:
+        """Aggregate numbers of the rows ``mask`` of a study table (keys: :data:`STATISTICS`).
+
+        Parameters
+        ----------
+        mask : array_like of bool (rows,), optional
+            Rows to reduce (default all), e.g. ``table.where(sensor_noise=0.01)``.
+
+        Returns
+        -------
+        dict
+            Shares in % of the selected runs, times in s, distances in m; settling quantiles are
+            over the runs with outcome "desired" (NaN if there is none), the median error over
+            the runs that did not diverge (NaN if all did).
+
+        Raises
+        ------
+        OptionError
+            The mask selects no row.
+        """
+        c = self.columns
+        pick = np.ones(self.rows, bool) if mask is None else np.asarray(mask, bool)
+        if pick.shape != (self.rows,) or not pick.any():
+            raise OptionError(f"mask must select some of the table's {self.rows} rows")
+        outcome = c["outcome"][pick]
+        f = self.study.formation
+        error = c["equilibrium_error"][pick]
+        shape = c["final_shape"][pick] == "desired"
+        settle = c["settling_time"][pick][outcome == "desired"]
+        alive = ~c["diverged"][pick]
+        pair, edge = c["min_pair_distance"][pick], c["min_edge_distance"][pick]
+        return {
+            "runs": int(pick.sum()),
+            "desired": 100.0 * float(np.mean(outcome == "desired")),
+            "final_shape": 100.0 * float(np.mean(shape)),
+            "other": 100.0 * float(np.mean((outcome == "mirrored") | (outcome == "other"))),
+            "not_converged": 100.0 * float(np.mean(outcome == "not converged")),
+            "diverged": 100.0 * float(np.mean(outcome == "diverged")),
+            "settle_median": _quantile(settle, 50),
+            "settle_q25": _quantile(settle, 25),
+            "settle_q75": _quantile(settle, 75),
+            "settle_p90": _quantile(settle, 90),
+            "error_median": float(np.nanmedian(error[alive])) if alive.any() else np.nan,
+            "min_pair": float(np.nanmin(pair)),
+            "pair_median": float(np.nanmedian(pair)),
+            "closer": int(np.sum(pair < f.delta)),
+            "min_edge": float(np.nanmin(edge)),
+        }
+
+    def statistics_by(self, key: str) -> tuple[list, list[dict]]:
+        """:meth:`statistics` of every level of a one-parameter grid (the study's only key).
+
+        Parameters
+        ----------
+        key : str
+            The grid parameter, e.g. ``"sensor_noise"``.
+
+        Returns
+        -------
+        levels : list
+            The grid's values in the order given (None where a field is off).
+        statistics : list of dict
+            One :meth:`statistics` per level.
+
+        Raises
+        ------
+        OptionError
+            ``key`` is not the study's only grid parameter.
+        """
+        params = self.study.params
+        if list(params) != [key]:
+            raise OptionError(
+                f"statistics_by needs a study whose only grid parameter is {key!r}; this one "
+                f"varies {sorted(params) or 'nothing'}"
+            )
+        levels = [setting[key] for setting in self.study.settings()]
+        return levels, [self.statistics(self.where(**{key: v})) for v in levels]
+
     def write(self, path) -> Path:
         """Write the table: CSV for ``.csv``, Parquet for ``.parquet`` (needs pyarrow).
 
@@ -444,6 +546,10 @@ class StudyTable:
         else:
             raise OptionError(f"unknown table format {path.suffix!r}; use .csv or .parquet")
         return path
+
+
+def _quantile(values: np.ndarray, q: float) -> float:
+    return float(np.percentile(values, q)) if values.size else np.nan
 
 
 def _cell(value):

@@ -44,12 +44,7 @@ from IPython.display import Image, Markdown, display
 
 from formation import simulate
 from formation.analysis import equilibrium
-from formation.plots.faults import (
-    fault_statistics,
-    level_statistics,
-    plot_fault_sweeps,
-    plot_stopped_robot,
-)
+from formation.plots.faults import plot_fault_sweeps, plot_stopped_robot
 from formation.scenarios import get_scenario
 from formation.studies import Study, run_study
 
@@ -89,16 +84,17 @@ def study(spec=BASE, params=None, scenario=SCENARIO, engine="zoh", **options):
 
 
 HEADER = (
-    "| {what} | desired (%) | final shape within 1 cm (%) | diverged (%) | "
-    "median settling (s) | 90 % settling (s) | median final edge error (m) | "
-    "min pair distance (m) | runs with a pair < delta | min neighbour distance (m) |\n"
-    "|---|---|---|---|---|---|---|---|---|---|"
+    "| {what} | desired (%) | other shape (%) | not converged (%) | diverged (%) | "
+    "final shape within 1 cm (%) | median settling (s) | 90 % settling (s) | "
+    "median final edge error (m) | min pair distance (m) | runs with a pair < delta | "
+    "min neighbour distance (m) |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
 def row(label, s: dict) -> str:
     return (
-        f"| {label} | {s['desired']:.1f} | {s['final_shape']:.1f} | {s['diverged']:.1f} | "
+        f"| {label} | {s['desired']:.1f} | {s['other']:.1f} | {s['not_converged']:.1f} | "
+        f"{s['diverged']:.1f} | {s['final_shape']:.1f} | "
         f"{s['settle_median']:.2f} | {s['settle_p90']:.2f} | {s['error_median']:.2g} | "
         f"{s['min_pair']:.3f} | {s['closer']} | {s['min_edge']:.3f} |"
     )
@@ -118,12 +114,12 @@ baseline_stats = {}
 for name in ("paper-1-designed", "paper-1"):
     sc = get_scenario(name)
     ideal = study(sc.spec(), scenario=sc, engine="batch", dt=PERIOD, rtol=1e-8, atol=1e-10)
-    lines.append(row(f"{name}, continuous (ideal)", fault_statistics(ideal)))
+    lines.append(row(f"{name}, continuous (ideal)", ideal.statistics()))
     sampled = study(sc.spec(control_period=PERIOD), LOOPS, scenario=sc)
     for setting in sampled.study.settings():
         period, cap = setting["control_period"], setting["max_wheel_speed"]
         label = f"{1e3 * period:g} ms, " + ("no cap" if cap is None else f"cap {cap:g} rad/s")
-        baseline_stats[name, label] = fault_statistics(sampled, sampled.where(**setting))
+        baseline_stats[name, label] = sampled.statistics(sampled.where(**setting))
         lines.append(row(f"{name}, {label}", baseline_stats[name, label]))
 display(Markdown("\n".join(lines)))
 base_stats = baseline_stats["paper-1-designed", f"50 ms, cap {WHEEL_CAP:g} rad/s"]
@@ -135,11 +131,14 @@ base_stats = baseline_stats["paper-1-designed", f"50 ms, cap {WHEEL_CAP:g} rad/s
 # 50 ms (stability report): the failure is global, near the barrier of Eq. 8 where the
 # gradient is steep, and held steps jump it (min neighbour distance below delta). Capping the
 # wheels at 10 rad/s (0.5 m/s) bounds every held step to 2.5 cm: no run diverges, neighbours
-# stay outside delta, and the desired share (71 %) is close to the continuous loop's (76 %);
-# the failures are mostly starts that end in another equilibrium, which the ideal loop has
-# too. The price is time: the median settling time grows from 1.0 s to 2.7 s. Even at 10 ms
-# the uncapped loop lets a few runs jump the barrier and diverge; the cap prevents that there
-# too.
+# stay outside delta, and the desired share (71 %) is close to the continuous loop's (76 %).
+# The other starts head for another, folded equilibrium with robots 2 and 4 about 0.2 m
+# apart, which the ideal loop settles in (24 % "other shape"); the 50 ms held loop does not
+# settle there but keeps oscillating around it with a period of two control periods (edges
+# alternating by about 4 cm, bounded by the cap), so those runs count as "not converged". At
+# 10 ms they settle in it as in the ideal loop. The price of the cap is time: the median
+# settling time grows from 1.0 s to 2.7 s. Even at 10 ms the uncapped loop lets a few runs
+# jump the barrier and diverge; the cap prevents that there too.
 #
 # **Collisions the graph does not see.** In every loop, the ideal one included, about a third
 # of the runs bring two robots closer than delta, down to millimetres: robots 2 and 4 are not
@@ -164,7 +163,7 @@ for label, (key, levels, spec) in FAULTS.items():
     table = study(spec, {key: levels})
     sweeps[label] = (table, key)
     lines = [HEADER.format(what=label)]
-    for level, s in zip(*level_statistics(table, key)):
+    for level, s in zip(*table.statistics_by(key)):
         lines.append(row("0 (ideal)" if level is None else f"{level:g}", s))
     display(Markdown(f"**{label}** (baseline otherwise)\n\n" + "\n".join(lines)))
 
@@ -195,9 +194,11 @@ display(Image(filename=str(OUT / "fault_sweeps.png")))
 # * **Delay** of one or two periods (50-100 ms) costs little (settling 2.7 -> 3.0 s); from
 #   three periods on the capped loop stops settling and keeps oscillating, bounded by the cap:
 #   no run converges, and only 11 % (3 periods) to 0.5 % (6) end within 1 cm of the rhombus.
-# * **Saturation** does not change where the runs end (68-73 % desired for every cap), only
-#   how fast: the median settling time falls from 13 s at 2 rad/s to 1.15 s at 40 rad/s,
-#   roughly 1 / cap at low caps since the transient is spent at the cap.
+# * **Saturation** hardly changes how many runs reach the rhombus (68-73 % desired for every
+#   cap), only how fast: the median settling time falls from 13 s at 2 rad/s to 1.15 s at
+#   40 rad/s, roughly 1 / cap at low caps since the transient is spent at the cap. At 2 rad/s
+#   the held steps (5 mm) are small enough for the other runs to settle in the folded
+#   equilibrium (27 % other shape) instead of oscillating around it.
 # * **Motor lag** up to tau = 0.1 s is harmless (settling +0.15 s); at 0.2 s it is 3.5 s and at
 #   0.5 s 6.1 s, with the formation overshooting, but the desired share does not move.
 #
@@ -212,7 +213,7 @@ STOPPED = 1
 STOP_TIMES = [0.0, 0.5, 1.0, 2.0] if not FAST else [0.0, 1.0]
 stops = study(BASE.replace(stopped_robot=STOPPED), {"stop_time": STOP_TIMES})
 stop_rows = [HEADER.format(what="robot 2 stops at t [s]"), row("never (baseline)", base_stats)]
-for t_fail, s in zip(*level_statistics(stops, "stop_time")):
+for t_fail, s in zip(*stops.statistics_by("stop_time")):
     stop_rows.append(row(f"{t_fail:g}", s))
 display(Markdown("\n".join(stop_rows)))
 

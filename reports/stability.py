@@ -22,8 +22,8 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
-from IPython.display import Markdown, display
-from matplotlib.ticker import NullFormatter, ScalarFormatter
+from IPython.display import Image, Markdown, display
+from matplotlib.ticker import NullFormatter
 
 from formation import Law, simulate
 from formation.analysis import equilibrium, max_control_period, sampled_spectral_radius, stability
@@ -107,6 +107,7 @@ sweeps = {
     "delta (safety distance) [m]": ("delta", np.linspace(0.0, 0.8, n)),
     "k (edge parameter) [m]": ("k", np.geomspace(0.2, 2.0, n)),
 }
+ticks = {"k_t": [0.5, 1, 2, 5, 10, 20, 50], "alpha": [0.25, 0.5, 1, 2, 4], "k": [0.2, 0.5, 1, 2]}
 fig, axes = plt.subplots(2, 4, figsize=(15, 6), sharey="row")
 for col, (label, (field, values)) in enumerate(sweeps.items()):
     slow, period = [], []
@@ -119,10 +120,10 @@ for col, (label, (field, values)) in enumerate(sweeps.items()):
     axes[1, col].plot(values, period, "o-", color="C1")
     axes[1, col].axhline(50, color="k", ls="--", lw=1, label="paper's 50 ms step")
     axes[1, col].set_xlabel(label)
-    if field in ("k_t", "alpha", "k"):
+    if field in ticks:
         for ax in axes[:, col]:
             ax.set_xscale("log")
-            ax.xaxis.set_major_formatter(ScalarFormatter())
+            ax.set_xticks(ticks[field], [f"{t:g}" for t in ticks[field]])
             ax.xaxis.set_minor_formatter(NullFormatter())
     paper_value = {"k_t": 5.0, "alpha": 1.0, "delta": 0.5, "k": 0.85175781}[field]
     for ax in axes[:, col]:
@@ -134,7 +135,7 @@ axes[1, 0].legend(fontsize=8)
 fig.suptitle("paper-1, printed law: one parameter varied (dotted: the paper's value)")
 fig.tight_layout()
 fig.savefig(OUT / "gain_maps.png", dpi=120)
-display(fig)
+display(Image(filename=str(OUT / "gain_maps.png")))
 plt.close(fig)
 
 # %% [markdown]
@@ -155,7 +156,8 @@ plt.close(fig)
 # where it keeps the 50 ms loop from diverging (see the robustness report).
 
 # %%
-taus = np.array([0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.1, 0.2]) if not FAST else np.array([0, 0.03])
+FULL_TAUS = [0, 0.01, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05, 0.1, 0.2]
+taus = np.array(FULL_TAUS) if not FAST else np.array([0, 0.03])
 fig, ax = plt.subplots(figsize=(6.5, 4))
 lag_rows = [
     "| scenario | " + " | ".join(f"tau = {t:g} s" for t in taus) + " |",
@@ -180,7 +182,7 @@ ax.grid(alpha=0.3)
 ax.legend()
 fig.tight_layout()
 fig.savefig(OUT / "lag_margin.png", dpi=120)
-display(fig)
+display(Image(filename=str(OUT / "lag_margin.png")))
 plt.close(fig)
 display(Markdown("\n".join(lag_rows)))
 

@@ -3,11 +3,10 @@ of a robot that stops responding.
 
 A fault sweep is a :class:`formation.studies.StudyTable` whose study varies one
 :class:`formation.LoopSpec` field over a grid (``params={"sensor_noise": [...]}``), every level
-on the same starts. :func:`fault_statistics` reduces the rows of one level to the numbers a
-sweep is read by (outcome shares, settling quantiles, errors, closest approaches);
-:func:`level_statistics` does so for every level of a grid; the plot functions draw them.
-Per-run metrics come from the table (:mod:`formation.metrics` computed them); this module only
-aggregates over runs.
+on the same starts. :meth:`formation.studies.StudyTable.statistics` reduces the rows of one
+level to the numbers a sweep is read by (outcome shares, settling quantiles, errors, closest
+approaches) and :meth:`~formation.studies.StudyTable.statistics_by` does so for every level of
+a grid; the functions here only draw them.
 
 Figures are built with :class:`matplotlib.figure.Figure` directly, as in
 :mod:`formation.plots.trajectories`: headless, never registered with pyplot; in a notebook show
@@ -15,10 +14,6 @@ one with ``IPython.display.display(fig)``.
 
 Functions
 ---------
-fault_statistics
-    Aggregate numbers of the rows of one study table (or a subset).
-level_statistics
-    The same for every level of a one-parameter grid.
 plot_fault_sweep
     One fault: outcome shares, settling time, final error and distances against its level.
 plot_fault_sweeps
@@ -38,15 +33,11 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 from matplotlib.ticker import NullFormatter
 
-from formation import geometry
 from formation.errors import OptionError
 from formation.plots.trajectories import robot_colors
 
 __all__ = [
     "ERROR_FLOOR",
-    "STATISTICS",
-    "fault_statistics",
-    "level_statistics",
     "plot_fault_sweep",
     "plot_fault_sweeps",
     "plot_stopped_robot",
@@ -55,117 +46,6 @@ __all__ = [
 #: Smallest final edge error drawn, m: the exact loops reach the equilibrium to ~1e-16 m, and
 #: errors below this are drawn at it so the axis shows the range that matters.
 ERROR_FLOOR = 1e-7
-#: The keys of :func:`fault_statistics`, with their units.
-STATISTICS = {
-    "runs": "number of rows",
-    "desired": "% of runs with outcome 'desired' (converged to the reference shape)",
-    "final_shape": "% of runs whose final shape is the reference's (edges within the study's "
-    "tolerance, areas of the desired orientation), converged or not",
-    "not_converged": "% of runs with outcome 'not converged'",
-    "diverged": "% of runs with outcome 'diverged'",
-    "settle_median": "median settling time of the 'desired' runs, s",
-    "settle_q25": "25 % quantile of the same, s",
-    "settle_q75": "75 % quantile of the same, s",
-    "settle_p90": "90 % quantile of the same, s",
-    "error_median": "median final edge error against the reference equilibrium, m (runs that "
-    "did not diverge)",
-    "min_pair": "smallest distance between any two robots over all runs, m",
-    "pair_median": "median over the runs of each run's smallest distance between any two robots, m",
-    "closer": "runs in which two robots came closer than delta",
-    "min_edge": "smallest distance between neighbours over all runs, m",
-}
-
-
-def _quantile(values: np.ndarray, q: float) -> float:
-    return float(np.percentile(values, q)) if values.size else np.nan
-
-
-def fault_statistics(table, mask=None) -> dict:
-    """Aggregate numbers of the rows ``mask`` of a study table (keys: :data:`STATISTICS`).
-
-    Parameters
-    ----------
-    table : formation.studies.StudyTable
-    mask : array_like of bool (rows,), optional
-        Rows to reduce (default all), e.g. ``table.where(sensor_noise=0.01)``.
-
-    Returns
-    -------
-    dict
-        Shares in % of the selected runs, times in s, distances in m; settling quantiles are
-        over the runs with outcome "desired" (NaN if there is none), the median error over
-        the runs that did not diverge (NaN if all did).
-
-    Raises
-    ------
-    OptionError
-        The mask selects no row.
-    """
-    c = table.columns
-    pick = np.ones(table.rows, bool) if mask is None else np.asarray(mask, bool)
-    if pick.shape != (table.rows,) or not pick.any():
-        raise OptionError(f"mask must select some of the table's {table.rows} rows")
-    outcome = c["outcome"][pick]
-    study = table.study
-    f = study.formation
-    areas = np.column_stack([c[f"area_{t}"][pick] for t in f.triplet_names()])
-    oriented = np.all(
-        np.sign(areas) == np.sign(geometry.signed_areas(f, study.desired_shape)), axis=1
-    )
-    error = c["equilibrium_error"][pick]
-    with np.errstate(invalid="ignore"):
-        shape = oriented & (error < study.tol)
-    settle = c["settling_time"][pick][outcome == "desired"]
-    alive = ~c["diverged"][pick]
-    pair, edge = c["min_pair_distance"][pick], c["min_edge_distance"][pick]
-    return {
-        "runs": int(pick.sum()),
-        "desired": 100.0 * float(np.mean(outcome == "desired")),
-        "final_shape": 100.0 * float(np.mean(shape)),
-        "not_converged": 100.0 * float(np.mean(outcome == "not converged")),
-        "diverged": 100.0 * float(np.mean(outcome == "diverged")),
-        "settle_median": _quantile(settle, 50),
-        "settle_q25": _quantile(settle, 25),
-        "settle_q75": _quantile(settle, 75),
-        "settle_p90": _quantile(settle, 90),
-        "error_median": float(np.nanmedian(error[alive])) if alive.any() else np.nan,
-        "min_pair": float(np.nanmin(pair)),
-        "pair_median": float(np.nanmedian(pair)),
-        "closer": int(np.sum(pair < f.delta)),
-        "min_edge": float(np.nanmin(edge)),
-    }
-
-
-def level_statistics(table, key: str) -> tuple[list, list[dict]]:
-    """:func:`fault_statistics` of every level of a one-parameter grid.
-
-    Parameters
-    ----------
-    table : formation.studies.StudyTable
-        Of a study with ``params={key: [level, ...]}`` and no other grid key.
-    key : str
-        The grid parameter, e.g. ``"sensor_noise"``.
-
-    Returns
-    -------
-    levels : list
-        The grid's values in the order given (None where a field is off).
-    statistics : list of dict
-        One :func:`fault_statistics` per level.
-
-    Raises
-    ------
-    OptionError
-        ``key`` is not the study's only grid parameter.
-    """
-    params = table.study.params
-    if list(params) != [key]:
-        raise OptionError(
-            f"level_statistics needs a study whose only grid parameter is {key!r}; this one "
-            f"varies {sorted(params) or 'nothing'}"
-        )
-    levels = [setting[key] for setting in table.study.settings()]
-    return levels, [fault_statistics(table, table.where(**{key: v})) for v in levels]
 
 
 def _as_numbers(levels, none_level: float) -> np.ndarray:
@@ -183,8 +63,13 @@ def _draw_sweep(
     legend: bool = True,
 ):
     """Draw one sweep into a column of four axes."""
-    levels, stats = level_statistics(table, key)
+    levels, stats = table.statistics_by(key)
     x = _as_numbers(levels, none_level)
+    if log_x and not np.all(x > 0):
+        raise OptionError(
+            f"a logarithmic level axis needs positive levels; {label!r} has {levels} "
+            f"(a level None is drawn at none_level = {none_level:g})"
+        )
     tol, delta = table.study.tol, table.study.formation.delta
 
     def col(name):
@@ -193,6 +78,8 @@ def _draw_sweep(
     ax = axes[0]
     ax.plot(x, col("desired"), "o-", color="C0", label="desired (converged, 1 cm)")
     ax.plot(x, col("final_shape"), "^:", color="C9", label="final shape within 1 cm")
+    ax.plot(x, col("other"), "x-.", color="C7", label="other shape (converged)")
+    ax.plot(x, col("not_converged"), "v-.", color="C8", label="not converged")
     ax.plot(x, col("diverged"), "s--", color="C3", label="diverged")
     if baseline is not None:
         ax.axhline(baseline["desired"], color="0.5", ls=":", lw=1, label="baseline desired")
@@ -256,8 +143,9 @@ def plot_fault_sweep(
     """One fault against its level: outcome shares, settling time, final error, distances.
 
     Four stacked axes sharing the level axis: (1) runs [%] with outcome "desired", whose final
-    shape is the reference's (converged or not), and diverged; (2) settling time [s], median
-    and quartiles of the "desired" runs, and their 90 % quantile; (3) median final edge error
+    shape is the reference's (converged or not), converged to another shape, not converged,
+    and diverged; (2) settling time [s], median and quartiles of the "desired" runs, and their
+    90 % quantile; (3) median final edge error
     [m] against the reference equilibrium (values below :data:`ERROR_FLOOR` drawn at it),
     with the study's shape tolerance; (4) the smallest neighbour distance over all runs and
     the median run's smallest any-pair distance [m], with the safety distance delta.
@@ -271,15 +159,22 @@ def plot_fault_sweep(
     label : str, optional
         Level axis label with its unit, e.g. ``"sensor noise sigma [m]"`` (default ``key``).
     baseline : dict, optional
-        :func:`fault_statistics` of a reference study, drawn as a grey dotted line.
+        :meth:`~formation.studies.StudyTable.statistics` of a reference study, drawn as a
+        grey dotted line.
     none_level : float
         Where a level None (the field off) is drawn.
     log_x : bool
-        Logarithmic level axis (e.g. wheel-speed limits).
+        Logarithmic level axis (e.g. wheel-speed limits); every level must be positive.
 
     Returns
     -------
     matplotlib.figure.Figure
+
+    Raises
+    ------
+    OptionError
+        ``key`` is not the study's only grid parameter, or a logarithmic axis gets a level
+        <= 0.
     """
     fig = Figure(figsize=(5.0, 11.0), layout="constrained")
     axes = fig.subplots(4, 1, sharex=True)
@@ -315,7 +210,8 @@ def plot_fault_sweeps(
         Level axis label (with unit, e.g. ``"delay [control periods]"``) to the table of a
         one-parameter grid study and its grid key.
     baseline : dict, optional
-        :func:`fault_statistics` of the no-fault study, drawn in every column.
+        :meth:`~formation.studies.StudyTable.statistics` of the no-fault study, drawn in
+        every column.
     none_level : float
         Where a level None (the field off) is drawn.
     log_x : collection of str
@@ -332,7 +228,8 @@ def plot_fault_sweeps(
     Raises
     ------
     OptionError
-        No sweeps, or a table whose grid is not its key alone.
+        No sweeps, a table whose grid is not its key alone, or a logarithmic column with a
+        level <= 0.
     """
     if not sweeps:
         raise OptionError("plot_fault_sweeps needs at least one sweep")
