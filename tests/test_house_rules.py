@@ -108,3 +108,64 @@ def test_every_exception_derives_from_the_package_base():
                 if isinstance(func, ast.Name) and func.id in builtin:
                     raised.append(f"{name}:{node.lineno} raises {func.id}")
     assert not raised, "user errors must use formation.errors:\n" + "\n".join(raised)
+
+
+#: The runtime's layers, top to bottom, as the README's layout lists them: a module imports only
+#: from the modules before it (imports only for type checking excepted).
+LAYERS = [
+    "errors",
+    "graph",
+    "geometry",
+    "kinematics",
+    "native",
+    "design",
+    "law",
+    "loop",
+    "rigidity",
+    "builders",
+    "scenarios",
+    "metrics",
+    "trajectory",
+    "physics",
+    "engines",
+    "analysis",
+    "studies",
+    "equilibria",
+    "plots",
+    "cli",
+]
+
+
+def _runtime_imports(tree) -> list[str]:
+    """Modules imported by ``tree``, skipping ``if TYPE_CHECKING:`` blocks."""
+    skip = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            skip.update(id(n) for n in ast.walk(node))
+    out = []
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("formation"):
+            if node.module == "formation":
+                out += [f"formation.{a.name}" for a in node.names]
+            else:
+                out.append(node.module)
+        elif isinstance(node, ast.Import):
+            out += [a.name for a in node.names if a.name.startswith("formation")]
+    return out
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_modules_import_only_from_the_layers_above(name):
+    layer = name.split(".")[1]
+    if layer not in LAYERS:
+        assert layer in ("__init__",), f"{name} is in no layer of LAYERS (add it there)"
+        return
+    tree = ast.parse(Path(importlib.import_module(name).__file__).read_text())
+    below = [
+        m
+        for m in _runtime_imports(tree)
+        if m.split(".")[1] in LAYERS and LAYERS.index(m.split(".")[1]) > LAYERS.index(layer)
+    ]
+    assert not below, f"{name} imports from layers below it: {below}"
