@@ -46,6 +46,7 @@ from formation.metrics import SHAPE_TOL, classify_shapes
 
 __all__ = [
     "CLUSTER_TOL",
+    "COLLINEAR_TOL",
     "MATCH_TOL",
     "MAX_SYMMETRY_ROBOTS",
     "RIGID_MODES",
@@ -71,13 +72,16 @@ __all__ = [
     "verdict",
 ]
 
-#: Final states whose edge lengths (m) and signed areas (m^2) all agree to 1 mm (mm^2 x 1e3)
-#: are one cluster: converged runs sit well within this of their equilibrium, and distinct
-#: equilibria of the paper's formations differ by centimetres. Clusters are re-solved and
-#: merged afterwards, so a run still a few mm off only costs one more Newton solve.
+#: Final states whose edge lengths (m) and signed areas (m^2) all agree to 1e-3 are one
+#: cluster: converged runs sit well within this of their equilibrium, and distinct equilibria
+#: of the paper's formations differ by centimetres. Clusters are re-solved and merged
+#: afterwards, so a run still a few mm off only costs one more Newton solve.
 CLUSTER_TOL = 1e-3
 #: Re-solved equilibria (|U| < 1e-9 m/s) whose invariants agree to this are the same one, m.
 MATCH_TOL = 1e-6
+#: Signed areas below this (m^2) are rounding of a collinear triplet: they count as zero, of
+#: neither sign, when an equilibrium's outcome is classified (Newton leaves ~1e-13 m^2).
+COLLINEAR_TOL = 1e-9
 #: Symmetry groups are enumerated over all N! relabellings: 8! = 40320 is the largest we try.
 MAX_SYMMETRY_ROBOTS = 8
 #: Zero eigenvalues of dU/dP at every equilibrium of a planar formation: two translations and
@@ -576,6 +580,11 @@ def ends_in_image(values, image_values, symmetry: Symmetry, tol: float = CLUSTER
     -------
     ndarray (B,) of bool
         False also where either run is not finite.
+
+    Raises
+    ------
+    StateError
+        The two arrays differ in shape.
     """
     expected = symmetry.apply(values)
     got = np.asarray(image_values, dtype=float)
@@ -695,7 +704,7 @@ class CensusEntry:
         ``count`` over all states given, 0..1.
     outcome : str
         :func:`formation.metrics.classify_shapes` against the reference: "desired",
-        "mirrored" or "other".
+        "mirrored" or "other" (areas below :data:`COLLINEAR_TOL` count as zero).
     symmetry_class : int
         Equilibria related by a symmetry of the formation share this number (0 = the class of
         the most frequent equilibrium).
@@ -793,6 +802,7 @@ def _entries(formation, law, found, total, reference, group, shape_tol) -> list[
     for k, members in enumerate(cluster_invariants(values, CLUSTER_TOL, group)):
         classes[members] = k
     lengths, areas = split_invariants(formation, values)
+    areas = np.where(np.abs(areas) < COLLINEAR_TOL, 0.0, areas)  # collinear: neither sign
     outcomes = classify_shapes(lengths, areas, reference, shape_tol)
     out = []
     for k, (p, eq, members) in enumerate(found):
@@ -1011,8 +1021,9 @@ def census_markdown(entries, count_label: str = "runs", by_class: bool = False) 
     count_label : str
         Header of the count column ("runs", "guesses").
     by_class : bool
-        One row per symmetry class (its most frequent member's invariants, the number of
-        equilibria in the class, their total count and share) instead of one per entry.
+        One row per symmetry class (its most frequent member's invariants and verdict, the
+        number of equilibria in the class, their outcomes, total count and share) instead of
+        one per entry.
 
     Returns
     -------
@@ -1044,7 +1055,8 @@ def census_markdown(entries, count_label: str = "runs", by_class: bool = False) 
         cells = (
             [e.class_label]
             + ([str(len(members))] if by_class else [])
-            + [e.outcome, str(count), f"{100 * share:.1f} %"]
+            + [", ".join(dict.fromkeys(m.outcome for m in members)), str(count)]
+            + [f"{100 * share:.1f} %"]
             + [f"{x:.4f}" for x in e.invariants]
             + [f"{residual:.1e}", f"{e.largest_rate:.3f}", _verdict_text(e)]
         )

@@ -1,11 +1,11 @@
-"""Claims report support: the extra equilibria it reports, and the proximity barrier.
+"""The claims the claims report tests: the proximity barrier, and what the area term does.
 
 The barrier (derivations/proximity.py) must equal its sympy derivation in numpy and CasADi,
-vanish with zero slope beyond the sensing radius, and enter law.control and law.potential so
-that the control stays the exact negative gradient (CasADi AD and finite differences).
+vanish with zero slope beyond the sensing radius, and enter Law.control and Law.potential so
+that the control stays the exact negative gradient (CasADi AD and finite differences). The
+area-term claims are checked on hand-built states with the library's equilibria functions,
+and every "stable" verdict against a simulation that returns to the equilibrium.
 """
-
-import warnings
 
 import casadi as ca
 import numpy as np
@@ -15,18 +15,24 @@ import sympy as sp
 import formation as fm
 from derivations import potentials as pot
 from derivations import proximity as px
-from formation import law as law_mod
+from formation import Law, LoopSpec, design, equilibria, simulate
 from formation._generated import proximity as gen
 from formation._mathns import CASADI, NUMPY
-from formation.analysis import ZERO_TOL, equilibrium, stability
+from formation.analysis import equilibrium
+from formation.geometry import non_neighbour_pairs
+from formation.metrics import SHAPE_TOL, classify_shapes
 from formation.scenarios import get_scenario
-from formation.sweep import SweepSpec, run_sweep
+from formation.studies import Study, run_study
 from tests.conftest import REL_TOL_FINITE_DIFF, REL_TOL_SAME_FORMULA, rhombus
 
-#: |U| at a re-solved equilibrium, m/s (the claim the report makes for every cluster).
+#: |U| at an equilibrium Newton returns, m/s (formation.analysis.equilibrium's guarantee).
 EQUILIBRIUM_TOL = 1e-9
-#: reported invariants are printed to 4 decimals; Newton must land within that rounding.
-REPORTED_DIGITS_TOL = 1e-4
+#: A perturbed stable equilibrium is back within this after RETURN_TIME s (slowest rate > 2/s).
+RETURN_TOL = 1e-6
+RETURN_TIME = 15.0
+#: How far the perturbed start is from the equilibrium, m per coordinate.
+PERTURBATION = 0.02
+INTEGRATOR = LoopSpec(plant="integrator")
 
 PROX_SYMBOLS = (pot.dx, pot.dy, px.k_p, pot.delta, px.alpha_p, px.r_s)
 
@@ -106,25 +112,24 @@ def _close_pair_positions(rng):
             return p
 
 
-@pytest.mark.parametrize("law", fm.LAWS)
-def test_control_with_barrier_is_minus_gradient_ad_and_finite_differences(rng, law):
+@pytest.mark.parametrize("name", fm.LAWS)
+def test_control_with_barrier_is_minus_gradient_ad_and_finite_differences(rng, name):
     f = rhombus()
-    opts = {"avoid_radius": 1.0, "avoid_gain": 1.5, "avoid_width": 0.6}
+    law = Law(name, avoid_radius=1.0, avoid_gain=1.5, avoid_width=0.6)
     p = _close_pair_positions(rng)
-    u = fm.control(f, p, law, **opts)
-    assert np.abs(u - fm.control(f, p, law)).max() > 1e-2  # the barrier is active here
+    u = law.control(f, p)
+    assert np.abs(u - Law(name).control(f, p)).max() > 1e-2  # the barrier is active here
     sym = ca.SX.sym("P", 4, 2)
-    ad = ca.Function("g", [sym], [-ca.gradient(fm.potential(f, sym, law, **opts), sym)])
+    ad = ca.Function("g", [sym], [-ca.gradient(law.potential(f, sym), sym)])
     np.testing.assert_allclose(np.array(ad(p)), u, rtol=REL_TOL_SAME_FORMULA * 100, atol=1e-10)
     h = 1e-6
     fd = np.zeros_like(p)
     for idx in np.ndindex(p.shape):
         step = np.zeros_like(p)
         step[idx] = h
-        up = fm.potential(f, p + step, law, **opts)
-        fd[idx] = -(up - fm.potential(f, p - step, law, **opts)) / (2 * h)
+        fd[idx] = -(law.potential(f, p + step) - law.potential(f, p - step)) / (2 * h)
     np.testing.assert_allclose(fd, u, rtol=REL_TOL_FINITE_DIFF, atol=1e-6)
-    casadi_u = ca.Function("u", [sym], [fm.control(f, sym, law, **opts)])
+    casadi_u = ca.Function("u", [sym], [law.control(f, sym)])
     np.testing.assert_allclose(np.array(casadi_u(p)), u, rtol=REL_TOL_SAME_FORMULA)
 
 
@@ -132,18 +137,17 @@ def test_barrier_is_zero_beyond_the_radius_and_smooth_across_it(rng):
     f = rhombus()
     p = _close_pair_positions(rng)
     gap = np.linalg.norm(p[1] - p[3])
-    for law in fm.LAWS:
-        beyond = {"avoid_radius": 0.99 * gap}  # the only non-neighbour pair is outside R_s
-        np.testing.assert_array_equal(
-            fm.control(f, p, law, **beyond), fm.control(f, p, law, backend="numpy")
-        )
-        assert fm.potential(f, p, law, **beyond) == fm.potential(f, p, law)
+    for name in fm.LAWS:
+        plain = Law(name, backend="numpy")
+        beyond = Law(name, avoid_radius=0.99 * gap)  # the only non-neighbour pair is outside
+        np.testing.assert_array_equal(beyond.control(f, p), plain.control(f, p))
+        assert beyond.potential(f, p) == plain.potential(f, p)
         sym = ca.SX.sym("P", 4, 2)
-        ad = ca.Function("g", [sym], [ca.gradient(fm.potential(f, sym, law, **beyond), sym)])
-        np.testing.assert_allclose(np.array(ad(p)), -fm.control(f, p, law), rtol=1e-12)
+        ad = ca.Function("g", [sym], [ca.gradient(beyond.potential(f, sym), sym)])
+        np.testing.assert_allclose(np.array(ad(p)), -plain.control(f, p), rtol=1e-12)
         # just inside the radius the push grows like (R_s - r)^2: psi' and psi'' vanish at R_s
         push = [
-            np.abs(fm.control(f, p, law, avoid_radius=gap + eps) - fm.control(f, p, law)).max()
+            np.abs(Law(name, avoid_radius=gap + eps).control(f, p) - plain.control(f, p)).max()
             for eps in (1e-3, 5e-4)
         ]
         assert push[0] > 0 and push[0] / push[1] == pytest.approx(4.0, rel=0.02)
@@ -151,60 +155,89 @@ def test_barrier_is_zero_beyond_the_radius_and_smooth_across_it(rng):
 
 def test_barrier_inputs_are_checked(paper1):
     p = np.array([[0, 0], [0.55, 0.9], [1.1, 0], [0.75, 0.9]])  # robots 2 and 4 0.2 m apart
-    assert np.all(np.isfinite(fm.control(paper1, p)))  # the paper's law does not look
+    assert np.all(np.isfinite(Law().control(paper1, p)))  # the paper's law does not look
     with pytest.raises(fm.SafetyDistanceError, match="robots 2 and 4 \\(not neighbours\\)"):
-        fm.control(paper1, p, avoid_radius=1.0)
-    with pytest.raises(ValueError, match="avoid_radius must be a sensing radius > delta"):
-        fm.control(paper1, p + [[0, 0], [0, 0], [0, 0], [0.6, 0]], avoid_radius=0.4)
-    assert law_mod.non_neighbour_pairs(paper1)[0].tolist() == [1]
+        Law(avoid_radius=1.0).control(paper1, p)
+    with pytest.raises(fm.OptionError, match="avoid_radius must be a sensing radius > delta"):
+        Law(avoid_radius=0.4).control(paper1, p + [[0, 0], [0, 0], [0, 0], [0.6, 0]])
+    assert non_neighbour_pairs(paper1)[0].tolist() == [1]
 
 
-def test_barrier_sweep_has_fewer_runs_closer_than_delta():
-    spec = dict(runs=40, seed=1, t_final=10.0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # rejected DOP853 trial steps
-        plain = run_sweep(SweepSpec("paper-1", **spec), workers=1)
-        guarded = run_sweep(
-            SweepSpec("paper-1", law_options={"avoid_radius": 1.0}, **spec), workers=1
-        )
+def test_barrier_study_has_no_runs_closer_than_delta():
+    runs = dict(runs=40, seed=1, t_final=10.0)
+    plain = run_study(Study("paper-1", **runs), workers=1)
+    guarded = run_study(Study("paper-1", law=Law(avoid_radius=1.0), **runs), workers=1)
     delta = get_scenario("paper-1").formation.delta
     close_plain = int(np.sum(plain.columns["min_pair_distance"] < delta))
     close_guarded = int(np.sum(guarded.columns["min_pair_distance"] < delta))
     assert close_plain >= 5  # the paper's law lets robots 2 and 4 collide in many runs
-    assert close_guarded < close_plain
     assert close_guarded == 0
 
 
-# --- the equilibria the claims report lists -------------------------------------------------
-
-#: (K_T, edge lengths 1-2, 2-3, 3-4, 4-1, 1-3 in m, signed areas 1-2-3, 1-3-4 in m^2, saddle?)
-#: as printed by reports/claims.py for paper-1 with the printed law.
-REPORTED = [
-    (0.0, (1.2355, 1.2355, 1.2355, 1.2355, 1.2355, 0.6609, -0.6609), False),  # folded, 2 = 4
-    (0.0, (1.0112, 1.0112, 1.2355, 1.2355, 2.0224, 0.0, -0.7177), True),  # 2 on the diagonal
-    (5.0, (1.1664, 1.1664, 1.1664, 1.1664, 1.0939, -0.5635, -0.5635), False),  # desired
-    (5.0, (0.9845, 0.9845, 1.1949, 1.1949, 0.9481, 0.4090, -0.5200), False),  # half folded
-    (5.0, (1.0093, 1.0093, 1.0093, 1.0093, 0.8453, 0.3874, 0.3874), False),  # distorted mirror
-    (5.0, (0.8920, 0.8920, 1.1218, 1.1218, 1.3512, 0.3935, -0.6051), True),
-]
+# --- what the area term does ------------------------------------------------------------------
 
 
-def _rebuild(v):
-    """Rhombus positions from invariants: 1 at the origin, 3 on +x, 2 and 4 from the areas."""
-    e12, e23, e34, e41, e13, a123, a134 = v
-    x2 = (e12**2 - e23**2 + e13**2) / (2 * e13)
-    x4 = (e41**2 - e34**2 + e13**2) / (2 * e13)
-    return np.array([[0, 0], [x2, -2 * a123 / e13], [e13, 0], [x4, 2 * a134 / e13]])
+@pytest.fixture(scope="module")
+def scenario():
+    return get_scenario("paper-1")
 
 
-@pytest.mark.parametrize("k_t, values, saddle", REPORTED)
-def test_reported_equilibria_have_zero_gradient_and_the_stated_stability(k_t, values, saddle):
-    f = get_scenario("paper-1").formation.with_params(k_t=k_t)
-    e = equilibrium(f, _rebuild(values))
-    assert e.residual < EQUILIBRIUM_TOL
-    got = np.r_[e.edge_lengths, e.signed_areas]
-    np.testing.assert_allclose(got, values, atol=REPORTED_DIGITS_TOL)
-    st = stability(f, e.positions)
-    position = np.sort(np.linalg.eigvals(st.system.A[:8, :8]).real)
-    assert np.sum(np.abs(position) < ZERO_TOL) == 3  # rigid motions only
-    assert (position.max() > ZERO_TOL) == saddle
+def _returns_after_a_push(f, positions, law=None) -> bool:
+    """A simulation from a perturbed equilibrium comes back to its shape: it is attracting."""
+    rng = np.random.default_rng(7)
+    start = positions + rng.uniform(-PERTURBATION, PERTURBATION, positions.shape)
+    end = simulate(f, start, RETURN_TIME, law=law, spec=INTEGRATOR, engine="batch")
+    gap = equilibria.invariants(f, end.final_positions[0]) - equilibria.invariants(f, positions)
+    return bool(np.abs(gap).max() < RETURN_TOL)
+
+
+def test_without_the_area_term_folded_and_mirrored_rhombi_are_global_minima(scenario):
+    f = scenario.formation.with_params(k_t=0.0)
+    side = design.equilibrium_length(f.k[0], f.delta)  # the Eq. 8 minimiser of every edge
+    h = np.sqrt(3) / 2 * side
+    desired = np.array([[0, 0], [side / 2, h], [side, 0], [side / 2, -h]])
+    folded = desired.copy()
+    folded[3] = folded[1]  # robot 4 on top of robot 2: no edge between them, every edge at l*
+    mirrored = equilibria.reflection(f).apply_positions(desired)
+    reference = equilibrium(f, desired)
+    for p, outcome in ((desired, "desired"), (mirrored, "mirrored"), (folded, "other")):
+        assert Law().potential(f, p) == pytest.approx(0.0, abs=1e-12)  # V >= 0: global minima
+        assert np.abs(Law().control(f, p)).max() < EQUILIBRIUM_TOL
+        areas = equilibria.invariants(f, p)[len(f.edges) :]
+        assert classify_shapes(np.full(5, side), areas, reference) == outcome
+        assert equilibria.verdict(equilibria.jacobian_eigenvalues(f, p)) == "stable"
+        assert _returns_after_a_push(f, p)
+    # the reflection is a symmetry of the law here, and breaks none of these minima
+    assert any(s.permutation == (0, 1, 2, 3) and s.reflect for s in equilibria.symmetry_group(f))
+
+
+def test_area_term_breaks_the_exact_mirror_but_leaves_a_distorted_stable_one(scenario):
+    f = scenario.formation  # K_T = 5, S* < 0
+    assert not any(
+        s.permutation == (0, 1, 2, 3) and s.reflect for s in equilibria.symmetry_group(f)
+    )
+    desired = equilibrium(f, scenario.desired_shape)
+    exact_mirror = equilibria.reflection(f).apply_positions(desired.positions)
+    assert np.abs(Law().control(f, exact_mirror)).max() > 1e-2  # no longer an equilibrium
+    # where a run from the exact mirror image settles (Newton from it finds a saddle instead)
+    end = simulate(f, exact_mirror, RETURN_TIME, spec=INTEGRATOR, engine="batch")
+    distorted = equilibrium(f, end.final_positions[0])
+    assert distorted.residual < EQUILIBRIUM_TOL
+    assert np.all(distorted.signed_areas > 0)  # every triplet still the wrong way round
+    assert np.abs(distorted.edge_lengths - desired.edge_lengths).max() > 10 * SHAPE_TOL
+    assert classify_shapes(distorted.edge_lengths, distorted.signed_areas, desired) == "mirrored"
+    # a local minimum the area term does not remove: the runs that reach it stay there
+    lam = equilibria.jacobian_eigenvalues(f, distorted.positions)
+    assert equilibria.verdict(lam) == "stable"
+    assert _returns_after_a_push(f, distorted.positions)
+
+
+def test_the_barrier_keeps_the_desired_rhombus(scenario):
+    f = scenario.formation
+    desired = equilibrium(f, scenario.desired_shape)
+    a, b = non_neighbour_pairs(f)
+    diagonal = float(np.linalg.norm(desired.positions[a[0]] - desired.positions[b[0]]))
+    inside = Law(avoid_radius=0.9 * diagonal)  # R_s below the 2-4 distance: barrier silent
+    assert np.abs(inside.control(f, desired.positions)).max() < EQUILIBRIUM_TOL
+    beyond = Law(avoid_radius=1.1 * diagonal)  # R_s above it: the barrier pushes 2 and 4 apart
+    assert np.abs(beyond.control(f, desired.positions)).max() > 1e-6
