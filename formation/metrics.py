@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from formation.trajectory import Trajectory
 
 __all__ = [
+    "AREA_TOL",
     "CONVERGED_TAIL",
     "DIVERGENCE_FACTOR",
     "OUTCOMES",
@@ -48,6 +49,9 @@ CONVERGED_TAIL = 0.1
 #: Final shapes whose edges are within 1 cm (m) of a reference equilibrium's count as it: above
 #: the jitter a few mm of sensor noise leaves, far below the distance to any other equilibrium.
 SHAPE_TOL = 1e-2
+#: Signed areas below this (m^2) count as zero: a collinear triplet has neither orientation
+#: (its computed sign is rounding noise).
+AREA_TOL = 1e-9
 #: Diverged: an edge grew beyond this factor times max(largest initial edge, 1 m).
 DIVERGENCE_FACTOR = 100.0
 #: The classes of :func:`classify`, in the order tables list them.
@@ -286,7 +290,8 @@ def classify_shapes(lengths, areas, reference, tol: float = SHAPE_TOL) -> np.nda
     ndarray (...) of str
         "desired": every edge within ``tol`` of the reference and every area of the
         reference's sign; "mirrored": every area of the opposite sign (a mirror image,
-        possibly distorted by the area term that resists it); "other": anything else.
+        possibly distorted by the area term that resists it); "other": anything else. Areas
+        below :data:`AREA_TOL` have no sign (a collinear triplet is neither).
 
     Examples
     --------
@@ -298,8 +303,9 @@ def classify_shapes(lengths, areas, reference, tol: float = SHAPE_TOL) -> np.nda
     """
     lengths, areas = np.asarray(lengths, dtype=float), np.asarray(areas, dtype=float)
     sign = np.sign(np.asarray(reference.signed_areas, dtype=float))
-    same = np.all(np.sign(areas) == sign, axis=-1)
-    flipped = np.all(np.sign(areas) == -sign, axis=-1)
+    signs = np.where(np.abs(areas) < AREA_TOL, 0.0, np.sign(areas))
+    same = np.all(signs == sign, axis=-1)
+    flipped = np.all(signs == -sign, axis=-1)
     error = np.abs(lengths - np.asarray(reference.edge_lengths, dtype=float)).max(axis=-1)
     desired = same & (error < tol)
     return np.where(desired, "desired", np.where(flipped, "mirrored", "other"))

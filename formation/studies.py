@@ -352,6 +352,7 @@ def _run_chunk(study: Study, setting: dict, starts: np.ndarray, reference) -> di
         "equilibrium_error": np.abs(lengths - reference.edge_lengths).max(axis=1),
         "final_lengths": lengths,
         "final_areas": areas,
+        "final_positions": final,
     }
 
 
@@ -362,9 +363,11 @@ class StudyTable:
     Columns: ``run`` (start index), ``param_<key>`` per grid key, ``outcome``
     (:func:`formation.metrics.classify`), ``final_shape`` (the final state's class,
     :func:`formation.metrics.classify_shapes`, converged or not), ``converged``, ``diverged``,
-    ``settling_time`` (s),    ``min_pair_distance`` (m, all pairs, sampled), ``min_edge_distance`` (m, neighbours),
+    ``settling_time`` (s), ``min_pair_distance`` (m, all pairs, sampled),
+    ``min_edge_distance`` (m, neighbours),
     ``max_edge_error`` (m, final edges against the desired shape), ``equilibrium_error`` (m,
-    against the reference equilibrium), ``edge_<i-j>`` (m) and ``area_<i-j-k>`` (m^2) final.
+    against the reference equilibrium), ``edge_<i-j>`` (m), ``area_<i-j-k>`` (m^2) and
+    ``x_<robot>``, ``y_<robot>`` (m) at the end (:meth:`final_positions`).
     """
 
     study: Study
@@ -374,6 +377,23 @@ class StudyTable:
     def rows(self) -> int:
         """Number of rows."""
         return len(self.columns["run"])
+
+    def final_positions(self, mask=None) -> np.ndarray:
+        """The final positions of the rows ``mask`` (default all).
+
+        Parameters
+        ----------
+        mask : ndarray of bool, optional
+
+        Returns
+        -------
+        ndarray (rows, N, 2)
+            m.
+        """
+        labels = self.study.formation.labels
+        xy = [[self.columns[f"{a}_{r}"] for a in "xy"] for r in labels]
+        out = np.moveaxis(np.asarray(xy, dtype=float), -1, 0)
+        return out if mask is None else out[np.asarray(mask, bool)]
 
     def where(self, **setting) -> np.ndarray:
         """Boolean mask of the rows of one grid setting, e.g. ``where(k_t=5.0)``.
@@ -661,10 +681,14 @@ def _assemble(study, jobs, results) -> StudyTable:
         for k in keys:
             columns[f"param_{k}"].append(np.full(count, _plain(setting[k])))
         for name, values in res.items():
-            if name not in ("final_lengths", "final_areas"):
+            if name not in ("final_lengths", "final_areas", "final_positions"):
                 columns.setdefault(name, []).append(values)
         for e, name in enumerate(f.edge_names()):
             columns.setdefault(f"edge_{name}", []).append(res["final_lengths"][:, e])
         for t, name in enumerate(f.triplet_names()):
             columns.setdefault(f"area_{name}", []).append(res["final_areas"][:, t])
+        for r, label in enumerate(f.labels):
+            for axis in (0, 1):
+                column = f"{'xy'[axis]}_{label}"
+                columns.setdefault(column, []).append(res["final_positions"][:, r, axis])
     return StudyTable(study, {k: np.concatenate(v) for k, v in columns.items()})
