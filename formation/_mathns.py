@@ -15,39 +15,28 @@ import casadi as ca
 import numpy as np
 
 
-def _np_csch(x):
-    ax = np.abs(x)
-    return np.sign(x) * 2.0 * np.exp(-ax) / -np.expm1(-2.0 * ax)
+def _namespace(lib, asinh) -> SimpleNamespace:
+    """The functions the generated code calls, from numpy or casadi (same names there)."""
+
+    def csch(x):  # 2 e^-|x| / (1 - e^-2|x|): no overflow for long edges
+        ax = lib.fabs(x)
+        return lib.sign(x) * 2.0 * lib.exp(-ax) / -lib.expm1(-2.0 * ax)
+
+    return SimpleNamespace(
+        pi=np.pi,
+        sqrt=lib.sqrt,
+        sin=lib.sin,
+        cos=lib.cos,
+        exp=lib.exp,
+        asinh=asinh,
+        coth=lambda x: 1.0 / lib.tanh(x),
+        csch=csch,
+        acsch=lambda x: asinh(1.0 / x),
+    )
 
 
-def _ca_csch(x):
-    ax = ca.fabs(x)
-    return ca.sign(x) * 2.0 * ca.exp(-ax) / -ca.expm1(-2.0 * ax)
-
-
-NUMPY = SimpleNamespace(
-    pi=np.pi,
-    sqrt=np.sqrt,
-    sin=np.sin,
-    cos=np.cos,
-    exp=np.exp,
-    asinh=np.arcsinh,
-    coth=lambda x: 1.0 / np.tanh(x),
-    csch=_np_csch,
-    acsch=lambda x: np.arcsinh(1.0 / x),
-)
-
-CASADI = SimpleNamespace(
-    pi=np.pi,
-    sqrt=ca.sqrt,
-    sin=ca.sin,
-    cos=ca.cos,
-    exp=ca.exp,
-    asinh=ca.asinh,
-    coth=lambda x: 1.0 / ca.tanh(x),
-    csch=_ca_csch,
-    acsch=lambda x: ca.asinh(1.0 / x),
-)
+NUMPY = _namespace(np, np.arcsinh)
+CASADI = _namespace(ca, ca.asinh)
 
 CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
 

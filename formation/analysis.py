@@ -366,10 +366,8 @@ def max_control_period(
 
     Parameters
     ----------
-    formation : Formation
-    guess : array_like (N, 2)
-        Start of the equilibrium search, m.
-    law : Law, str or None
+    formation, guess, law
+        As in :func:`stability`.
     spec : LoopSpec, optional
         Geometry, heading gain and motor time constant.
     upper : float

@@ -159,10 +159,8 @@ def vmin(k, delta, potential: str = "quadratic"):
 
     Parameters
     ----------
-    k : float or array_like
-        Edge parameter k (> 0), m.
-    delta : float
-        Safety distance (>= 0), m.
+    k, delta
+        As in :func:`equilibrium_length`.
     potential : {"quadratic", "linear"}
         Attraction A(r): r^2 / 2 (Eq. 8) or r (Eq. 13).
 

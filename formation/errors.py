@@ -7,6 +7,7 @@ all of them; each also derives from the built-in exception of its kind (``ValueE
 
 from __future__ import annotations
 
+import dataclasses
 import numbers
 
 import numpy as np
@@ -25,6 +26,7 @@ __all__ = [
     "UnsupportedError",
     "check_choice",
     "check_number",
+    "replace_fields",
 ]
 
 
@@ -156,3 +158,26 @@ def check_number(
         bound = ">" if strict else ">="
         raise OptionError(f"{name} must be {bound} {minimum:g}{unit_text}, got {value!r}")
     return int(value) if integer else float(value)
+
+
+def replace_fields(value, changes: dict, error: type = OptionError):
+    """A copy of the frozen dataclass ``value`` with ``changes``, validated again.
+
+    Parameters
+    ----------
+    value : dataclass instance
+    changes : dict
+        Field names and their new values.
+    error : type
+        Exception class for an unknown field.
+
+    Returns
+    -------
+    dataclass instance
+        Of the type of ``value``.
+    """
+    names = [f.name for f in dataclasses.fields(value) if f.init]
+    unknown = sorted(set(changes) - set(names))
+    if unknown:
+        raise error(f"unknown {type(value).__name__} fields {unknown}; use some of {names}")
+    return dataclasses.replace(value, **changes)

@@ -140,8 +140,9 @@ def signed_areas(formation: Formation, positions) -> np.ndarray:
     Parameters
     ----------
     formation : Formation
+        Its triplets are the triangles.
     positions : array_like (..., N, 2)
-        Robot positions, m.
+        Where the robots are, m.
 
     Returns
     -------
@@ -214,10 +215,8 @@ def signed_areas_of(points, triangles) -> np.ndarray:
 
     Parameters
     ----------
-    points : array_like (..., N, 2)
-        Positions, m; leading dimensions are a batch.
-    triangles : array_like of int (T, 3)
-        0-based point indices of every triangle.
+    points, triangles
+        As in :func:`edge_lengths_of`, with (T, 3) point indices of the triangles.
 
     Returns
     -------

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from formation.errors import GraphError
+from formation.errors import GraphError, replace_fields
 
 __all__ = ["Formation"]
 
@@ -247,21 +247,4 @@ class Formation:
         GraphError
             An unknown field or an invalid value.
         """
-        fields = dict(
-            n_robots=self.n_robots,
-            edges=self.edges,
-            triplets=self.triplets,
-            k=self.k,
-            s_star=self.s_star,
-            delta=self.delta,
-            alpha=self.alpha,
-            k_t=self.k_t,
-            labels=self.labels,
-        )
-        unknown = set(changes) - set(fields)
-        if unknown:
-            raise GraphError(
-                f"unknown Formation fields {sorted(unknown)}; use some of {sorted(fields)}"
-            )
-        fields.update(changes)
-        return Formation(**fields)
+        return replace_fields(self, changes, GraphError)

@@ -29,6 +29,7 @@ or a sparse selection product (CasADi).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
@@ -46,6 +47,7 @@ from formation.errors import (
     StateError,
     check_choice,
     check_number,
+    replace_fields,
 )
 from formation.geometry import non_neighbour_pairs
 from formation.graph import Formation
@@ -143,7 +145,7 @@ class Law:
         raise OptionError(f"law must be a formation.Law or one of {LAWS}, got {law!r}")
 
     def replace(self, **changes) -> Law:
-        """A copy with some fields changed, validated again.
+        """A copy with some fields changed (:func:`formation.errors.replace_fields`).
 
         Parameters
         ----------
@@ -154,13 +156,7 @@ class Law:
         -------
         Law
         """
-        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
-        if unknown:
-            raise OptionError(
-                f"unknown Law fields {sorted(unknown)}; use some of "
-                f"{[f.name for f in dataclasses.fields(self)]}"
-            )
-        return dataclasses.replace(self, **changes)
+        return replace_fields(self, changes)
 
     def as_dict(self) -> dict:
         """The fields as a plain dict (for JSON and tables).
@@ -212,6 +208,16 @@ class Law:
         width = float(np.median(formation.k)) if self.avoid_width is None else self.avoid_width
         return self.avoid_radius, self.avoid_gain, width
 
+    @staticmethod
+    def _checked(formation, positions, validate: bool, avoid) -> np.ndarray:
+        """Numpy positions, checked against the barriers unless ``validate`` is False."""
+        if not validate:
+            return np.asarray(positions, dtype=float)
+        positions = check_positions(formation, positions)
+        if avoid is not None:
+            check_pair_distances(formation, positions)
+        return positions
+
     def _native(self) -> bool:
         return self.backend == "native" or (
             self.backend == "auto" and self.avoid_radius is None and native.available()
@@ -244,10 +250,7 @@ class Law:
         """
         avoid = self.barrier(formation)
         if not is_casadi(positions):
-            if validate:
-                positions = check_positions(formation, positions)
-                if avoid is not None:
-                    check_pair_distances(formation, positions)
+            positions = self._checked(formation, positions, validate, avoid)
             if self._native():
                 return native.control(formation, positions, self.name, self.attraction)
         return _control(formation, positions, self, avoid)
@@ -301,14 +304,9 @@ class Law:
         """
         avoid = self.barrier(formation)
         if not is_casadi(positions):
-            if validate:
-                positions = check_positions(formation, positions)
-                if avoid is not None:
-                    check_pair_distances(formation, positions)
-            else:
-                positions = np.asarray(positions, dtype=float)
-                with np.errstate(all="ignore"):
-                    return _potential(formation, positions, self, avoid)
+            positions = self._checked(formation, positions, validate, avoid)
+            with contextlib.nullcontext() if validate else np.errstate(all="ignore"):
+                return _potential(formation, positions, self, avoid)
         return _potential(formation, positions, self, avoid)
 
 
@@ -338,11 +336,8 @@ def potential(formation: Formation, positions, law: Law | str | None = None):
 
     Parameters
     ----------
-    formation : Formation
-    positions : array_like (N, 2) or (..., N, 2), or CasADi (N, 2)
-        Robot positions, m.
-    law : Law, str or None
-        Which law; a name means ``Law(name)``.
+    formation, positions, law
+        As in :func:`control`.
 
     Returns
     -------
@@ -408,9 +403,8 @@ def check_pair_distances(formation: Formation, positions) -> None:
 
     Parameters
     ----------
-    formation : Formation
-    positions : array_like (..., N, 2)
-        Robot positions, m.
+    formation, positions
+        As in :func:`check_positions`.
 
     Returns
     -------
@@ -512,35 +506,33 @@ def _namespace(positions):
     return NUMPY, positions[..., 0], positions[..., 1], np.asarray, gather, scatter
 
 
+def _terms(formation: Formation, positions, edge_kernel, edge_extra, triplet_kernel):
+    """The generated edge and triplet kernels evaluated on gathered coordinates.
+
+    Returns the namespace tuple of :func:`_namespace` and the two kernels' outputs.
+    """
+    ns = m, x, y, param, gather, _ = _namespace(positions)
+    i, j = formation.edge_index
+    dx, dy = gather(x, i) - gather(x, j), gather(y, i) - gather(y, j)
+    edge_params = (param(formation.k), formation.delta, param(formation.alpha))
+    edge = edge_kernel(m, dx, dy, *edge_params, *(param(v) for v in edge_extra))
+    tri_coords = [gather(v, t) for t in formation.triplet_index for v in (x, y)]
+    tri = triplet_kernel(m, *tri_coords, param(formation.k_t), param(formation.s_star))
+    return ns, edge, tri
+
+
 def _control(formation: Formation, positions, law: Law, avoid):
     """Eq. 14 on the generated kernels (numpy or CasADi), no checks."""
-    m, x, y, param, gather, scatter = _namespace(positions)
+    ns, (fx, fy), forces = _terms(
+        formation, positions, _EDGE_FORCE[law.attraction], (), gen.eq16_triplet_forces
+    )
+    m, x, y, _, gather, scatter = ns
     n = formation.n_robots
     i, j = formation.edge_index
-    fx, fy = _EDGE_FORCE[law.attraction](
-        m,
-        gather(x, i) - gather(x, j),
-        gather(y, i) - gather(y, j),
-        param(formation.k),
-        formation.delta,
-        param(formation.alpha),
-    )
     w_edge, w_tri = gen.EDGE_WEIGHT[law.name], gen.TRIPLET_WEIGHT[law.name]
     ux = w_edge * (scatter(i, fx, n) - scatter(j, fx, n))
     uy = w_edge * (scatter(i, fy, n) - scatter(j, fy, n))
-    a, b, c = formation.triplet_index
-    forces = gen.eq16_triplet_forces(
-        m,
-        gather(x, a),
-        gather(y, a),
-        gather(x, b),
-        gather(y, b),
-        gather(x, c),
-        gather(y, c),
-        param(formation.k_t),
-        param(formation.s_star),
-    )
-    for vertex, fxv, fyv in zip((a, b, c), forces[0::2], forces[1::2]):
+    for vertex, fxv, fyv in zip(formation.triplet_index, forces[0::2], forces[1::2]):
         ux = ux + w_tri * scatter(vertex, fxv, n)
         uy = uy + w_tri * scatter(vertex, fyv, n)
     if avoid is not None:
@@ -562,29 +554,11 @@ def _vmin(k: tuple, delta: float, attraction: str) -> np.ndarray:
 
 def _potential(formation: Formation, positions, law: Law, avoid):
     """The potential on the generated kernels (numpy or CasADi), no checks."""
-    m, x, y, param, gather, _ = _namespace(positions)
-    i, j = formation.edge_index
-    edge = _EDGE_TENSION[law.attraction](
-        m,
-        gather(x, i) - gather(x, j),
-        gather(y, i) - gather(y, j),
-        param(formation.k),
-        formation.delta,
-        param(formation.alpha),
-        param(_vmin(tuple(formation.k), formation.delta, law.attraction)),
+    vmin = _vmin(tuple(formation.k), formation.delta, law.attraction)
+    ns, edge, tri = _terms(
+        formation, positions, _EDGE_TENSION[law.attraction], (vmin,), gen.triplet_tension
     )
-    a, b, c = formation.triplet_index
-    tri = gen.triplet_tension(
-        m,
-        gather(x, a),
-        gather(y, a),
-        gather(x, b),
-        gather(y, b),
-        gather(x, c),
-        gather(y, c),
-        param(formation.k_t),
-        param(formation.s_star),
-    )
+    m, x, y, _, gather, _ = ns
     w_edge = gen.EDGE_WEIGHT[law.name]
     w_tri = gen.EQ16_OVER_TENSION_GRADIENT * gen.TRIPLET_WEIGHT[law.name]
     pairs = None

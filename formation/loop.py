@@ -24,10 +24,9 @@ the single integrator P_dot = U (tested).
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
-from formation.errors import OptionError, check_choice, check_number
+from formation.errors import OptionError, check_choice, check_number, replace_fields
 from formation.kinematics import DEFAULT_GEOMETRY, MecanumGeometry
 
 __all__ = ["PARTS", "PLANTS", "LoopSpec"]
@@ -171,7 +170,7 @@ class LoopSpec:
         return tuple(used)
 
     def replace(self, **changes) -> LoopSpec:
-        """A copy with some fields changed, validated again.
+        """A copy with some fields changed (:func:`formation.errors.replace_fields`).
 
         Parameters
         ----------
@@ -182,11 +181,7 @@ class LoopSpec:
         -------
         LoopSpec
         """
-        names = [f.name for f in dataclasses.fields(self)]
-        unknown = set(changes) - set(names)
-        if unknown:
-            raise OptionError(f"unknown LoopSpec fields {sorted(unknown)}; use some of {names}")
-        return dataclasses.replace(self, **changes)
+        return replace_fields(self, changes)
 
     def check_robots(self, n_robots: int) -> None:
         """Check the spec against a formation of ``n_robots`` robots.

@@ -119,9 +119,9 @@ def triangle_components(n_robots: int, triplets) -> tuple[int, np.ndarray]:
     Parameters
     ----------
     n_robots : int
-        Number of robots N (indices are 0..N-1).
+        Robot count N.
     triplets : array_like of int (T, 3)
-        Robot indices of the triangles.
+        Oriented triangles (i, j, k), 0-based.
 
     Returns
     -------
@@ -226,10 +226,8 @@ def check_rigid(formation: Formation, positions) -> None:
 
     Parameters
     ----------
-    formation : Formation
-        Edges and triplets to test.
-    positions : array_like (N, 2)
-        Desired positions, m.
+    formation, positions
+        As in :func:`is_rigid`.
 
     Returns
     -------

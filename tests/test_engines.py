@@ -156,15 +156,13 @@ def test_batch_of_runs_equals_runs_one_by_one():
     assert both.run(1).positions.shape == one.positions.shape
 
 
+def _run(t_final, spec, engine):
+    return fm.simulate(SCEN.formation, SCEN.initial_poses, t_final, spec=spec, engine=engine)
+
+
 def test_engines_refuse_what_they_cannot_simulate():
     with pytest.raises(fm.UnsupportedError, match="'batch' cannot simulate the wheel limit"):
-        fm.simulate(
-            SCEN.formation,
-            SCEN.initial_poses,
-            1.0,
-            spec=fm.LoopSpec(max_wheel_speed=1.0),
-            engine="batch",
-        )
+        _run(1.0, fm.LoopSpec(max_wheel_speed=1.0), "batch")
     with pytest.raises(fm.UnsupportedError, match="sensor noise; use engine 'zoh'"):
         check_support("cvodes", fm.LoopSpec(control_period=0.05, sensor_noise=0.01))
     with pytest.raises(fm.UnsupportedError, match="motor lag"):
@@ -197,13 +195,7 @@ def test_bad_inputs_raise_clearly():
 
 def test_divergence_is_reported_with_time_not_a_casadi_traceback():
     with pytest.raises(fm.SimulationError, match="diverged near t = .* control period"):
-        fm.simulate(
-            SCEN.formation,
-            SCEN.initial_poses,
-            5.0,
-            spec=fm.LoopSpec(control_period=0.05),
-            engine="cvodes",
-        )
+        _run(5.0, fm.LoopSpec(control_period=0.05), "cvodes")
 
 
 def test_equilibrium_from_a_bad_guess_raises():

@@ -23,7 +23,7 @@ import numpy as np
 from formation.errors import OptionError, StateError, UnsupportedError, check_choice, check_number
 from formation.graph import Formation
 from formation.law import Law, check_positions
-from formation.loop import LoopSpec
+from formation.loop import PARTS, LoopSpec
 from formation.trajectory import Trajectory
 
 __all__ = [
@@ -42,25 +42,9 @@ __all__ = [
 ENGINES = ("cvodes", "batch", "zoh", "mujoco")
 #: The parts of :data:`formation.loop.PARTS` each engine implements.
 SUPPORT = {
-    "cvodes": {
-        "continuous control",
-        "zero-order hold",
-        "wheel plant",
-        "integrator plant",
-        "wheel limit",
-        "motor lag",
-    },
+    "cvodes": set(PARTS) - {"delay", "sensor noise", "stopped robot"},
     "batch": {"continuous control", "wheel plant", "integrator plant"},
-    "zoh": {
-        "zero-order hold",
-        "wheel plant",
-        "integrator plant",
-        "wheel limit",
-        "motor lag",
-        "delay",
-        "sensor noise",
-        "stopped robot",
-    },
+    "zoh": set(PARTS) - {"continuous control"},
     "mujoco": {"zero-order hold", "wheel plant", "wheel limit"},
 }
 #: Recording grid of continuous control, s (a zero-order hold records at its control instants).

@@ -44,14 +44,12 @@ def run(
 
     Parameters
     ----------
-    formation : Formation
-    law : Law
-    spec : LoopSpec
-    poses : ndarray (B, N, 3)
+    formation, law, spec, poses
+        As :func:`formation.engines.simulate` passes them; poses (B, N, 3).
     time : ndarray (T,)
         Recording grid, s.
     rtol, atol : float
-        Tolerances of the solver.
+        Tolerances of DOP853.
     method : {"DOP853", "RK45", "RK23"}
         One of scipy's explicit solvers ("RK23" for loose tolerances on large formations).
     speed_tol : float

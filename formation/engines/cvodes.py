@@ -220,12 +220,11 @@ def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
 
     Parameters
     ----------
-    formation : Formation
-    law : Law
-    spec : LoopSpec
-    poses : ndarray (B, N, 3)
-    time : ndarray (T,)
+    formation, law, spec, poses, time
+        As :func:`formation.engines.simulate` passes them (time: the recording grid or the
+        control instants, s).
     rtol, atol : float
+        CVODES tolerances.
 
     Returns
     -------

@@ -22,13 +22,9 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None, params=None)
 
     Parameters
     ----------
-    formation : Formation
-    law : Law
-    spec : LoopSpec
-        With a control period.
-    poses : ndarray (B, N, 3)
-    time : ndarray (K+1,)
-        Control instants, s.
+    formation, law, spec, poses, time
+        As :func:`formation.engines.simulate` passes them (spec with a control period, time
+        its control instants in s).
     rtol, atol : None
         Unused (MuJoCo steps at its own timestep).
     params : formation.physics.PhysicsParams, optional

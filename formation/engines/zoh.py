@@ -56,11 +56,10 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
 
     Parameters
     ----------
-    formation : Formation
-    law : Law
+    formation, law, poses
+        As :func:`formation.engines.simulate` passes them.
     spec : LoopSpec
-        With a control period.
-    poses : ndarray (B, N, 3)
+        With a control period and any faults.
     time : ndarray (K+1,)
         Control instants k T, s.
     rtol, atol : None
