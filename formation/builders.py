@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
-from formation import design, geometry
+from formation import geometry
+from formation.design import design_from_shape
 from formation.errors import GraphError, OptionError, check_choice, check_number
 from formation.graph import Formation
 from formation.rigidity import (
@@ -40,6 +41,7 @@ from formation.rigidity import (
 )
 
 __all__ = [
+    "DESIGN_OPTIONS",
     "ORIENTATIONS",
     "POLYGON_TRIANGULATIONS",
     "Blueprint",
@@ -200,27 +202,11 @@ def regular_polygon(
         order[1::2] = np.arange(1, n // 2 + 1)
         order[2::2] = n - np.arange(1, (n - 1) // 2 + 1)
         triangles = np.column_stack([order[:-2], order[1:-1], order[2:]])
-    return _blueprint(
-        positions,
-        triangles,
-        orientation=orientation,
-        delta=delta,
-        alpha=alpha,
-        k_t=k_t,
-        potential=potential,
-    )
+    design = dict(orientation=orientation, delta=delta, alpha=alpha, k_t=k_t, potential=potential)
+    return _blueprint(positions, triangles, design)
 
 
-def triangular_lattice(
-    n_robots: int,
-    spacing: float = 1.0,
-    *,
-    orientation: str = "ccw",
-    delta: float | None = None,
-    alpha: float | Sequence[float] = 1.0,
-    k_t: float | Sequence[float] = 1.0,
-    potential: str = "quadratic",
-) -> Blueprint:
+def triangular_lattice(n_robots: int, spacing: float = 1.0, **design) -> Blueprint:
     """A compact, roughly hexagonal patch of the triangular lattice with exactly n_robots robots.
 
     Robot 1 is at the origin; the others are the lattice points nearest to it, ring by ring
@@ -241,8 +227,8 @@ def triangular_lattice(
         Number of robots N >= 3.
     spacing : float
         Lattice spacing = every desired edge length, m.
-    orientation, delta, alpha, k_t, potential
-        As in :func:`regular_polygon`.
+    **design
+        orientation, delta, alpha, k_t, potential, as in :func:`regular_polygon`.
 
     Returns
     -------
@@ -281,28 +267,15 @@ def triangular_lattice(
     down = np.column_stack([me, at(0, 1), at(-1, 1)])  # bottom corner is robot `me`
     triangles = np.concatenate([up, down])
     triangles = triangles[np.all(triangles >= 0, axis=1)]
-    return _blueprint(
-        positions,
-        triangles,
-        edges=edges,
-        orientation=orientation,
-        delta=delta,
-        alpha=alpha,
-        k_t=k_t,
-        potential=potential,
-    )
+    return _blueprint(positions, triangles, design, edges=edges)
 
 
 def from_positions(
     positions,
     *,
     min_angle: float = 0.0,
-    orientation: str = "ccw",
-    delta: float | None = None,
-    alpha: float | Sequence[float] = 1.0,
-    k_t: float | Sequence[float] = 1.0,
-    potential: str = "quadratic",
     labels: Sequence[str] | None = None,
+    **design,
 ) -> Blueprint:
     """A formation for any desired positions: their Delaunay triangulation.
 
@@ -321,10 +294,10 @@ def from_positions(
         Desired positions, m; N >= 3, distinct, not all on one line.
     min_angle : float
         Sliver threshold, degrees (0: drop only flat triangles).
-    orientation, delta, alpha, k_t, potential
-        As in :func:`regular_polygon`.
     labels : sequence of str, optional
         Robot names for messages and figures.
+    **design
+        orientation, delta, alpha, k_t, potential, as in :func:`regular_polygon`.
 
     Returns
     -------
@@ -371,16 +344,7 @@ def from_positions(
         first = str(err).strip().splitlines()[0]
         raise GraphError(f"cannot triangulate the desired positions: {first}") from None
     triangles = _drop_slivers(p, triangles, min_angle)
-    return _blueprint(
-        p,
-        triangles,
-        orientation=orientation,
-        delta=delta,
-        alpha=alpha,
-        k_t=k_t,
-        potential=potential,
-        labels=names,
-    )
+    return _blueprint(p, triangles, design, labels=names)
 
 
 # --- helpers ------------------------------------------------------------------------------------
@@ -425,19 +389,33 @@ def _drop_slivers(p: np.ndarray, tri: np.ndarray, min_angle) -> np.ndarray:
     return tri[keep]
 
 
+#: The design options every builder takes, with their defaults (see :func:`regular_polygon`).
+DESIGN_OPTIONS = {
+    "orientation": "ccw",
+    "delta": None,
+    "alpha": 1.0,
+    "k_t": 1.0,
+    "potential": "quadratic",
+}
+
+
 def _blueprint(
     positions: np.ndarray,
     triangles: np.ndarray,
+    design: dict,
     *,
     edges: np.ndarray | None = None,
-    orientation: str,
-    delta: float | None,
-    alpha,
-    k_t,
-    potential: str,
     labels: Sequence[str] | None = None,
 ) -> Blueprint:
     """Orient, design k and S* for ``positions``, validate, check rigidity."""
+    unknown = sorted(set(design) - set(DESIGN_OPTIONS))
+    if unknown:
+        raise OptionError(
+            f"unknown design options {unknown}; builders take {sorted(DESIGN_OPTIONS)}"
+        )
+    options = {**DESIGN_OPTIONS, **design}
+    orientation, delta, potential = options["orientation"], options["delta"], options["potential"]
+    alpha, k_t = options["alpha"], options["k_t"]
     check_choice("orientation", orientation, ORIENTATIONS)
     p = np.asarray(positions, dtype=float)
     tri = np.asarray(triangles, dtype=np.int64).reshape(-1, 3).copy()
@@ -449,7 +427,7 @@ def _blueprint(
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     if delta is None:
         delta = 0.5 * float(geometry.edge_lengths_of(p, edges).min())
-    k, s_star = design.design_from_shape(p, edges, tri, delta, potential, labels=labels)
+    k, s_star = design_from_shape(p, edges, tri, delta, potential, labels=labels)
     formation = Formation(
         len(p),
         edges.tolist(),

@@ -157,10 +157,8 @@ class MecanumGeometry:
 
         Parameters
         ----------
-        theta : array_like, shape (...), or CasADi (1, n)
-            Heading, rad.
-        world_rates : array_like, shape (..., 3), or CasADi (3, n)
-            xdot, ydot (m/s), thetadot (rad/s) in the world frame.
+        theta, world_rates
+            As in :meth:`inverse_world`.
 
         Returns
         -------

@@ -145,12 +145,12 @@ class Law:
         raise OptionError(f"law must be a formation.Law or one of {LAWS}, got {law!r}")
 
     def replace(self, **changes) -> Law:
-        """A copy with some fields changed (:func:`formation.errors.replace_fields`).
+        """This law with some fields changed, e.g. ``Law().replace(name="gradient")``.
 
         Parameters
         ----------
         **changes
-            Field names of :class:`Law` and their new values.
+            Fields and values; unknown names raise :class:`~formation.errors.OptionError`.
 
         Returns
         -------

@@ -229,3 +229,8 @@ def test_perturbed_lattice_converges_to_designed_shape(n, law, rng):
     np.testing.assert_allclose(res.edge_lengths[0, -1], bp.edge_lengths, rtol=0, atol=1e-6)
     np.testing.assert_allclose(res.signed_areas[0, -1], bp.formation.s_star, rtol=0, atol=1e-6)
     assert res.converged[0]
+
+
+def test_unknown_design_option_is_named():
+    with pytest.raises(OptionError, match=r"unknown design options \['orientaton'\]"):
+        builders.triangular_lattice(7, orientaton="cw")

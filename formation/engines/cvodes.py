@@ -195,11 +195,10 @@ def closed_loop(formation: Formation, law: Law, spec: LoopSpec, heading=None) ->
 
     Parameters
     ----------
-    formation : Formation
-    law : Law
-    spec : LoopSpec
+    formation, law, spec
+        As for :class:`ClosedLoop`.
     heading : array_like (N,), optional
-        Heading reference, rad.
+        Its ``heading_reference``, rad.
 
     Returns
     -------

@@ -1,9 +1,4 @@
-"""Closed-loop experiments on a :class:`formation.physics.MujocoFleet`.
-
-:func:`run_closed_loop` runs any sampled controller on a fleet and logs it
-(:class:`ClosedLoopLog`); the mujoco engine (:mod:`formation.engines.mujoco`) runs the package's
-own closed loop with it and returns a :class:`formation.Trajectory`.
-"""
+"""Sampled closed loops on a :class:`formation.physics.MujocoFleet` (used by the mujoco engine)."""
 
 from __future__ import annotations
 
@@ -22,9 +17,7 @@ __all__ = ["ClosedLoopLog", "run_closed_loop"]
 
 @dataclass(frozen=True)
 class ClosedLoopLog:
-    """Samples of a closed-loop run, one per control step.
-
-    Shapes use K samples and N robots; units SI.
+    """Samples of a closed-loop run, one per control step (K samples, N robots).
 
     Parameters
     ----------
@@ -42,22 +35,16 @@ class ClosedLoopLog:
         Wall-clock time spent simulating, s.
     """
 
-    t: np.ndarray  # (K,) s
-    poses: np.ndarray  # (K, N, 3) world x, y (m), theta (rad)
-    wheels_commanded: np.ndarray  # (K, N, 4) rad/s, applied from t[k] to t[k+1]
-    wheels_measured: np.ndarray  # (K, N, 4) rad/s at t[k]
-    body_twists: np.ndarray  # (K, N, 3) vx, vy (m/s), wz (rad/s) at t[k]
-    wall_time: float  # s of wall-clock time spent simulating
+    t: np.ndarray
+    poses: np.ndarray
+    wheels_commanded: np.ndarray
+    wheels_measured: np.ndarray
+    body_twists: np.ndarray
+    wall_time: float
 
     @property
     def real_time_factor(self) -> float:
-        """Simulated seconds per wall-clock second.
-
-        Returns
-        -------
-        float
-            The factor (``inf`` if no wall-clock time was measured).
-        """
+        """Simulated seconds per wall-clock second (``inf`` if no wall time was measured)."""
         span = float(self.t[-1] - self.t[0]) if len(self.t) > 1 else 0.0
         return span / self.wall_time if self.wall_time > 0 else math.inf
 
@@ -97,29 +84,13 @@ def run_closed_loop(
     t_final = check_number("t_final", t_final, "s")
     control_period = check_number("control_period", control_period, "s")
     n_periods = round(t_final / control_period)
-    t, poses, cmd, meas, tw = [], [], [], [], []
+    samples = []
     start = time.perf_counter()
     for k in range(n_periods + 1):
-        now = fleet.time
-        p = fleet.poses()
-        omega = np.asarray(control_fn(now, p), dtype=float)
-        t.append(now)
-        poses.append(p)
-        meas.append(fleet.wheel_speeds())
-        tw.append(fleet.body_twists())
-        cmd.append(omega)
+        poses = fleet.poses()
+        omega = np.asarray(control_fn(fleet.time, poses), dtype=float)
+        samples.append((fleet.time, poses, omega, fleet.wheel_speeds(), fleet.body_twists()))
         if k < n_periods:
-            fleet.command_wheels(omega)
-            fleet.step(control_period)
+            fleet.step(control_period, omega)
     wall = time.perf_counter() - start
-    return ClosedLoopLog(
-        t=np.array(t),
-        poses=np.array(poses),
-        wheels_commanded=np.array(cmd),
-        wheels_measured=np.array(meas),
-        body_twists=np.array(tw),
-        wall_time=wall,
-    )
-
-
-# ---------------------------------------------------------------- scenario runs
+    return ClosedLoopLog(*(np.array(column) for column in zip(*samples, strict=True)), wall)

@@ -1,16 +1,10 @@
-"""Figures of fault studies: success, settling and distances across fault levels, and the run
-of a robot that stops responding.
+"""Figures of fault studies: outcome shares, settling, final error and distances across the
+levels of a fault, and the run of a robot that stops responding.
 
 A fault sweep is a :class:`formation.studies.StudyTable` whose study varies one
-:class:`formation.LoopSpec` field over a grid (``params={"sensor_noise": [...]}``), every level
-on the same starts. :meth:`formation.studies.StudyTable.statistics` reduces the rows of one
-level to the numbers a sweep is read by (outcome shares, settling quantiles, errors, closest
-approaches) and :meth:`~formation.studies.StudyTable.statistics_by` does so for every level of
-a grid; the functions here only draw them.
-
-Figures are built with :class:`matplotlib.figure.Figure` directly, as in
-:mod:`formation.plots.trajectories`: headless, never registered with pyplot; in a notebook show
-one with ``IPython.display.display(fig)``.
+:class:`formation.LoopSpec` field (``params={"sensor_noise": [...]}``) on the same starts;
+:meth:`~formation.studies.StudyTable.statistics_by` reduces each level to the numbers drawn
+here. Figures are built without pyplot, as in :mod:`formation.plots.trajectories`.
 
 Functions
 ---------
@@ -27,7 +21,6 @@ from __future__ import annotations
 from collections.abc import Collection, Mapping
 
 import numpy as np
-from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
@@ -36,90 +29,84 @@ from matplotlib.ticker import NullFormatter
 from formation.errors import OptionError
 from formation.plots.trajectories import robot_colors
 
-__all__ = [
-    "ERROR_FLOOR",
-    "plot_fault_sweep",
-    "plot_fault_sweeps",
-    "plot_stopped_robot",
-]
+__all__ = ["ERROR_FLOOR", "plot_fault_sweep", "plot_fault_sweeps", "plot_stopped_robot"]
 
 #: Smallest final edge error drawn, m: the exact loops reach the equilibrium to ~1e-16 m, and
 #: errors below this are drawn at it so the axis shows the range that matters.
 ERROR_FLOOR = 1e-7
+#: The four panels of a sweep column: y label and lines (statistic, format, colour, legend);
+#: ``{cm}`` in a legend is the study's shape tolerance in cm.
+PANELS = (
+    (
+        "runs [%]",
+        (
+            ("desired", "o-", "C0", "desired (converged, {cm:g} cm)"),
+            ("final_shape", "^:", "C9", "final shape within {cm:g} cm"),
+            ("other", "x-.", "C7", "other shape (converged)"),
+            ("not_converged", "v-.", "C8", "not converged"),
+            ("diverged", "s--", "C3", "diverged"),
+        ),
+    ),
+    (
+        "settling time [s]",
+        (
+            ("settle_median", "o-", "C1", "median ('desired' runs)"),
+            ("settle_p90", "v--", "C1", "90 %"),
+        ),
+    ),
+    (
+        "final edge error [m]",
+        (
+            (
+                "error_median",
+                "o-",
+                "C2",
+                f"median (not diverged);\nbelow {ERROR_FLOOR:g} m drawn at it",
+            ),
+        ),
+    ),
+    (
+        "smallest distance [m]",
+        (
+            ("min_edge", "o-", "C4", "closest neighbours, all runs"),
+            ("pair_median", "D:", "C5", "closest pair (any robots),\nmedian run"),
+        ),
+    ),
+)
 
 
-def _as_numbers(levels, none_level: float) -> np.ndarray:
-    return np.array([none_level if v is None else v for v in levels], dtype=float)
-
-
-def _draw_sweep(
-    axes,
-    table,
-    key: str,
-    label: str,
-    baseline: dict | None,
-    none_level: float,
-    log_x: bool,
-    legend: bool = True,
-):
+def _draw_sweep(axes, table, key, label, baseline, none_level, log_x, legend):
     """Draw one sweep into a column of four axes."""
     levels, stats = table.statistics_by(key)
-    x = _as_numbers(levels, none_level)
+    x = np.array([none_level if v is None else v for v in levels], dtype=float)
     if log_x and not np.all(x > 0):
         raise OptionError(
             f"a logarithmic level axis needs positive levels; {label!r} has {levels} "
             f"(a level None is drawn at none_level = {none_level:g})"
         )
     tol, delta = table.study.tol, table.study.formation.delta
-
-    def col(name):
-        return np.array([s[name] for s in stats])
-
-    ax = axes[0]
-    ax.plot(x, col("desired"), "o-", color="C0", label="desired (converged, 1 cm)")
-    ax.plot(x, col("final_shape"), "^:", color="C9", label="final shape within 1 cm")
-    ax.plot(x, col("other"), "x-.", color="C7", label="other shape (converged)")
-    ax.plot(x, col("not_converged"), "v-.", color="C8", label="not converged")
-    ax.plot(x, col("diverged"), "s--", color="C3", label="diverged")
-    if baseline is not None:
-        ax.axhline(baseline["desired"], color="0.5", ls=":", lw=1, label="baseline desired")
-    ax.set_ylim(-3, 103)
-    ax.set_ylabel("runs [%]")
-
-    ax = axes[1]
-    ax.plot(x, col("settle_median"), "o-", color="C1", label="median ('desired' runs)")
-    ax.fill_between(
-        x, col("settle_q25"), col("settle_q75"), color="C1", alpha=0.25, label="25-75 %"
+    references = (  # value, colour, line style, legend
+        (None if baseline is None else baseline["desired"], "0.5", ":", "baseline desired"),
+        (None, None, None, None),
+        (tol, "k", "--", f"shape tolerance {100 * tol:g} cm"),
+        (delta, "C3", "--", f"safety distance delta = {delta:g} m"),
     )
-    ax.plot(x, col("settle_p90"), "v--", color="C1", lw=1, label="90 %")
-    ax.set_ylim(bottom=0.0)
-    ax.set_ylabel("settling time [s]")
-
-    ax = axes[2]
-    error = col("error_median")
-    floor = f"1e{int(np.round(np.log10(ERROR_FLOOR)))}"
-    ax.plot(
-        x,
-        np.maximum(error, ERROR_FLOOR),
-        "o-",
-        color="C2",
-        label=f"median (not diverged);\nbelow {floor} m drawn at {floor}",
-    )
-    ax.axhline(tol, color="k", ls="--", lw=1, label=f"shape tolerance {100 * tol:g} cm")
-    ax.set_yscale("log")
-    ax.set_ylim(0.5 * ERROR_FLOOR, 1.0)
-    ax.set_ylabel("final edge error [m]")
-
-    ax = axes[3]
-    ax.plot(x, col("min_edge"), "o-", color="C4", label="closest neighbours, all runs")
-    ax.plot(x, col("pair_median"), "D:", color="C5", label="closest pair (any robots),\nmedian run")
-    ax.axhline(delta, color="C3", ls="--", lw=1, label=f"safety distance delta = {delta:g} m")
-    ax.set_ylim(bottom=0.0)
-    ax.set_ylabel("smallest distance [m]")
-    ax.set_xlabel(label)
-
+    for ax, (ylabel, lines), (value, color, ls, name) in zip(axes, PANELS, references):
+        for stat, fmt, c, what in lines:
+            y = np.array([s[stat] for s in stats])
+            y = np.maximum(y, ERROR_FLOOR) if stat == "error_median" else y
+            ax.plot(x, y, fmt, color=c, label=what.format(cm=100 * tol))
+        if value is not None:
+            ax.axhline(value, color=color, ls=ls, lw=1, label=name)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    q25, q75 = (np.array([s[q] for s in stats]) for q in ("settle_q25", "settle_q75"))
+    axes[1].fill_between(x, q25, q75, color="C1", alpha=0.25, label="25-75 %")
+    axes[0].set_ylim(-3, 103)
+    axes[1].set_ylim(bottom=0.0)
+    axes[2].set(yscale="log", ylim=(0.5 * ERROR_FLOOR, 1.0))
+    axes[3].set(ylim=(0.0, None), xlabel=label)
     for a in axes:
-        a.grid(alpha=0.3)
         if legend:
             a.legend(fontsize=7)
         if log_x:
@@ -128,27 +115,21 @@ def _draw_sweep(
             a.xaxis.set_minor_formatter(NullFormatter())
         elif x.min() <= 0.0 <= x.max():
             a.axvline(0.0, color="0.5", lw=0.8, ls=":")
-    return stats
+
+
+def _sweep_title(table, key: str | None = None) -> str:
+    s = table.study
+    varied = f"; {key} varied" if key else ""
+    return (
+        f"{s.name}, {s.law.label()}, {s.spec.label()}{varied}:\n"
+        f"{table.rows // len(s.settings())} starts per level, horizon {s.t_final:g} s"
+    )
 
 
 def plot_fault_sweep(
-    table,
-    key: str,
-    label: str | None = None,
-    baseline: dict | None = None,
-    *,
-    none_level: float = 0.0,
-    log_x: bool = False,
+    table, key: str, label: str | None = None, baseline: dict | None = None, **options
 ) -> Figure:
-    """One fault against its level: outcome shares, settling time, final error, distances.
-
-    Four stacked axes sharing the level axis: (1) runs [%] with outcome "desired", whose final
-    shape is the reference's (converged or not), converged to another shape, not converged,
-    and diverged; (2) settling time [s], median and quartiles of the "desired" runs, and their
-    90 % quantile; (3) median final edge error
-    [m] against the reference equilibrium (values below :data:`ERROR_FLOOR` drawn at it),
-    with the study's shape tolerance; (4) the smallest neighbour distance over all runs and
-    the median run's smallest any-pair distance [m], with the safety distance delta.
+    """One fault against its level: a single column of :func:`plot_fault_sweeps`.
 
     Parameters
     ----------
@@ -159,39 +140,18 @@ def plot_fault_sweep(
     label : str, optional
         Level axis label with its unit, e.g. ``"sensor noise sigma [m]"`` (default ``key``).
     baseline : dict, optional
-        :meth:`~formation.studies.StudyTable.statistics` of a reference study, drawn as a
-        grey dotted line.
-    none_level : float
-        Where a level None (the field off) is drawn.
-    log_x : bool
-        Logarithmic level axis (e.g. wheel-speed limits); every level must be positive.
+        :meth:`~formation.studies.StudyTable.statistics` of a reference study.
+    **options
+        ``none_level`` (float) and ``log_x`` (bool), as in :func:`plot_fault_sweeps`.
 
     Returns
     -------
     matplotlib.figure.Figure
-
-    Raises
-    ------
-    OptionError
-        ``key`` is not the study's only grid parameter, or a logarithmic axis gets a level
-        <= 0.
     """
-    fig = Figure(figsize=(5.0, 11.0), layout="constrained")
-    axes = fig.subplots(4, 1, sharex=True)
-    _draw_sweep(axes, table, key, label or key, baseline, none_level, log_x)
-    fig.suptitle(_sweep_title(table, key))
-    return fig
-
-
-def _sweep_title(table, key: str | None = None) -> str:
-    s = table.study
-    runs = table.rows // len(s.settings())
-    spec = s.spec.label()
-    varied = f"; {key} varied" if key else ""
-    return (
-        f"{s.name}, {s.law.label()}, {spec}{varied}: {runs} starts per level, horizon "
-        f"{s.t_final:g} s"
-    )
+    label = label or key
+    log_x = {label} if options.pop("log_x", False) else ()
+    title = _sweep_title(table, key)
+    return plot_fault_sweeps({label: (table, key)}, baseline, log_x=log_x, title=title, **options)
 
 
 def plot_fault_sweeps(
@@ -202,7 +162,14 @@ def plot_fault_sweeps(
     log_x: Collection[str] = (),
     title: str | None = None,
 ) -> Figure:
-    """Several faults side by side: one column of :func:`plot_fault_sweep` panels each.
+    """Several faults side by side, one column of four panels each, sharing the level axis.
+
+    Panels: (1) runs [%] with outcome "desired", whose final shape is the reference's
+    (converged or not), converged to another shape, not converged and diverged; (2) median,
+    quartiles and 90 % quantile of the settling time [s] of the "desired" runs; (3) median final
+    edge error [m] against the reference equilibrium (below :data:`ERROR_FLOOR` drawn at it),
+    with the shape tolerance; (4) the smallest neighbour distance over all runs and the median
+    run's smallest any-pair distance [m], with the safety distance delta.
 
     Parameters
     ----------
@@ -210,20 +177,19 @@ def plot_fault_sweeps(
         Level axis label (with unit, e.g. ``"delay [control periods]"``) to the table of a
         one-parameter grid study and its grid key.
     baseline : dict, optional
-        :meth:`~formation.studies.StudyTable.statistics` of the no-fault study, drawn in
-        every column.
+        :meth:`~formation.studies.StudyTable.statistics` of the no-fault study, drawn as a grey
+        dotted line in every column.
     none_level : float
         Where a level None (the field off) is drawn.
     log_x : collection of str
-        Labels of the columns with a logarithmic level axis.
+        Labels of the columns with a logarithmic level axis (every level must be positive).
     title : str, optional
         Figure title (default: the first study's scenario, law, loop and run count).
 
     Returns
     -------
     matplotlib.figure.Figure
-        4 rows (outcome shares, settling, final error, distances; as in
-        :func:`plot_fault_sweep`) by ``len(sweeps)`` columns; the legends are in the first.
+        4 rows by ``len(sweeps)`` columns; the legends are in the first column.
 
     Raises
     ------
@@ -233,41 +199,23 @@ def plot_fault_sweeps(
     """
     if not sweeps:
         raise OptionError("plot_fault_sweeps needs at least one sweep")
-    fig = Figure(figsize=(4.2 * len(sweeps), 12.5), layout="constrained")
+    fig = Figure(figsize=(0.8 + 4.2 * len(sweeps), 12.5), layout="constrained")
     axes = fig.subplots(4, len(sweeps), sharex="col", squeeze=False)
     for j, (label, (table, key)) in enumerate(sweeps.items()):
-        _draw_sweep(
-            axes[:, j], table, key, label, baseline, none_level, label in log_x, legend=j == 0
-        )
-    first = next(iter(sweeps.values()))[0]
-    fig.suptitle(title or _sweep_title(first))
+        _draw_sweep(axes[:, j], table, key, label, baseline, none_level, label in log_x, j == 0)
+    fig.suptitle(title or _sweep_title(next(iter(sweeps.values()))[0]))
     return fig
 
 
-def _stop_index(trajectory) -> int:
-    spec = trajectory.spec
-    if spec.stopped_robot is None:
-        raise OptionError(
-            "plot_stopped_robot needs a trajectory with a stopped robot "
-            "(LoopSpec(stopped_robot=..., stop_time=...))"
-        )
-    return int(np.searchsorted(trajectory.time, spec.stop_time - 1e-12))
-
-
 def plot_stopped_robot(
-    stopped,
-    healthy=None,
-    reference=None,
-    *,
-    run: int = 0,
-    t_max: float | None = 5.0,
+    stopped, healthy=None, reference=None, *, run: int = 0, t_max: float | None = 5.0
 ) -> Figure:
     """A run in which one robot stops responding, against the same start without the fault.
 
     Left: trajectories (solid: with the stopped robot; dotted: healthy), the final graphs, start
     and end markers with robot labels, where the robot stopped and a circle of radius delta
-    around it. Right: every edge length against time (solid: stopped; dotted: healthy), the
-    reference equilibrium lengths and the stop time.
+    around it. Right: every edge length against time (same styles), the reference equilibrium
+    lengths and the stop time.
 
     Parameters
     ----------
@@ -291,16 +239,18 @@ def plot_stopped_robot(
     OptionError
         ``stopped`` has no stopped robot.
     """
-    k_stop = _stop_index(stopped)
-    f = stopped.formation
-    robot, t_stop = stopped.spec.stopped_robot, stopped.spec.stop_time
-    name = f"robot {f.labels[robot]}"
-    colors = robot_colors(f.n_robots)
+    f, (robot, t_stop) = stopped.formation, (stopped.spec.stopped_robot, stopped.spec.stop_time)
+    if robot is None:
+        raise OptionError(
+            "plot_stopped_robot needs a trajectory with a stopped robot "
+            "(LoopSpec(stopped_robot=..., stop_time=...))"
+        )
+    k_stop = int(np.searchsorted(stopped.time, t_stop - 1e-12))
+    name, colors = f"robot {f.labels[robot]}", robot_colors(f.n_robots)
     fig = Figure(figsize=(13.5, 6.8), layout="constrained")
     ax, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.15, 1]})
     runs = [(stopped, "-", f"{name} stops at {t_stop:g} s")]
-    if healthy is not None:
-        runs.append((healthy, ":", "no fault"))
+    runs += [] if healthy is None else [(healthy, ":", "no fault")]
     handles = []
     for traj, style, what in runs:
         p = traj.positions[run]
@@ -314,13 +264,10 @@ def plot_stopped_robot(
     for r in range(f.n_robots):
         ax.plot(*p[0, r], "o", color=colors[r], ms=7, mfc="white")
         ax.plot(*p[-1, r], "o", color=colors[r], ms=8)
+        box = {"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8}
+        offset = (8, -14 if r == robot else 6)
         ax.annotate(
-            f"robot {f.labels[r]}",
-            p[-1, r],
-            xytext=(8, -14 if r == robot else 6),
-            textcoords="offset points",
-            fontsize=10,
-            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
+            f"robot {f.labels[r]}", p[-1, r], xytext=offset, textcoords="offset points", bbox=box
         )
     ax.plot(*p[k_stop, robot], "x", color="k", ms=10, mew=2)
     ax.add_patch(Circle(p[k_stop, robot], f.delta, color="C3", fill=False, ls="--", lw=0.8))
@@ -331,33 +278,24 @@ def plot_stopped_robot(
         Line2D([], [], ls="--", color="C3", lw=0.8, label=f"safety distance delta = {f.delta:g} m"),
     ]
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title("trajectories (colour: robot)")
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="trajectories (colour: robot)")
     ax.legend(handles=handles, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
-    ax.grid(alpha=0.3)
 
-    _draw_edge_lengths(ax2, stopped, healthy, reference, run, t_max)
-    ax2.axvline(t_stop, color="k", ls="-.", lw=1, label=f"{name} stops")
-    ax2.legend(fontsize=8, ncol=2)
-    return fig
-
-
-def _draw_edge_lengths(ax: Axes, stopped, healthy, reference, run: int, t_max):
-    f = stopped.formation
     for e, edge in enumerate(f.edge_names()):
-        ax.plot(stopped.time, stopped.edge_lengths[run][:, e], color=f"C{e}", label=f"edge {edge}")
+        ax2.plot(stopped.time, stopped.edge_lengths[run][:, e], color=f"C{e}", label=f"edge {edge}")
         if healthy is not None:
-            ax.plot(healthy.time, healthy.edge_lengths[run][:, e], ":", color=f"C{e}")
+            ax2.plot(healthy.time, healthy.edge_lengths[run][:, e], ":", color=f"C{e}")
     if healthy is not None:
-        ax.plot([], [], ":", color="0.3", label="no fault (same colours)")
+        ax2.plot([], [], ":", color="0.3", label="no fault (same colours)")
     if reference is not None:
         for length in np.unique(np.round(np.asarray(reference.edge_lengths, float), 9)):
-            ax.axhline(length, color="k", ls="--", lw=0.8)
-        ax.plot([], [], "k--", lw=0.8, label="equilibrium length")
+            ax2.axhline(length, color="k", ls="--", lw=0.8)
+        ax2.plot([], [], "k--", lw=0.8, label="equilibrium length")
+    ax2.axvline(t_stop, color="k", ls="-.", lw=1, label=f"{name} stops")
     end = stopped.time[-1] if t_max is None else min(t_max, stopped.time[-1])
-    ax.set_xlim(0.0, end)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("edge length [m]")
-    ax.set_title("edge lengths (solid: with the stopped robot)")
-    ax.grid(alpha=0.3)
+    ax2.set(xlim=(0.0, end), xlabel="time [s]", ylabel="edge length [m]")
+    ax2.set_title("edge lengths (solid: with the stopped robot)")
+    ax2.legend(fontsize=8, ncol=2)
+    for a in (ax, ax2):
+        a.grid(alpha=0.3)
+    return fig
