@@ -59,31 +59,29 @@ LAW_CASES = {  # case name -> (scenario suffix, law)
 COPPELIA = dict(max_wheel_speed=10.0, control_period=0.05)  # loop of the CoppeliaSim-like run
 
 
-def show(fig, name: str) -> Path:
-    """Save ``fig`` as OUT/name.png and display the saved file."""
-    path = OUT / f"{name}.png"
-    fig.savefig(path, dpi=DPI)
-    display(Image(filename=str(path)))
-    return path
-
-
 def run(name: str, law: str = "printed", t_final: float = T_FINAL, **loop):
     """Simulate scenario ``name`` (cvodes engine) with ``law`` and LoopSpec fields ``loop``."""
     s = get_scenario(name)
-    return simulate(
-        s.formation, s.initial_poses, t_final, law=law, spec=s.spec(**loop), engine="cvodes"
-    )
+    spec = s.spec(**loop)
+    return simulate(s.formation, s.initial_poses, t_final, law=law, spec=spec, engine="cvodes")
 
 
-def window(results, floor: float = 1.0) -> float:
-    """Time span worth plotting: four settling times, at least ``floor`` s, at most the run."""
-    ts = results.settling_time[0]
-    span = 4.0 * ts if np.isfinite(ts) else results.time[-1]
-    return float(min(results.time[-1], max(floor, np.ceil(span * 2) / 2)))
-
-
-def fmt(x, digits: int = 4) -> str:
-    return f"{x:.{digits}f}"
+def figures(exp: str, case: str, tag: str) -> None:
+    """Save and show the paper's three figures and the wheel speeds of one run."""
+    r, s, eq = RUNS[exp, case], SCEN[exp, case], EQUILIBRIA[exp, case]
+    ts = r.settling_time[0]  # show four settling times (at least 1 s), not the whole horizon
+    t_show = min(r.time[-1], max(1.0, np.ceil(8 * ts) / 2 if np.isfinite(ts) else r.time[-1]))
+    figs = {
+        "positions": plots.plot_positions(r, desired=s.desired_shape),
+        "velocities": plots.plot_velocities(r, t_max=t_show),
+        "edge_lengths": plots.plot_edge_lengths(r, s.desired_lengths, t_show, eq.edge_lengths),
+        "wheel_speeds": plots.plot_wheel_speeds(r, t_max=t_show),
+    }
+    for name, fig in figs.items():
+        span = "" if name == "positions" else f", first {t_show:g} s of {r.time[-1]:g} s"
+        fig.suptitle(f"{tag}: {name.replace('_', ' ')}{span}")
+        fig.savefig(OUT / f"{tag}_{name}.png", dpi=DPI)
+        display(Image(filename=str(OUT / f"{tag}_{name}.png")))
 
 
 print(f"fast mode: {FAST}; horizon {T_FINAL} s; figures in {OUT}")
@@ -99,8 +97,7 @@ print(f"fast mode: {FAST}; horizon {T_FINAL} s; figures in {OUT}")
 RUNS, EQUILIBRIA, SCEN = {}, {}, {}
 for exp in ("paper-1", "paper-2"):
     for case, (suffix, law) in LAW_CASES.items():
-        s = get_scenario(exp + suffix)
-        SCEN[exp, case] = s
+        s = SCEN[exp, case] = get_scenario(exp + suffix)
         RUNS[exp, case] = run(s.name, law)
         EQUILIBRIA[exp, case] = equilibrium(s.formation, s.desired_shape, law)
 for (exp, case), r in RUNS.items():
@@ -111,55 +108,26 @@ for (exp, case), r in RUNS.items():
     )
 
 
-# %%
-def comparison_table(exp: str) -> str:
-    """Markdown: desired vs predicted equilibrium vs simulated final edges and areas."""
+def comparison_table(exp: str) -> Markdown:
+    """Desired vs predicted equilibrium vs simulated final edges and areas."""
     s0 = SCEN[exp, "printed"]
     f = s0.formation
     cols = [f"l {n} [m]" for n in f.edge_names()] + [f"S {n} [m^2]" for n in f.triplet_names()]
-    head = "| case | " + " | ".join(cols) + " | max edge error | settling [s] |"
-    rows = [head, "|" + " --- |" * (len(cols) + 3)]
+    rows = ["| case | " + " | ".join(cols) + " | max edge error | settling [s] |"]
+    rows.append("|" + " --- |" * (len(cols) + 3))
     want = np.concatenate([s0.desired_lengths, s0.desired_areas])
-    rows.append("| desired | " + " | ".join(fmt(v) for v in want) + " | | |")
+    rows.append("| desired | " + " | ".join(f"{v:.4f}" for v in want) + " | | |")
     for case in LAW_CASES:
         e, r = EQUILIBRIA[exp, case], RUNS[exp, case]
-        for what, lengths, areas, ts in (
-            ("predicted equilibrium", e.edge_lengths, e.signed_areas, None),
-            (
-                f"simulated, t = {r.time[-1]:g} s",
-                r.edge_lengths[0, -1],
-                r.signed_areas[0, -1],
-                r.settling_time[0],
-            ),
-        ):
+        for what, lengths, areas, settle in (
+            ("predicted equilibrium", e.edge_lengths, e.signed_areas, ""),
+            (f"simulated, t = {r.time[-1]:g} s", r.edge_lengths[0, -1], r.signed_areas[0, -1],
+             f"{r.settling_time[0]:.2f}"),
+        ):  # fmt: skip
             err = np.max(np.abs(lengths / s0.desired_lengths - 1.0))
-            cells = [fmt(v) for v in np.concatenate([lengths, areas])]
-            settle = "" if ts is None else f"{ts:.2f}"
-            rows.append(
-                f"| {case}: {what} | " + " | ".join(cells) + f" | {100 * err:.2f} % | {settle} |"
-            )
-    return "\n".join(rows)
-
-
-def figures(exp: str, case: str, tag: str, results=None) -> None:
-    """The paper's three figures and the wheel speeds of one run."""
-    r = RUNS[exp, case] if results is None else results
-    s = SCEN[exp, case]
-    t_show = window(r)
-    fig = plots.plot_positions(r, desired=s.desired_shape)
-    fig.axes[0].set_title(f"{tag}: initial (hollow) and final (filled) positions")
-    show(fig, f"{tag}_positions")
-    fig = plots.plot_velocities(r, t_max=t_show)
-    fig.axes[0].set_title(f"{tag}: body velocities of each robot")
-    show(fig, f"{tag}_velocities")
-    fig = plots.plot_edge_lengths(
-        r, desired=s.desired_lengths, t_max=t_show, predicted=EQUILIBRIA[exp, case].edge_lengths
-    )
-    fig.axes[0].set_title(f"{tag}: edge lengths (first {t_show:g} s of {r.time[-1]:g} s)")
-    show(fig, f"{tag}_edge_lengths")
-    fig = plots.plot_wheel_speeds(r, t_max=t_show)
-    fig.suptitle(f"{tag}: wheel speeds")
-    show(fig, f"{tag}_wheel_speeds")
+            cells = " | ".join(f"{v:.4f}" for v in np.concatenate([lengths, areas]))
+            rows.append(f"| {case}: {what} | {cells} | {100 * err:.2f} % | {settle} |")
+    return Markdown("\n".join(rows))
 
 
 # %% [markdown]
@@ -172,7 +140,7 @@ def figures(exp: str, case: str, tag: str, results=None) -> None:
 figures("paper-1", "printed", "exp1_printed")
 
 # %%
-display(Markdown(comparison_table("paper-1")))
+display(comparison_table("paper-1"))
 
 # %% [markdown]
 # ### Why the paper saw a "small error"
@@ -181,19 +149,17 @@ display(Markdown(comparison_table("paper-1")))
 f1 = SCEN["paper-1", "printed"].formation
 k1, d1 = float(f1.k[0]), f1.delta
 r1, e1 = RUNS["paper-1", "printed"], EQUILIBRIA["paper-1", "printed"]
-single = design.equilibrium_length(k1, d1)
-k1_designed = float(SCEN["paper-1", "designed"].formation.k[0])
-s1_designed = float(SCEN["paper-1", "designed"].formation.s_star[0])
-side_from_area = design.equilateral_side(float(f1.s_star[0]))
+designed = SCEN["paper-1", "designed"].formation
 display(
     Markdown(f"""
 * The edge term alone: one edge with k = {k1} at delta = {d1:g} m rests at
-  **{single:.4f} m** (the minimiser of Eq. 8, `design.equilibrium_length`), not at 1 m.
+  **{design.equilibrium_length(k1, d1):.4f} m** (the minimiser of Eq. 8,
+  `design.equilibrium_length`), not at 1 m.
   (With the linear attraction that Eq. 13 solves it would be
   {design.equilibrium_length(k1, d1, "linear"):.4f} m; the paper's k gives
   {design.equilibrium_length(k1, 0.2, "linear"):.4f} m only under Eq. 13 with delta = 0.2 m.)
 * The area term: S* = {float(f1.s_star[0])} m^2 is the signed area of an equilateral triangle
-  of side **{side_from_area:.4f} m**.
+  of side **{design.equilateral_side(float(f1.s_star[0])):.4f} m**.
 * The two terms disagree, so the equilibrium is a compromise: the sides settle at
   **{r1.edge_lengths[0, -1, 0]:.4f} m** and the 1-3 diagonal at
   **{r1.edge_lengths[0, -1, 4]:.4f} m**
@@ -207,9 +173,9 @@ display(
   compromise towards the edges' own length: sides
   {RUNS["paper-1", "gradient"].edge_lengths[0, -1, 0]:.4f} m, diagonal
   {RUNS["paper-1", "gradient"].edge_lengths[0, -1, 4]:.4f} m.
-* Design removes the conflict: `design_from_shape` picks k = {k1_designed:.8f} (the k
+* Design removes the conflict: `design_from_shape` picks k = {float(designed.k[0]):.8f} (the k
   whose single-edge minimiser is exactly 1 m at delta = {d1:g} m) and
-  S* = {s1_designed:.6f} m^2. Then every term is at
+  S* = {float(designed.s_star[0]):.6f} m^2. Then every term is at
   its own minimum at the rhombus, and the run ends at edges
   {", ".join(f"{v:.6f}" for v in RUNS["paper-1", "designed"].edge_lengths[0, -1])} m
   (largest error {np.abs(RUNS["paper-1", "designed"].edge_lengths[0, -1] - 1).max():.1e} m).
@@ -223,7 +189,7 @@ display(
 figures("paper-2", "printed", "exp2_printed")
 
 # %%
-display(Markdown(comparison_table("paper-2")))
+display(comparison_table("paper-2"))
 
 # %%
 f2 = SCEN["paper-2", "printed"].formation
@@ -281,13 +247,11 @@ display(Markdown("\n".join(rows)))
 # and the commands are held for 0.05 s (zero-order hold).
 
 # %%
-COP = {}
 for exp in ("paper-1", "paper-2"):
-    COP[exp] = run(exp, "printed", T_COPPELIA, **COPPELIA)
-    RUNS[exp, "coppelia"] = COP[exp]
+    c = RUNS[exp, "coppelia"] = run(exp, "printed", T_COPPELIA, **COPPELIA)
     SCEN[exp, "coppelia"] = SCEN[exp, "printed"]
     EQUILIBRIA[exp, "coppelia"] = EQUILIBRIA[exp, "printed"]
-    r, c = RUNS[exp, "printed"], COP[exp]
+    r = RUNS[exp, "printed"]
     print(
         f"{exp}: settling {c.settling_time[0]:.2f} s (unsaturated continuous "
         f"{r.settling_time[0]:.2f} s); final edges {np.round(c.edge_lengths[0, -1], 4)} m "
@@ -321,10 +285,12 @@ for exp in ("paper-1", "paper-2"):
         print(f"{exp}: SimulationError: {err}")
 
 # %%
-c1, c2 = COP["paper-1"], COP["paper-2"]
+c1, c2 = RUNS["paper-1", "coppelia"], RUNS["paper-2", "coppelia"]
 shift = max(
-    np.abs(COP[exp].edge_lengths[0, -1] - RUNS[exp, "printed"].edge_lengths[0, -1]).max()
-    for exp in COP
+    np.abs(
+        RUNS[exp, "coppelia"].edge_lengths[0, -1] - RUNS[exp, "printed"].edge_lengths[0, -1]
+    ).max()
+    for exp in ("paper-1", "paper-2")
 )
 same = (
     "unchanged: saturation scales each robot's velocity but keeps its direction, so the "
@@ -355,17 +321,8 @@ CoppeliaSim, runs the paper's gains at a 0.05 s step only because its motors sat
 # the transient, not real-time). Fast mode writes only one small GIF.
 
 # %%
-GIFS = (
-    [("paper-1", "coppelia", "exp1_coppelia")]
-    if FAST
-    else [
-        ("paper-1", "printed", "exp1_printed"),
-        ("paper-2", "printed", "exp2_printed"),
-        ("paper-1", "coppelia", "exp1_coppelia"),
-        ("paper-2", "coppelia", "exp2_coppelia"),
-    ]
-)
-for exp, case, tag in GIFS:
+GIFS = [(e, c, f"exp{e[-1]}_{c}") for c in ("printed", "coppelia") for e in ("paper-1", "paper-2")]
+for exp, case, tag in GIFS[2:3] if FAST else GIFS:
     r = RUNS[exp, case]
     t_gif = min(r.time[-1], max(0.5, 1.5 * r.settling_time[0]))  # the motion, little standstill
     path = plots.animate(r, OUT / f"{tag}.gif", t_max=t_gif, max_frames=20 if FAST else GIF_FRAMES)

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+from IPython.display import Image, display
 
 from formation import MecanumGeometry, physics
 
@@ -35,13 +36,23 @@ GEOM = MecanumGeometry(wheel_radius=0.05, l1=0.15, l2=0.2)
 PARAMS = physics.PhysicsParams()
 DURATION, MEASURE_FROM = (1.0, 0.4) if FAST else (3.0, 0.5)
 print(PARAMS)
+
+
+def show(fig, name: str) -> None:
+    """Save ``fig`` as OUT/name.png and display the saved file."""
+    fig.tight_layout()
+    fig.savefig(OUT / f"{name}.png", dpi=120)
+    plt.close(fig)
+    display(Image(filename=str(OUT / f"{name}.png")))
+
+
 print(f"roller tilt used: {PARAMS.roller_angle - np.pi / 4:.5f} rad")
 print(f"wheel torque cap: {PARAMS.torque_limit(GEOM):.3f} N m")
 
 # %% [markdown]
 # ## 1. The wheel stays round
 #
-# Rollers are ellipsoids sized to the ideal barrel profile (`physics.roller_profile`). The axle
+# Rollers are ellipsoids sized to the ideal barrel profile (`formation.physics.model`). The axle
 # height above flat ground, as the wheel turns through one roller pitch, dips by less than a
 # tenth of a millimetre for 10 rollers.
 
@@ -55,9 +66,7 @@ ax.set_xlabel("wheel angle / roller pitch (one pitch = 360 deg / rollers)")
 ax.set_ylabel("axle height - R (mm)")
 ax.set_title("Wheel roundness with ellipsoid rollers")
 ax.legend()
-fig.tight_layout()
-fig.savefig(OUT / "roundness.png", dpi=120)
-plt.show()
+show(fig, "roundness")
 
 # %% [markdown]
 # ## 2. Twist tracking: physics against Eq. 4
@@ -127,13 +136,12 @@ ax.plot(counts, predicted, "k--", label="geometric prediction, 45 deg rollers")
 ax.plot(counts, simulated, "o-", label="simulated, 45 deg rollers")
 ax.plot(counts, corrected, "s-", label="simulated, calibrated tilt (default)")
 ax.axhline(0, color="grey", lw=0.8)
+ax.set_xticks(counts)
 ax.set_xlabel("rollers per wheel")
 ax.set_ylabel("sideways speed / Eq. 5 value - 1 (%)")
 ax.set_title("Lateral gain of the roller wheel")
 ax.legend()
-fig.tight_layout()
-fig.savefig(OUT / "lateral_gain.png", dpi=120)
-plt.show()
+show(fig, "lateral_gain")
 
 # %% [markdown]
 # ## 4. Why the wheel torque is capped
@@ -152,11 +160,10 @@ for label, params in (
     ("no torque cap, kv = 20", replace(PARAMS, torque_margin=50.0, motor_gain=20.0)),
 ):
     fleet = physics.MujocoFleet(GEOM, 1, params=params)
-    fleet.command_wheels(GEOM.inverse(step_twist)[None, :])
+    omega = GEOM.inverse(step_twist)[None, :]
     t, vy = [], []
     for _ in range(round(0.8 / fleet.timestep)):
-        fleet.step(fleet.timestep)
-        t.append(fleet.time)
+        t.append(fleet.step(fleet.timestep, omega))
         vy.append(fleet.body_twists()[0, 1])
     ax.plot(t, vy, label=label)
 ax.axhline(step_twist[1], color="k", ls="--", lw=0.8, label="commanded")
@@ -164,9 +171,7 @@ ax.set_xlabel("time (s)")
 ax.set_ylabel("body vy (m/s)")
 ax.set_title("Sideways step response")
 ax.legend()
-fig.tight_layout()
-fig.savefig(OUT / "step_response.png", dpi=120)
-plt.show()
+show(fig, "step_response")
 
 # %% [markdown]
 # ## 5. A closed loop and the real-time factor
@@ -213,13 +218,13 @@ axes[0].legend(fontsize=8)
 axes[1].plot(log.t, log.wheels_commanded[:, 0, :], "--", lw=1)
 axes[1].set_prop_cycle(None)
 axes[1].plot(log.t, log.wheels_measured[:, 0, :], lw=1, label=[f"wheel {i}" for i in range(1, 5)])
+axes[1].plot([], [], "k-", lw=1, label="solid: measured")
+axes[1].plot([], [], "k--", lw=1, label="dashed: commanded")
 axes[1].legend(fontsize=8, title="wheels 1/4 and 2/3 coincide", title_fontsize=8)
 axes[1].set_xlabel("time (s)")
 axes[1].set_ylabel("robot 1 wheel speed (rad/s)")
-axes[1].set_title("robot 1: commanded (dashed) and measured")
-fig.tight_layout()
-fig.savefig(OUT / "closed_loop.png", dpi=120)
-plt.show()
+axes[1].set_title("robot 1: wheel speeds")
+show(fig, "closed_loop")
 
 # %% [markdown]
 # ## 6. The paper's experiments in MuJoCo against the kinematic loop
@@ -270,10 +275,10 @@ for ax, name in zip(axes[0], names):
             phys.min_pair_distance.min(),
         )
     )
+axes[0][0].plot([], [], "k-", lw=1.2, label="solid: MuJoCo")
+axes[0][0].plot([], [], "k--", lw=1, label="dashed: CasADi")
 axes[0][0].legend(fontsize=7)
-fig.tight_layout()
-fig.savefig(OUT / "paper_experiments_mujoco.png", dpi=120)
-plt.show()
+show(fig, "paper_experiments_mujoco")
 print(
     "| scenario | MuJoCo - CasADi final edge (mm) | MuJoCo - equilibrium (mm) | "
     "settling MuJoCo (s) | settling CasADi (s) | peak wheel (rad/s) | min pair (m) |"

@@ -60,8 +60,7 @@ WHEEL_CAP = 10.0  # rad/s
 WORKERS = None  # local processes (None: every core)
 SCENARIO = get_scenario("paper-1-designed")
 BASE = SCENARIO.spec(control_period=PERIOD, max_wheel_speed=WHEEL_CAP)
-# The same random starts for every study (paper-1 has the same desired rhombus, so the same
-# spread).
+# The same random starts for every study (paper-1 has the same desired rhombus and spread).
 STARTS = Study(SCENARIO, runs=RUNS, seed=SEED).start_states()
 print(
     f"{RUNS} random starts (seed {SEED}), horizon {T_FINAL:g} s, T = {1e3 * PERIOD:g} ms, "
@@ -70,34 +69,28 @@ print(
 
 
 def study(spec=BASE, params=None, scenario=SCENARIO, engine="zoh", **options):
-    """Run the study of ``spec`` (and a grid ``params``) on STARTS; returns its table."""
-    s = Study(
-        scenario,
-        starts=STARTS,
-        spec=spec,
-        engine=engine,
-        t_final=T_FINAL,
-        params=params or {},
-        **options,
-    )
-    return run_study(s, workers=WORKERS)
+    """The table of a study of ``spec`` (and a grid ``params``) on STARTS."""
+    options.update(starts=STARTS, spec=spec, engine=engine, t_final=T_FINAL, params=params or {})
+    return run_study(Study(scenario, **options), workers=WORKERS)
 
 
-HEADER = (
-    "| {what} | desired (%) | other shape (%) | not converged (%) | diverged (%) | "
-    "final shape within 1 cm (%) | median settling (s) | 90 % settling (s) | "
-    "median final edge error (m) | min pair distance (m) | runs with a pair < delta | "
-    "min neighbour distance (m) |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+COLUMNS = (
+    "desired (%)", "other shape (%)", "not converged (%)", "diverged (%)",
+    "final shape within 1 cm (%)", "median settling (s)", "90 % settling (s)",
+    "median final edge error (m)", "min pair distance (m)", "runs with a pair < delta",
+    "min neighbour distance (m)",
+)  # fmt: skip
+CELLS = (
+    "| {desired:.1f} | {other:.1f} | {not_converged:.1f} | {diverged:.1f} | {final_shape:.1f} | "
+    "{settle_median:.2f} | {settle_p90:.2f} | {error_median:.2g} | {min_pair:.3f} | {closer} | "
+    "{min_edge:.3f} |"
 )
 
 
-def row(label, s: dict) -> str:
-    return (
-        f"| {label} | {s['desired']:.1f} | {s['other']:.1f} | {s['not_converged']:.1f} | "
-        f"{s['diverged']:.1f} | {s['final_shape']:.1f} | "
-        f"{s['settle_median']:.2f} | {s['settle_p90']:.2f} | {s['error_median']:.2g} | "
-        f"{s['min_pair']:.3f} | {s['closer']} | {s['min_edge']:.3f} |"
-    )
+def table(what: str, rows: dict) -> Markdown:
+    """A Markdown table of ``rows`` (row label -> StudyTable.statistics)."""
+    head = f"| {what} | " + " | ".join(COLUMNS) + " |\n" + "|---" * (len(COLUMNS) + 1) + "|"
+    return Markdown("\n".join([head] + [f"| {k} " + CELLS.format(**s) for k, s in rows.items()]))
 
 
 # %% [markdown]
@@ -109,20 +102,18 @@ def row(label, s: dict) -> str:
 
 # %%
 LOOPS = {"control_period": [PERIOD, 0.01], "max_wheel_speed": [None, WHEEL_CAP]}
-lines = [HEADER.format(what="scenario, loop")]
-baseline_stats = {}
+baseline = {}
 for name in ("paper-1-designed", "paper-1"):
     sc = get_scenario(name)
     ideal = study(sc.spec(), scenario=sc, engine="batch", dt=PERIOD, rtol=1e-8, atol=1e-10)
-    lines.append(row(f"{name}, continuous (ideal)", ideal.statistics()))
+    baseline[f"{name}, continuous (ideal)"] = ideal.statistics()
     sampled = study(sc.spec(control_period=PERIOD), LOOPS, scenario=sc)
     for setting in sampled.study.settings():
         period, cap = setting["control_period"], setting["max_wheel_speed"]
         label = f"{1e3 * period:g} ms, " + ("no cap" if cap is None else f"cap {cap:g} rad/s")
-        baseline_stats[name, label] = sampled.statistics(sampled.where(**setting))
-        lines.append(row(f"{name}, {label}", baseline_stats[name, label]))
-display(Markdown("\n".join(lines)))
-base_stats = baseline_stats["paper-1-designed", f"50 ms, cap {WHEEL_CAP:g} rad/s"]
+        baseline[f"{name}, {label}"] = sampled.statistics(sampled.where(**setting))
+display(table("scenario, loop", baseline))
+base_stats = baseline[f"paper-1-designed, 50 ms, cap {WHEEL_CAP:g} rad/s"]
 
 # %% [markdown]
 # (Numbers quoted in the text are from the full build, 400 starts and 30 s; the fast build
@@ -160,23 +151,15 @@ FAULTS = {  # level axis label: (grid key, levels, base spec)
 }
 sweeps = {}
 for label, (key, levels, spec) in FAULTS.items():
-    table = study(spec, {key: levels})
-    sweeps[label] = (table, key)
-    lines = [HEADER.format(what=label)]
-    for level, s in zip(*table.statistics_by(key)):
-        lines.append(row("0 (ideal)" if level is None else f"{level:g}", s))
-    display(Markdown(f"**{label}** (baseline otherwise)\n\n" + "\n".join(lines)))
+    sweeps[label] = (study(spec, {key: levels}), key)
+    rows = zip(*sweeps[label][0].statistics_by(key))
+    rows = {"0 (ideal)" if level is None else f"{level:g}": s for level, s in rows}
+    display(Markdown(f"**{label}** (baseline otherwise)"), table(label, rows))
 
 # %%
-fig = plot_fault_sweeps(
-    sweeps,
-    base_stats,
-    log_x={"max wheel speed [rad/s]"},
-    title=(
-        f"paper-1-designed, T = {1e3 * PERIOD:g} ms, wheel cap {WHEEL_CAP:g} rad/s unless "
-        f"varied: {RUNS} random starts per level, horizon {T_FINAL:g} s"
-    ),
-)
+title = f"paper-1-designed, T = {1e3 * PERIOD:g} ms, wheel cap {WHEEL_CAP:g} rad/s unless varied"
+title += f": {RUNS} random starts per level, horizon {T_FINAL:g} s"
+fig = plot_fault_sweeps(sweeps, base_stats, log_x={"max wheel speed [rad/s]"}, title=title)
 fig.savefig(OUT / "fault_sweeps.png", dpi=100)
 display(Image(filename=str(OUT / "fault_sweeps.png")))
 
@@ -205,17 +188,14 @@ display(Image(filename=str(OUT / "fault_sweeps.png")))
 # ## A robot that stops responding
 #
 # Robot 2 (index 1) stops at t_fail: its wheels stop and it stays where it is, while the
-# others keep seeing it. The law is translation invariant, so the three others can still
-# build the rhombus around it; the table shows how often they do.
+# others keep seeing it.
 
 # %%
 STOPPED = 1
 STOP_TIMES = [0.0, 0.5, 1.0, 2.0] if not FAST else [0.0, 1.0]
 stops = study(BASE.replace(stopped_robot=STOPPED), {"stop_time": STOP_TIMES})
-stop_rows = [HEADER.format(what="robot 2 stops at t [s]"), row("never (baseline)", base_stats)]
-for t_fail, s in zip(*stops.statistics_by("stop_time")):
-    stop_rows.append(row(f"{t_fail:g}", s))
-display(Markdown("\n".join(stop_rows)))
+rows = {f"{t_fail:g}": s for t_fail, s in zip(*stops.statistics_by("stop_time"))}
+display(table("robot 2 stops at t [s]", {"never (baseline)": base_stats} | rows))
 
 # %%
 T_FAIL = 0.5  # s

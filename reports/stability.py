@@ -33,19 +33,20 @@ FAST = os.environ.get("FORMATION_FAST", "0") == "1"
 OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/stability"))
 OUT.mkdir(parents=True, exist_ok=True)
 
+STABILITY = {  # (scenario, law) -> analysis.Stability at the desired shape
+    (name, law): stability(sc.formation, sc.desired_shape, Law(law), spec=sc.spec())
+    for name, sc in SCENARIOS.items()
+    for law in ("printed", "gradient")
+}
 rows = [
     "| scenario | law | zero modes | slowest rate (1/s) | fastest rate (1/s) | "
-    "max control period (ms) | rho(ZOH) at 50 ms |",
-    "|---|---|---|---|---|---|---|",
+    "max control period (ms) | rho(ZOH) at 50 ms |\n|---|---|---|---|---|---|---|"
 ]
-for name, s in SCENARIOS.items():
-    for law in ("printed", "gradient"):
-        st = stability(s.formation, s.desired_shape, Law(law), spec=s.spec())
-        rho = sampled_spectral_radius(st.system, 0.05)
-        rows.append(
-            f"| {name} | {law} | {st.zero_modes} | {st.slowest_rate:.3f} | "
-            f"{st.fastest_rate:.2f} | {1e3 * st.max_control_period:.1f} | {rho:.3f} |"
-        )
+for (name, law), st in STABILITY.items():
+    rows.append(
+        f"| {name} | {law} | {st.zero_modes} | {st.slowest_rate:.3f} | {st.fastest_rate:.2f} | "
+        f"{1e3 * st.max_control_period:.1f} | {sampled_spectral_radius(st.system, 0.05):.3f} |"
+    )
 display(Markdown("\n".join(rows)))
 
 # %% [markdown]
@@ -63,31 +64,25 @@ display(Markdown("\n".join(rows)))
 # %%
 check = [
     "| scenario | law | predicted 2 % time (s) | simulated (s) | ZOH at 0.95 T_max | "
-    "ZOH at 1.05 T_max |",
-    "|---|---|---|---|---|---|",
+    "ZOH at 1.05 T_max |\n|---|---|---|---|---|---|"
 ]
-for name in ("paper-1", "paper-2") if FAST else tuple(SCENARIOS):
-    s = get_scenario(name)
-    for law in ("printed", "gradient"):
-        st = stability(s.formation, s.desired_shape, Law(law), spec=s.spec())
-        eq = equilibrium(s.formation, s.desired_shape, Law(law))
-        start = np.column_stack([eq.positions * 1.02, np.zeros(4)])
-        run = simulate(s.formation, start, 5.0, law=law, spec=s.spec(), engine="cvodes", dt=0.0025)
-        err = np.abs(run.edge_lengths[0] - eq.edge_lengths).max(axis=1)
-        t_sim = run.time[np.nonzero(err > 0.02 * err[0])[0][-1] + 1]  # last sample above 2 %
-        verdicts = []
-        for factor in (0.95, 1.05):
-            spec = s.spec(control_period=factor * st.max_control_period)
-            zoh = simulate(s.formation, start, 20.0, law=law, spec=spec, engine="zoh")
-            if zoh.diverged[0]:
-                verdicts.append("diverges")
-            else:
-                e_end = np.abs(zoh.edge_lengths[0, -1] - eq.edge_lengths).max()
-                verdicts.append(f"converges (error {e_end:.1e} m)")
-        check.append(
-            f"| {name} | {law} | {st.predicted_settling_time:.3f} | {t_sim:.3f} | "
-            f"{verdicts[0]} | {verdicts[1]} |"
-        )
+for name, law in [key for key in STABILITY if not FAST or key[0] in ("paper-1", "paper-2")]:
+    s, st = get_scenario(name), STABILITY[name, law]
+    eq = equilibrium(s.formation, s.desired_shape, Law(law))
+    start = np.column_stack([eq.positions * 1.02, np.zeros(4)])
+    run = simulate(s.formation, start, 5.0, law=law, spec=s.spec(), engine="cvodes", dt=0.0025)
+    err = np.abs(run.edge_lengths[0] - eq.edge_lengths).max(axis=1)
+    t_sim = run.time[np.nonzero(err > 0.02 * err[0])[0][-1] + 1]  # after the last sample > 2 %
+    verdicts = []
+    for factor in (0.95, 1.05):
+        spec = s.spec(control_period=factor * st.max_control_period)
+        zoh = simulate(s.formation, start, 20.0, law=law, spec=spec, engine="zoh")
+        e_end = np.abs(zoh.edge_lengths[0, -1] - eq.edge_lengths).max()
+        verdicts.append("diverges" if zoh.diverged[0] else f"converges (error {e_end:.1e} m)")
+    check.append(
+        f"| {name} | {law} | {st.predicted_settling_time:.3f} | {t_sim:.3f} | "
+        f"{verdicts[0]} | {verdicts[1]} |"
+    )
 display(Markdown("\n".join(check)))
 
 # %% [markdown]
@@ -101,39 +96,33 @@ display(Markdown("\n".join(check)))
 # %%
 base = get_scenario("paper-1")
 n = 6 if FAST else 15
-sweeps = {
-    "K_T (area gain)": ("k_t", np.geomspace(0.5, 50, n)),
-    "alpha (edge gain)": ("alpha", np.geomspace(0.25, 4, n)),
-    "delta (safety distance) [m]": ("delta", np.linspace(0.0, 0.8, n)),
-    "k (edge parameter) [m]": ("k", np.geomspace(0.2, 2.0, n)),
+SWEEPS = {  # axis label: (Formation field, values, the paper's value, log axis ticks)
+    "K_T (area gain)": ("k_t", np.geomspace(0.5, 50, n), 5.0, [0.5, 1, 2, 5, 10, 20, 50]),
+    "alpha (edge gain)": ("alpha", np.geomspace(0.25, 4, n), 1.0, [0.25, 0.5, 1, 2, 4]),
+    "delta (safety distance) [m]": ("delta", np.linspace(0.0, 0.8, n), 0.5, None),
+    "k (edge parameter) [m]": ("k", np.geomspace(0.2, 2.0, n), 0.85175781, [0.2, 0.5, 1, 2]),
 }
-ticks = {"k_t": [0.5, 1, 2, 5, 10, 20, 50], "alpha": [0.25, 0.5, 1, 2, 4], "k": [0.2, 0.5, 1, 2]}
-fig, axes = plt.subplots(2, 4, figsize=(15, 6), sharey="row")
-for col, (label, (field, values)) in enumerate(sweeps.items()):
-    slow, period = [], []
-    for v in values:
-        f = base.formation.with_params(**{field: v})
-        st = stability(f, base.desired_shape, spec=base.spec())
-        slow.append(st.slowest_rate)
-        period.append(1e3 * st.max_control_period)
-    axes[0, col].plot(values, slow, "o-")
-    axes[1, col].plot(values, period, "o-", color="C1")
+fig, axes = plt.subplots(2, 4, figsize=(15, 6), sharey="row", layout="constrained")
+for col, (label, (field, values, paper, ticks)) in enumerate(SWEEPS.items()):
+    formations = [base.formation.with_params(**{field: v}) for v in values]
+    maps = [stability(f, base.desired_shape, spec=base.spec()) for f in formations]
+    axes[0, col].plot(values, [st.slowest_rate for st in maps], "o-", label="slowest rate")
+    periods = [1e3 * st.max_control_period for st in maps]
+    axes[1, col].plot(values, periods, "o-", color="C1", label="max control period")
     axes[1, col].axhline(50, color="k", ls="--", lw=1, label="paper's 50 ms step")
     axes[1, col].set_xlabel(label)
-    if field in ticks:
-        for ax in axes[:, col]:
-            ax.set_xscale("log")
-            ax.set_xticks(ticks[field], [f"{t:g}" for t in ticks[field]])
-            ax.xaxis.set_minor_formatter(NullFormatter())
-    paper_value = {"k_t": 5.0, "alpha": 1.0, "delta": 0.5, "k": 0.85175781}[field]
     for ax in axes[:, col]:
-        ax.axvline(paper_value, color="grey", lw=0.8, ls=":")
+        ax.axvline(paper, color="grey", lw=0.8, ls=":", label="the paper's value")
         ax.grid(alpha=0.3)
+        if ticks:
+            ax.set_xscale("log")
+            ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+            ax.xaxis.set_minor_formatter(NullFormatter())
 axes[0, 0].set_ylabel("slowest rate [1/s]")
 axes[1, 0].set_ylabel("max control period [ms]")
+axes[0, 0].legend(fontsize=8)
 axes[1, 0].legend(fontsize=8)
-fig.suptitle("paper-1, printed law: one parameter varied (dotted: the paper's value)")
-fig.tight_layout()
+fig.suptitle("paper-1, printed law: one parameter varied at a time")
 fig.savefig(OUT / "gain_maps.png", dpi=120)
 display(Image(filename=str(OUT / "gain_maps.png")))
 plt.close(fig)
@@ -156,35 +145,27 @@ plt.close(fig)
 # where it keeps the 50 ms loop from diverging (see the robustness report).
 
 # %%
-FULL_TAUS = [0, 0.01, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05, 0.1, 0.2]
-taus = np.array(FULL_TAUS) if not FAST else np.array([0, 0.03])
-fig, ax = plt.subplots(figsize=(6.5, 4))
-lag_rows = [
+taus = [0, 0.03] if FAST else [0, 0.01, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05, 0.1, 0.2]  # s
+fig, ax = plt.subplots(figsize=(6.5, 4), layout="constrained")
+rows = [
     "| scenario | " + " | ".join(f"tau = {t:g} s" for t in taus) + " |",
-    "|---|" + "---|" * len(taus),
+    "|---" * (1 + len(taus)) + "|",
 ]
 for name in ("paper-1", "paper-2"):
     s = get_scenario(name)
-    periods = [
-        1e3
-        * max_control_period(
-            s.formation, s.desired_shape, spec=s.spec(motor_time_constant=(t if t > 0 else None))
-        )
-        for t in taus
-    ]
+    specs = [s.spec(motor_time_constant=t or None) for t in taus]  # 0: ideal motors
+    periods = [1e3 * max_control_period(s.formation, s.desired_shape, spec=sp) for sp in specs]
     ax.plot(taus, periods, "o-", label=name)
-    lag_rows.append(f"| {name} | " + " | ".join(f"{p:.1f} ms" for p in periods) + " |")
+    rows.append(f"| {name} | " + " | ".join(f"{p:.1f} ms" for p in periods) + " |")
 ax.axhline(50, color="k", ls="--", lw=1, label="paper's 50 ms step")
-ax.set_xlabel("motor time constant tau [s]")
-ax.set_ylabel("max control period [ms]")
+ax.set(xlabel="motor time constant tau [s] (0: ideal motors)", ylabel="max control period [ms]")
 ax.set_title("largest locally stable ZOH period, printed law")
 ax.grid(alpha=0.3)
 ax.legend()
-fig.tight_layout()
 fig.savefig(OUT / "lag_margin.png", dpi=120)
 display(Image(filename=str(OUT / "lag_margin.png")))
 plt.close(fig)
-display(Markdown("\n".join(lag_rows)))
+display(Markdown("\n".join(rows)))
 
 # %% [markdown]
 # A motor lag *raises* the largest stable period here, and not monotonically: it grows up to

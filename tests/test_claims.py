@@ -15,11 +15,11 @@ import sympy as sp
 import formation as fm
 from derivations import potentials as pot
 from derivations import proximity as px
-from formation import Law, LoopSpec, design, equilibria, simulate
+from formation import Law, LoopSpec, design, equilibria, geometry, simulate
 from formation._generated import proximity as gen
 from formation._mathns import CASADI, NUMPY
 from formation.analysis import equilibrium
-from formation.geometry import non_neighbour_pairs
+from formation.geometry import edge_lengths_of, non_neighbour_pairs
 from formation.metrics import SHAPE_TOL, classify_shapes
 from formation.scenarios import get_scenario
 from formation.studies import Study, run_study
@@ -120,23 +120,23 @@ def test_control_with_barrier_is_minus_gradient_ad_and_finite_differences(rng, n
     u = law.control(f, p)
     assert np.abs(u - Law(name).control(f, p)).max() > 1e-2  # the barrier is active here
     sym = ca.SX.sym("P", 4, 2)
-    ad = ca.Function("g", [sym], [-ca.gradient(law.potential(f, sym), sym)])
-    np.testing.assert_allclose(np.array(ad(p)), u, rtol=REL_TOL_SAME_FORMULA * 100, atol=1e-10)
-    h = 1e-6
-    fd = np.zeros_like(p)
-    for idx in np.ndindex(p.shape):
-        step = np.zeros_like(p)
-        step[idx] = h
-        fd[idx] = -(law.potential(f, p + step) - law.potential(f, p - step)) / (2 * h)
-    np.testing.assert_allclose(fd, u, rtol=REL_TOL_FINITE_DIFF, atol=1e-6)
-    casadi_u = ca.Function("u", [sym], [law.control(f, sym)])
-    np.testing.assert_allclose(np.array(casadi_u(p)), u, rtol=REL_TOL_SAME_FORMULA)
+    minus_gradient = ca.Function("g", [sym], [-ca.gradient(law.potential(f, sym), sym)])
+    casadi_control = ca.Function("u", [sym], [law.control(f, sym)])
+    steps = 1e-6 * np.eye(8).reshape(8, 4, 2)  # one coordinate each, batched
+    central = (law.potential(f, p - steps) - law.potential(f, p + steps)) / 2e-6
+    checks = [
+        (np.array(minus_gradient(p)), REL_TOL_SAME_FORMULA * 100, 1e-10),
+        (central.reshape(4, 2), REL_TOL_FINITE_DIFF, 1e-6),
+        (np.array(casadi_control(p)), REL_TOL_SAME_FORMULA, 0.0),
+    ]
+    for got, rtol, atol in checks:
+        np.testing.assert_allclose(got, u, rtol=rtol, atol=atol)
 
 
 def test_barrier_is_zero_beyond_the_radius_and_smooth_across_it(rng):
     f = rhombus()
     p = _close_pair_positions(rng)
-    gap = np.linalg.norm(p[1] - p[3])
+    gap = float(edge_lengths_of(p, [[1, 3]])[0])
     for name in fm.LAWS:
         plain = Law(name, backend="numpy")
         beyond = Law(name, avoid_radius=0.99 * gap)  # the only non-neighbour pair is outside
@@ -187,8 +187,11 @@ def _returns_after_a_push(f, positions, law=None) -> bool:
     rng = np.random.default_rng(7)
     start = positions + rng.uniform(-PERTURBATION, PERTURBATION, positions.shape)
     end = simulate(f, start, RETURN_TIME, law=law, spec=INTEGRATOR, engine="batch")
-    gap = equilibria.invariants(f, end.final_positions[0]) - equilibria.invariants(f, positions)
-    return bool(np.abs(gap).max() < RETURN_TOL)
+    ends = end.final_positions[0]
+    gaps = [
+        fun(f, ends) - fun(f, positions) for fun in (geometry.edge_lengths, geometry.signed_areas)
+    ]
+    return bool(max(np.abs(g).max() for g in gaps) < RETURN_TOL)
 
 
 def test_without_the_area_term_folded_and_mirrored_rhombi_are_global_minima(scenario):
@@ -203,7 +206,7 @@ def test_without_the_area_term_folded_and_mirrored_rhombi_are_global_minima(scen
     for p, outcome in ((desired, "desired"), (mirrored, "mirrored"), (folded, "other")):
         assert Law().potential(f, p) == pytest.approx(0.0, abs=1e-12)  # V >= 0: global minima
         assert np.abs(Law().control(f, p)).max() < EQUILIBRIUM_TOL
-        areas = equilibria.invariants(f, p)[len(f.edges) :]
+        areas = geometry.signed_areas(f, p)
         assert classify_shapes(np.full(5, side), areas, reference) == outcome
         assert equilibria.verdict(equilibria.jacobian_eigenvalues(f, p)) == "stable"
         assert _returns_after_a_push(f, p)
@@ -235,8 +238,7 @@ def test_area_term_breaks_the_exact_mirror_but_leaves_a_distorted_stable_one(sce
 def test_the_barrier_keeps_the_desired_rhombus(scenario):
     f = scenario.formation
     desired = equilibrium(f, scenario.desired_shape)
-    a, b = non_neighbour_pairs(f)
-    diagonal = float(np.linalg.norm(desired.positions[a[0]] - desired.positions[b[0]]))
+    (diagonal,) = edge_lengths_of(desired.positions, np.column_stack(non_neighbour_pairs(f)))
     inside = Law(avoid_radius=0.9 * diagonal)  # R_s below the 2-4 distance: barrier silent
     assert np.abs(inside.control(f, desired.positions)).max() < EQUILIBRIUM_TOL
     beyond = Law(avoid_radius=1.1 * diagonal)  # R_s above it: the barrier pushes 2 and 4 apart

@@ -1,8 +1,8 @@
-"""formation.equilibria: invariants, symmetry groups, clusters, verdicts and the census.
+"""formation.equilibria: symmetry groups, verdicts and the census of equilibria.
 
 Expected values come from reasoning about the graphs (orders of their automorphism groups), from
-other parts of the library used independently (geometry, the law, simulations, the closed-loop
-linearisation of formation.analysis), or from hand-built configurations.
+other parts of the library used independently (geometry, simulations, finite differences of
+the law), or from hand-built configurations.
 """
 
 from types import SimpleNamespace
@@ -10,15 +10,23 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from formation import Formation, Law, LoopSpec, OptionError, StateError, design, simulate
+from formation import (
+    EquilibriumError,
+    Formation,
+    Law,
+    LoopSpec,
+    OptionError,
+    StateError,
+    design,
+    geometry,
+    simulate,
+)
 from formation import equilibria as eqm
-from formation.analysis import equilibrium, stability
+from formation.analysis import equilibrium
 from formation.scenarios import get_scenario
 from formation.studies import Study, run_study
 from tests.conftest import REL_TOL_FINITE_DIFF, REL_TOL_SAME_FORMULA, rhombus, spread_positions
 
-#: Invariants recomputed from transformed or rebuilt positions: rounding of a few operations, m.
-SAME_SHAPE_TOL = 1e-12
 #: Simulated ends are within this of their equilibrium after 20 s (slowest rate ~2/s), m.
 SIMULATED_TOL = 1e-6
 #: Integrator plant, batch engine: the paper's P_dot = U, cheapest exact loop for the tests.
@@ -30,6 +38,20 @@ def triangle(k_t=1.0, s_star=-0.4) -> Formation:
     return Formation(
         3, [(0, 1), (1, 2), (2, 0)], [(0, 1, 2)], k=0.85, s_star=s_star, delta=0.5, k_t=k_t
     )
+
+
+def shape(f: Formation, p) -> np.ndarray:
+    """Edge lengths and signed areas, computed by formation.geometry."""
+    return np.concatenate([geometry.edge_lengths(f, p), geometry.signed_areas(f, p)], axis=-1)
+
+
+def fd_jacobian(f: Formation, p, law=None, h=1e-6) -> np.ndarray:
+    """dU/dP by central differences of Law.control, ordered x_1..x_N, y_1..y_N."""
+    law = Law.coerce(law)
+    n = f.n_robots
+    steps = h * np.eye(2 * n).reshape(2 * n, 2, n).transpose(0, 2, 1)  # (2N, N, 2)
+    du = law.control(f, p + steps) - law.control(f, p - steps)  # (2N, N, 2)
+    return du.transpose(2, 1, 0).reshape(2 * n, 2 * n) / (2 * h)
 
 
 def strip(n: int) -> Formation:
@@ -54,13 +76,13 @@ def desired(paper1):
 
 def test_rhombus_group_orders():
     # the automorphisms of the rhombus graph keep its only edge between degree-3 robots, the
-    # 1-3 diagonal: swap 1 and 3 or not, swap 2 and 4 or not -> 4; with reflections 8
+    # 1-3 diagonal: swap 1 and 3 or not, swap 2 and 4 or not -> 4; with reflections 8. With
+    # K_T = 0 the areas exert no force, so every one of them keeps the potential
     f = rhombus(k_t=5.0)
-    assert len(eqm.symmetry_group(f, reflections=False, parameters=False)) == 4
-    assert len(eqm.symmetry_group(f, parameters=False)) == 8
+    graph = eqm.symmetry_group(f.with_params(k_t=0.0))
+    assert len(graph) == 8 and sum(not s.reflect for s in graph) == 4
     # S* < 0 on both triplets: a swap reverses both orientations, so it needs the reflection
     group = eqm.symmetry_group(f)
-    assert len(group) == 4
     assert {(s.permutation, s.reflect) for s in group} == {
         ((0, 1, 2, 3), False),
         ((2, 1, 0, 3), True),
@@ -68,13 +90,12 @@ def test_rhombus_group_orders():
         ((2, 3, 0, 1), False),
     }
     assert group[0].label(f) == "identity" and group[1].label(f) == "(2 4), reflected"
-    # K_T = 0: the areas exert no force, every graph symmetry keeps the potential
-    assert len(eqm.symmetry_group(f.with_params(k_t=0.0))) == 8
+    assert eqm.reflection(f).label(f) == "identity, reflected"
 
 
 def test_triangle_group_orders():
-    assert len(eqm.symmetry_group(triangle(), reflections=False, parameters=False)) == 6
-    assert len(eqm.symmetry_group(triangle(), parameters=False)) == 12
+    graph = eqm.symmetry_group(triangle(k_t=0.0))
+    assert len(graph) == 12 and sum(not s.reflect for s in graph) == 6
     # S* != 0: the 3 rotations keep the orientation, the 3 transpositions need the reflection
     group = eqm.symmetry_group(triangle())
     assert len(group) == 6 and sum(s.reflect for s in group) == 3
@@ -97,25 +118,14 @@ def test_unequal_parameters_break_symmetries():
     assert len(eqm.symmetry_group(f)) == 1
 
 
-def test_group_refuses_many_robots_and_build_refuses_non_automorphisms(paper1):
-    assert len(eqm.symmetry_group(strip(eqm.MAX_SYMMETRY_ROBOTS), parameters=False)) == 4
+def test_group_of_a_strip_and_the_limit_on_robots():
+    # reversing the strip reverses every triangle: with S* != 0 only together with y -> -y
+    n = eqm.MAX_SYMMETRY_ROBOTS
+    assert len(eqm.symmetry_group(strip(n).with_params(k_t=0.0))) == 4
+    reverse = tuple(range(n - 1, -1, -1))
+    assert [(s.permutation, s.reflect) for s in eqm.symmetry_group(strip(n))][1] == (reverse, True)
     with pytest.raises(OptionError, match="limited to 8 robots"):
-        eqm.symmetry_group(strip(eqm.MAX_SYMMETRY_ROBOTS + 1))
-    with pytest.raises(OptionError, match="no edge"):
-        eqm.Symmetry.build(paper1.formation, (1, 0, 2, 3))
-    with pytest.raises(OptionError, match="reorder the robot indices"):
-        eqm.Symmetry.build(paper1.formation, (0, 0, 2, 3))
-
-
-def test_symmetry_acts_on_invariants_as_on_positions(rng):
-    f = rhombus()
-    p = np.array([spread_positions(rng) for _ in range(5)])
-    for s in eqm.symmetry_group(f, parameters=False):
-        np.testing.assert_allclose(
-            eqm.invariants(f, s.apply_positions(p)),
-            s.apply(eqm.invariants(f, p)),
-            atol=SAME_SHAPE_TOL,
-        )
+        eqm.symmetry_group(strip(n + 1))
 
 
 @pytest.mark.parametrize("law", [Law(), Law("gradient"), Law(avoid_radius=1.0)])
@@ -134,58 +144,6 @@ def test_group_members_commute_with_the_law_and_the_reflection_does_not(rng, law
     assert np.abs(gap).max() > 1e-3  # S* < 0 with K_T = 5 breaks the mirror symmetry
 
 
-# --- invariants, rebuild, clusters ------------------------------------------------------------
-
-
-def test_positions_from_invariants_rebuild_the_shape(rng):
-    for f in (rhombus(), strip(6)):
-        p = np.array([spread_positions(rng, n=f.n_robots, scale=2.0) for _ in range(4)])
-        values = eqm.invariants(f, p)
-        rebuilt = eqm.positions_from_invariants(f, values)
-        assert rebuilt.shape == p.shape
-        np.testing.assert_allclose(eqm.invariants(f, rebuilt), values, atol=1e-10)
-        # same shape: all pair distances agree (not only the edges)
-        d = np.linalg.norm(p[:, :, None] - p[:, None], axis=-1)
-        d_rebuilt = np.linalg.norm(rebuilt[:, :, None] - rebuilt[:, None], axis=-1)
-        np.testing.assert_allclose(d_rebuilt, d, atol=1e-10)
-
-
-def test_positions_from_invariants_refuses_triangles_joined_at_a_vertex():
-    bowtie = Formation(
-        5,
-        [(0, 1), (1, 2), (2, 0), (0, 3), (3, 4), (4, 0)],
-        [(0, 1, 2), (0, 3, 4)],
-        k=0.85,
-        s_star=-0.4,
-        delta=0.5,
-    )
-    with pytest.raises(OptionError, match="robots 4, 5 cannot be placed"):
-        eqm.positions_from_invariants(bowtie, np.ones(8))
-
-
-def test_mirrored_and_relabelled_copies_cluster_together(rng):
-    f = rhombus(k_t=0.0)
-    group = eqm.symmetry_group(f)
-    p = spread_positions(rng)
-    swap = next(s for s in group if s.permutation == (2, 3, 0, 1) and not s.reflect)
-    copies = np.array(
-        [p, eqm.reflection(f).apply_positions(p), swap.apply_positions(p), p + [0.3, -0.2]]
-    )
-    values = eqm.invariants(f, copies)
-    assert [g.tolist() for g in eqm.cluster_invariants(values, group=group)] == [[0, 1, 2, 3]]
-    # without the group only the translated copy is the same state
-    assert [g.tolist() for g in eqm.cluster_invariants(values)] == [[0, 3], [1], [2]]
-    canonical = eqm.canonical_invariants(values, group)
-    np.testing.assert_allclose(
-        canonical, np.broadcast_to(canonical[0], canonical.shape), atol=1e-12
-    )
-    # noise below the tolerance joins, above it separates
-    noisy = values[:1] + [[0.3 * eqm.CLUSTER_TOL] + [0] * 6, [3 * eqm.CLUSTER_TOL] + [0] * 6]
-    assert len(eqm.cluster_invariants(np.r_[values[:1], noisy])) == 2
-    with pytest.raises(StateError, match="leave diverged runs out"):
-        eqm.cluster_invariants(np.r_[values, np.full((1, 7), np.nan)])
-
-
 def test_ends_in_image_holds_for_the_reflection_only_without_the_area_term(paper1):
     starts = Study("paper-1", runs=6, seed=3).start_states()
     mirror = eqm.reflection(paper1.formation)
@@ -195,11 +153,12 @@ def test_ends_in_image_holds_for_the_reflection_only_without_the_area_term(paper
             simulate(f, s, 20.0, spec=INTEGRATOR, engine="batch").final_positions
             for s in (starts, mirror.apply_positions(starts))
         ]
-        same = eqm.ends_in_image(*(eqm.invariants(f, e) for e in ends), mirror)
-        if expected:
-            assert same.all()
-        else:
-            assert not same.any()
+        same = eqm.ends_in_image(f, *ends, mirror)
+        assert same.all() if expected else not same.any()
+    ends[1][0] = np.nan  # a diverged run never matches
+    assert not eqm.ends_in_image(f, ends[1], ends[1], eqm.symmetry_group(f)[0])[0]
+    with pytest.raises(StateError, match="image_ends has shape"):
+        eqm.ends_in_image(f, ends[0], ends[1][:3], mirror)
 
 
 # --- linearisation and verdicts ----------------------------------------------------------------
@@ -218,19 +177,13 @@ def test_verdict_from_eigenvalue_signs(eigenvalues, expected):
     assert eqm.verdict(eigenvalues) == expected
 
 
-def test_position_jacobian_equals_finite_differences(rng):
+def test_jacobian_eigenvalues_are_those_of_finite_differences(rng):
     f = rhombus()
     for law in (Law(), Law(avoid_radius=1.0)):
         p = np.array([[0, 0], [0.6, 0.8], [1.2, 0], [0.6, -0.1]]) + rng.normal(0, 0.02, (4, 2))
-        jac = eqm.position_jacobian(f, p, law)
-        h = 1e-6
-        fd = np.empty((8, 8))
-        for col in range(8):
-            step = np.zeros(8)
-            step[col] = h
-            shift = step.reshape(2, 4).T  # column order x_1..x_4, y_1..y_4
-            fd[:, col] = (law.control(f, p + shift) - law.control(f, p - shift)).T.ravel() / (2 * h)
-        np.testing.assert_allclose(jac, fd, rtol=REL_TOL_FINITE_DIFF, atol=1e-5)
+        expected = np.sort(np.linalg.eigvals(fd_jacobian(f, p, law)).real)
+        lam = eqm.jacobian_eigenvalues(f, p, law)
+        np.testing.assert_allclose(lam, expected, rtol=REL_TOL_FINITE_DIFF, atol=1e-5)
 
 
 def test_robot_between_its_neighbours_is_a_saddle(paper1):
@@ -245,13 +198,10 @@ def test_robot_between_its_neighbours_is_a_saddle(paper1):
     lam = eqm.jacobian_eigenvalues(f, e.positions)
     assert eqm.verdict(lam) == "saddle"
     assert np.sum(lam > 0.1) == 1 and np.sum(np.abs(lam) < 1e-8) == eqm.RIGID_MODES
-    jac = eqm.position_jacobian(f, e.positions)
-    w, v = np.linalg.eig(jac)
+    w, v = np.linalg.eig(fd_jacobian(f, e.positions))
+    np.testing.assert_allclose(np.sort(w.real), lam, rtol=REL_TOL_FINITE_DIFF, atol=1e-5)
     unstable = v[:, np.argmax(w.real)].real
     assert np.argmax(np.abs(unstable)) == 4 + 1  # mostly y of robot 2: off the 1-3 line (x axis)
-    # the same eigenvalues from the closed-loop linearisation (wheel plant, headings 0)
-    closed = np.linalg.eigvals(stability(f, e.positions).system.A[:8, :8]).real
-    np.testing.assert_allclose(np.sort(closed), lam, atol=1e-9)
 
 
 # --- census ----------------------------------------------------------------------------------
@@ -272,19 +222,22 @@ def test_census_of_simulated_ends_and_their_symmetric_images(paper1, desired):
     first = entries[0]  # the desired rhombus is its own image under every symmetry
     assert (first.count, first.outcome, first.symmetry_class) == (4, "desired", 0)
     assert first.members.tolist() == [0, 2, 4, 6]
-    np.testing.assert_allclose(first.invariants, eqm.invariants(f, desired.positions), atol=1e-9)
+    np.testing.assert_allclose(first.edge_lengths, desired.edge_lengths, atol=1e-9)
+    np.testing.assert_allclose(first.signed_areas, desired.signed_areas, atol=1e-9)
     rest = entries[1:]  # the half-folded state: an orbit of two distinct equilibria
     assert [e.count for e in rest] == [2, 2]
     assert {e.symmetry_class for e in rest} == {1} and {e.outcome for e in rest} == {"other"}
-    assert not np.allclose(rest[0].invariants, rest[1].invariants, atol=1e-3)
+    assert not np.allclose(shape(f, rest[0].positions), shape(f, rest[1].positions), atol=1e-3)
     for e in entries:  # ends of simulations are attracting: stable, residual tiny
         assert e.verdict == "stable" and e.unstable_modes == 0
         assert e.residual < 1e-9
-        assert np.abs(eqm.invariants(f, states[e.members]) - e.invariants).max() < SIMULATED_TOL
+        assert np.abs(shape(f, states[e.members]) - shape(f, e.positions)).max() < SIMULATED_TOL
     text = eqm.census_markdown(entries)
     assert len(text.splitlines()) == 2 + len(entries) and "| A | desired | 4 | 50.0 % |" in text
     by_class = eqm.census_markdown(entries, by_class=True)
     assert "| B | 2 | other | 4 | 50.0 % |" in by_class
+    # without symmetries every distinct equilibrium is its own class
+    assert [e.class_label for e in eqm.census(f, Law(), states, desired, group=())] == list("ABC")
 
 
 def test_census_puts_the_mirror_image_in_the_class_of_the_desired_shape_only_without_area_term(
@@ -306,41 +259,47 @@ def test_census_puts_the_mirror_image_in_the_class_of_the_desired_shape_only_wit
     assert "| A | 1 | desired |" in rows[0] and "| B | 1 | mirrored |" in rows[1]
 
 
-def test_census_without_group_and_invalid_input(paper1, desired):
+def test_census_invalid_input(paper1, desired):
     f = paper1.formation
     state = desired.positions[None]
-    (entry,) = eqm.census(f, None, np.r_[state, state + 0.5], desired, group=None)
+    (entry,) = eqm.census(f, None, np.r_[state, state + 0.5], desired)  # translated: one
     assert entry.count == 2 and entry.class_label == "A"
     assert eqm.census(f, None, np.empty((0, 4, 2)), desired) == []
-    with pytest.raises(StateError, match="final positions"):
+    assert eqm.census_markdown([]) == "(no equilibria)"
+    with pytest.raises(StateError, match="finite positions"):
         eqm.census(f, None, desired.positions, desired)
-    with pytest.raises(OptionError, match="group must be"):
-        eqm.census(f, None, state, desired, group="all")
+    with pytest.raises(StateError, match="finite positions"):
+        eqm.census(f, None, np.r_[state, np.full((1, 4, 2), np.nan)], desired)
 
 
-def test_find_equilibria_finds_the_saddles_simulations_miss(paper1):
+def test_census_of_newton_guesses_finds_the_saddles_simulations_miss(paper1):
     f = paper1.formation.with_params(k_t=0.0)
     rest = design.equilibrium_length(f.k[0], f.delta)
     on_line = np.array([[0, 0], [1.0, 0], [2.0, 0], [1.0, -np.sqrt(rest**2 - 1.0)]])
     mirror = eqm.reflection(f).apply_positions(on_line)
     guesses = np.array([paper1.desired_shape * 1.1, on_line, paper1.desired_shape * 1.2, mirror])
-    search = eqm.find_equilibria(f, guesses)
-    assert (search.guesses, search.failed) == (4, 0)
-    assert [(e.count, e.verdict) for e in search.entries] == [
-        (2, "stable"),
-        (1, "saddle"),
-        (1, "saddle"),
-    ]
-    assert search.entries[0].outcome == "desired"  # the default reference: most found
+    found = eqm.census(f, None, guesses, equilibrium(f, paper1.desired_shape))
+    assert sum(e.count for e in found) == 4  # Newton converged from every guess
+    assert [(e.count, e.verdict) for e in found] == [(2, "stable"), (1, "saddle"), (1, "saddle")]
+    assert found[0].outcome == "desired"
     # robot 2 on the 1-3 line: S 1-2-3 = 0 is of neither sign, so neither is "mirrored"
-    assert [e.outcome for e in search.entries[1:]] == ["other", "other"]
-    assert search.classes == 2  # the two saddles are mirror images: one class at K_T = 0
+    assert [e.outcome for e in found[1:]] == ["other", "other"]
+    assert len({e.symmetry_class for e in found}) == 2  # the saddles are mirror images
     # whatever the reference's signs, rounding in S 1-2-3 never makes a saddle "mirrored"
-    saddles = np.array([e.positions for e in search.entries[1:]])
+    saddles = np.array([e.positions for e in found[1:]])
     for signs in ([1, 1], [1, -1], [-1, 1], [-1, -1]):
         reference = SimpleNamespace(edge_lengths=np.ones(5), signed_areas=0.6 * np.array(signs))
         outcomes = {e.outcome for e in eqm.census(f, None, saddles, reference)}
         assert outcomes == {"other"}
+
+
+def test_census_leaves_out_states_newton_cannot_solve(paper1, desired):
+    f = paper1.formation
+    hopeless = np.array([[-1.127, -1.194], [0.261, 0.522], [-0.35, 1.027], [0.614, 1.171]])
+    with pytest.raises(EquilibriumError):  # Newton diverges from this guess
+        equilibrium(f, hopeless)
+    entries = eqm.census(f, None, np.array([desired.positions, hopeless]), desired)
+    assert [(e.count, e.share, e.members.tolist()) for e in entries] == [(1, 0.5, [0])]
 
 
 def test_study_census_counts_the_converged_runs_of_a_setting():

@@ -14,6 +14,7 @@ import pytest
 from scipy.integrate import quad
 
 from formation import MecanumGeometry, physics
+from formation.errors import OptionError, PhysicsUnavailableError
 
 # A single robot follows a constant commanded twist to within this relative error (rim-speed
 # norm, see TwistTracking.relative_error). Measured: 0.15-0.3 % (contact creep and the ripple
@@ -60,18 +61,18 @@ def eq5_by_hand(w: np.ndarray, g: Geometry = GEOM) -> np.ndarray:
 
 def test_missing_mujoco_says_how_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)  # makes `import mujoco` raise ImportError
-    with pytest.raises(
-        physics.PhysicsUnavailableError, match=r"pip install 'formation\[physics\]'"
-    ):
-        physics.require_mujoco()
-    with pytest.raises(ImportError):  # a subclass, so `except ImportError` keeps working
+    with pytest.raises(PhysicsUnavailableError, match=r"pip install 'formation\[physics\]'"):
         physics.MujocoFleet(GEOM)
+    assert issubclass(PhysicsUnavailableError, ImportError)  # `except ImportError` still works
 
 
-def test_default_geometry_is_the_scenarios_geometry():
-    from formation.scenarios import DEFAULT_GEOMETRY
-
-    assert physics.default_geometry() == DEFAULT_GEOMETRY
+def test_too_few_rollers_are_rejected():
+    with pytest.raises(OptionError, match="rollers_per_wheel must be >= 6"):
+        physics.PhysicsParams(rollers_per_wheel=5)
+    with pytest.raises(OptionError, match="integer"):
+        physics.PhysicsParams(rollers_per_wheel=10.0)
+    with pytest.raises(OptionError, match="duration must be > 0.5"):  # before loading MuJoCo
+        physics.track_twist(GEOM, (0.3, 0.0, 0.0), 0.4, measure_from=0.5)
 
 
 def test_geometric_roller_tilt_from_numerical_average():
@@ -194,8 +195,8 @@ def test_closed_loop_reaches_goal(mujoco):
 
 def test_colliding_robots_stay_finite_and_on_the_ground(mujoco):
     fleet = physics.MujocoFleet(GEOM, 2, [[0, 0, 0], [0.8, 0.05, math.pi]])
-    fleet.command_wheels(np.vstack([eq4_by_hand(0.5, 0, 0), eq4_by_hand(0.5, 0, 0)]))
-    fleet.step(1.0)  # chassis boxes meet head-on after about 0.3 s and push
+    # Chassis boxes meet head-on after about 0.3 s and push.
+    fleet.step(1.0, np.vstack([eq4_by_hand(0.5, 0, 0), eq4_by_hand(0.5, 0, 0)]))
     assert np.all(np.isfinite(fleet.data.qpos))
     assert np.abs(fleet.data.xpos[fleet._body, 2] - GEOM.wheel_radius).max() < 0.01
 
@@ -206,9 +207,9 @@ FORMATION_TOL = 5e-3  # m
 
 
 def test_four_robot_physics_run_ends_near_the_kinematic_equilibrium(mujoco):
+    import formation as fm
     from formation.analysis import equilibrium
     from formation.scenarios import get_scenario
-    import formation as fm
 
     s = get_scenario("paper-1-designed")
     spec = s.spec(control_period=0.05, max_wheel_speed=10.0)

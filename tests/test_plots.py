@@ -5,9 +5,10 @@ import pytest
 from matplotlib.figure import Figure
 from PIL import Image
 
-from formation import plots
-from formation.scenarios import get_scenario
 import formation as fm
+from formation import plots
+from formation.plots import faults, outcomes, trajectories
+from formation.scenarios import get_scenario
 
 T_FINAL = 2.0  # s: long enough for the unsaturated paper-1 run to settle (~0.25 s)
 
@@ -105,3 +106,11 @@ def test_animate_writes_multi_frame_gif(run, tmp_path):
     with Image.open(path) as im:
         assert im.format == "GIF"
         assert im.n_frames == 6
+
+
+def test_the_package_re_exports_every_public_name_of_its_modules():
+    for module in (trajectories, outcomes, faults):
+        for name in module.__all__:
+            assert getattr(plots, name) is getattr(module, name), name
+            assert name in plots.__all__
+    assert plots.plot_stopped_robot is faults.plot_stopped_robot

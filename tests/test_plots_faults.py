@@ -87,43 +87,25 @@ def starts():
     return Study(SCENARIO, runs=6, seed=1).start_states()
 
 
+def _grid(starts, **params) -> StudyTable:
+    """The baseline loop on ``starts`` for 8 s, over the one-parameter grid ``params``."""
+    study = Study(SCENARIO, starts=starts, spec=BASE, engine="zoh", t_final=8.0, params=params)
+    return run_study(study, workers=1)
+
+
 @pytest.fixture(scope="module")
 def delay_table(starts):
-    study = Study(
-        SCENARIO,
-        starts=starts,
-        spec=BASE,
-        engine="zoh",
-        t_final=8.0,
-        params={"delay_steps": [0, 3]},
-    )
-    return run_study(study, workers=1)
+    return _grid(starts, delay_steps=[0, 3])
 
 
 @pytest.fixture(scope="module")
 def cap_table(starts):
-    study = Study(
-        SCENARIO,
-        starts=starts,
-        spec=BASE,
-        engine="zoh",
-        t_final=8.0,
-        params={"max_wheel_speed": [5.0, 20.0]},
-    )
-    return run_study(study, workers=1)
+    return _grid(starts, max_wheel_speed=[5.0, 20.0])
 
 
 @pytest.fixture(scope="module")
 def lag_table(starts):
-    study = Study(
-        SCENARIO,
-        starts=starts,
-        spec=BASE,
-        engine="zoh",
-        t_final=8.0,
-        params={"motor_time_constant": [None, 0.2]},
-    )
-    return run_study(study, workers=1)
+    return _grid(starts, motor_time_constant=[None, 0.2])
 
 
 def test_level_statistics_reduce_each_grid_level(delay_table):
@@ -177,9 +159,13 @@ def test_plot_fault_sweep_draws_the_statistics_with_units(delay_table):
     assert "delay_steps varied" in fig.get_suptitle()
 
 
-def test_a_level_that_is_off_is_drawn_at_none_level(lag_table):
-    fig = fp.plot_fault_sweep(lag_table, "motor_time_constant", "tau [s]", none_level=0.0)
-    np.testing.assert_array_equal(fig.axes[0].get_lines()[0].get_xdata(), [0.0, 0.2])
+def test_a_level_that_is_off_is_drawn_at_none_level(lag_table, cap_table):
+    fig = fp.plot_fault_sweep(lag_table, "motor_time_constant", "tau [s]", none_level=0.01)
+    np.testing.assert_array_equal(fig.axes[0].get_lines()[0].get_xdata(), [0.01, 0.2])
+    fig = fp.plot_fault_sweep(cap_table, "max_wheel_speed", log_x=True)
+    assert fig.axes[-1].get_xscale() == "log" and fig.axes[-1].get_xlabel() == "max_wheel_speed"
+    with pytest.raises(OptionError, match="logarithmic level axis needs positive levels"):
+        fp.plot_fault_sweep(lag_table, "motor_time_constant", log_x=True)
 
 
 def test_plot_fault_sweeps_one_column_per_fault(delay_table, cap_table, lag_table):

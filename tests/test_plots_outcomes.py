@@ -34,34 +34,59 @@ def tables():
         ),
         workers=1,
     )
-    return plain, guarded
+    return {"paper": plain, "barrier": guarded}
 
 
 def _renders(fig):
     fig.savefig(io.BytesIO(), format="png", dpi=40)
 
 
-def test_setting_label():
-    assert plots.setting_label({"k_t": 5.0}) == "K_T = 5"
-    assert plots.setting_label({"avoid_radius": 1.25, "k_t": 0.0}) == "R_s = 1.25 m, K_T = 0"
-    assert plots.setting_label({}) == ""
+def _shares(table, mask, delta):
+    """% desired, mirrored, other and closer than delta of the rows ``mask``."""
+    outcome, d = table.columns["outcome"][mask], table.columns["min_pair_distance"][mask]
+    return [100 * np.mean(outcome == o) for o in ("desired", "mirrored", "other")] + [
+        100 * np.mean(d < delta)
+    ]
 
 
-def test_outcome_shares_bars_are_the_shares_of_each_setting(tables):
-    fig = plots.plot_outcome_shares(tables, labels=["paper", "barrier"])
+def test_outcome_shares_bars_are_the_shares_of_each_setting(tables, scenario):
+    fig = plots.plot_outcome_shares(tables)
     assert isinstance(fig, Figure)
     (ax,) = fig.axes
-    assert [t.get_text() for t in ax.get_xticklabels()] == ["desired", "mirrored", "other"]
+    ticks = [t.get_text() for t in ax.get_xticklabels()]
+    assert ticks == ["desired", "mirrored", "other", "closer than delta"]
     assert ax.get_ylabel() == "share of runs [%]"
     legend = [t.get_text() for t in ax.get_legend().get_texts()]
     assert legend == ["paper, K_T = 0", "paper, K_T = 5", "barrier, K_T = 0", "barrier, K_T = 5"]
-    for container, (table, k_t) in zip(ax.containers, [(t, k) for t in tables for k in (0.0, 5.0)]):
-        outcome = table.columns["outcome"][table.columns["param_k_t"] == k_t]
-        expected = [100 * np.mean(outcome == o) for o in ("desired", "mirrored", "other")]
+    settings = [(t, k) for t in tables.values() for k in (0.0, 5.0)]
+    for container, (table, k_t) in zip(ax.containers, settings):
+        expected = _shares(table, table.columns["param_k_t"] == k_t, scenario.formation.delta)
         np.testing.assert_allclose([bar.get_height() for bar in container], expected)
     _renders(fig)
-    with pytest.raises(OptionError, match="1 names for 2 tables"):
-        plots.plot_outcome_shares(tables, labels=["one"])
+
+
+def test_outcome_shares_of_a_scan_with_the_barrier_off(scenario):
+    radii = [None, 0.75, 1.25]
+    scan = run_study(
+        Study(
+            "paper-1",
+            runs=RUNS // 2,
+            seed=1,
+            t_final=T_FINAL,
+            params={"k_t": [5.0], "avoid_radius": radii},
+        ),
+        workers=1,
+    )
+    (ax,) = plots.plot_outcome_shares({"scan": scan}).axes
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend == [
+        "scan, R_s = none, K_T = 5",
+        "scan, R_s = 0.75 m, K_T = 5",
+        "scan, R_s = 1.25 m, K_T = 5",
+    ]
+    for container, radius in zip(ax.containers, radii):
+        expected = _shares(scan, scan.where(avoid_radius=radius), scenario.formation.delta)
+        np.testing.assert_allclose([bar.get_height() for bar in container], expected)
 
 
 def test_outcome_pairs_counts_each_combination():
@@ -88,7 +113,7 @@ def test_equilibria_gallery_draws_graph_discs_and_numbers(scenario):
     entries = equilibria.census(f, None, np.array([reference.positions, folded, folded]), reference)
     fig = plots.plot_equilibria({"K_T = 0": entries}, reference=reference.positions)
     axes = [a for a in fig.axes if a.get_visible() and a.lines]
-    assert len(axes) == 2
+    assert len(axes) == 2  # one per class: folded and rhombus
     for ax, e in zip(axes, entries):
         discs = [p for p in ax.patches if isinstance(p, Circle)]
         assert len(discs) == 4 and all(d.radius == pytest.approx(f.delta / 2) for d in discs)
@@ -104,21 +129,26 @@ def test_equilibria_gallery_draws_graph_discs_and_numbers(scenario):
     p = reference.positions
     np.testing.assert_allclose(d, np.linalg.norm(p[:, None] - p[None], axis=-1), atol=1e-12)
     _renders(fig)
-    merged = plots.plot_equilibria({"K_T = 0": entries}, per_class=True)
-    assert len([a for a in merged.axes if a.lines]) == 2  # classes differ (folded vs rhombus)
+    # K_T = 0: the mirror image is in the rhombus's class and outcome "mirrored": its own panel
+    mirrored = equilibria.reflection(f).apply_positions(reference.positions)
+    more = equilibria.census(f, None, np.array([reference.positions, mirrored]), reference)
+    assert len({e.symmetry_class for e in more}) == 1
+    panels = plots.plot_equilibria({"K_T = 0": more}, count_label="guesses").axes
+    titles = [a.get_title() for a in panels if a.lines]
+    assert len(titles) == 2 and all("class A" in t and "50.0 % of guesses" in t for t in titles)
     with pytest.raises(OptionError, match="at least one"):
         plots.plot_equilibria({"empty": []})
 
 
 def test_closest_approach_histograms_count_runs_below_delta(tables, scenario):
-    fig = plots.plot_closest_approach(tables, labels=["paper", "barrier"])
+    fig = plots.plot_closest_approach(tables)
     axes = fig.axes
     assert [a.get_title() for a in axes] == ["K_T = 0", "K_T = 5"]
     delta = scenario.formation.delta
     for ax, k_t in zip(axes, (0.0, 5.0)):
         assert delta in [line.get_xdata()[0] for line in ax.get_lines()]
         legend = [t.get_text() for t in ax.get_legend().get_texts()]
-        for name, table in zip(("paper", "barrier"), tables):
+        for name, table in tables.items():
             d = table.columns["min_pair_distance"][table.columns["param_k_t"] == k_t]
             assert any(
                 text.startswith(f"{name}: {np.sum(d < delta)} of {RUNS} runs") for text in legend
@@ -126,36 +156,6 @@ def test_closest_approach_histograms_count_runs_below_delta(tables, scenario):
         assert ax.get_xscale() == "log" and "[m]" in ax.get_xlabel()
     assert axes[0].get_ylabel() == "runs"
     _renders(fig)
-
-
-def test_scan_plots_shares_against_the_parameter(tables):
-    radii = [0.75, 1.25]
-    scan = run_study(
-        Study(
-            "paper-1",
-            runs=RUNS // 2,
-            seed=1,
-            t_final=T_FINAL,
-            params={"k_t": [5.0], "avoid_radius": radii},
-        ),
-        workers=1,
-    )
-    fig = plots.plot_scan(
-        scan, "avoid_radius", baseline=("paper", tables[0], {"k_t": 5.0}), marks={"m": 2.0}, k_t=5.0
-    )
-    (ax,) = fig.axes
-    desired_line = ax.get_lines()[0]
-    np.testing.assert_allclose(desired_line.get_xdata(), radii)
-    expected = [
-        100 * np.mean(scan.columns["outcome"][scan.columns["param_avoid_radius"] == r] == "desired")
-        for r in radii
-    ]
-    np.testing.assert_allclose(desired_line.get_ydata(), expected)
-    assert ax.get_xlabel() == "sensing radius R_s [m]"
-    assert "desired, paper" in [t.get_text() for t in ax.get_legend().get_texts()]
-    _renders(fig)
-    with pytest.raises(OptionError, match="not a grid parameter"):
-        plots.plot_scan(scan, "delay_steps")
 
 
 def test_proximity_barrier_curve_is_the_derived_pair_potential(scenario):

@@ -36,7 +36,6 @@ from formation.kinematics import MecanumGeometry
 __all__ = ["PhysicsParams", "geometric_roller_tilt", "mecanum_mjcf", "wheel_envelope"]
 
 _WHEEL_SIGNS = ((1, 1), (1, -1), (-1, 1), (-1, -1))  # wheels 1..4: signs of (x / l2, y / l1)
-_ROLLER_AXIS_SIGN = (-1, 1, 1, -1)  # roller axis (1, s)/sqrt(2) at the contact, wheels 1..4
 
 
 @dataclass(frozen=True)
@@ -308,10 +307,8 @@ def mecanum_mjcf(
             f'      <geom name="r{n}_chassis" type="box" size="{_vec((hx, hy, hz))}" '
             f'pos="0 0 {hz:.12g}" mass="{params.chassis_mass:g}" contype="4" conaffinity="4"/>',
         ]
-        for i, ((sx, sy), sign) in enumerate(
-            zip(_WHEEL_SIGNS, _ROLLER_AXIS_SIGN, strict=True), start=1
-        ):
-            w = f"r{n}_w{i}"
+        for i, (sx, sy) in enumerate(_WHEEL_SIGNS, start=1):
+            w, sign = f"r{n}_w{i}", -sx * sy  # roller axis (1, sign)/sqrt(2) at the contact
             lines += [
                 f'      <body name="{w}" pos="{_vec((sx * geometry.l2, sy * geometry.l1, 0))}">',
                 f'        <joint name="{w}" type="hinge" axis="0 1 0"/>',

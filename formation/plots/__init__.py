@@ -5,22 +5,13 @@ matplotlib figures. Nothing here computes a metric; :mod:`formation.metrics` doe
   lengths), wheel speeds, animations;
 - :mod:`formation.plots.outcomes`: outcome shares and equilibria of many-start studies;
 - :mod:`formation.plots.faults`: success, settling and distances across fault levels.
+
+Every public name of the three modules is re-exported here.
 """
 
-from formation.plots.trajectories import (
-    animate,
-    plot_edge_lengths,
-    plot_positions,
-    plot_velocities,
-    plot_wheel_speeds,
-    robot_colors,
-)
+from formation.plots import faults, outcomes, trajectories
+from formation.plots.faults import *  # noqa: F403
+from formation.plots.outcomes import *  # noqa: F403
+from formation.plots.trajectories import *  # noqa: F403
 
-__all__ = [
-    "animate",
-    "plot_edge_lengths",
-    "plot_positions",
-    "plot_velocities",
-    "plot_wheel_speeds",
-    "robot_colors",
-]
+__all__ = [*trajectories.__all__, *outcomes.__all__, *faults.__all__]

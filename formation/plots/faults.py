@@ -34,44 +34,20 @@ __all__ = ["ERROR_FLOOR", "plot_fault_sweep", "plot_fault_sweeps", "plot_stopped
 #: Smallest final edge error drawn, m: the exact loops reach the equilibrium to ~1e-16 m, and
 #: errors below this are drawn at it so the axis shows the range that matters.
 ERROR_FLOOR = 1e-7
-#: The four panels of a sweep column: y label and lines (statistic, format, colour, legend);
-#: ``{cm}`` in a legend is the study's shape tolerance in cm.
-PANELS = (
-    (
-        "runs [%]",
-        (
-            ("desired", "o-", "C0", "desired (converged, {cm:g} cm)"),
-            ("final_shape", "^:", "C9", "final shape within {cm:g} cm"),
-            ("other", "x-.", "C7", "other shape (converged)"),
-            ("not_converged", "v-.", "C8", "not converged"),
-            ("diverged", "s--", "C3", "diverged"),
-        ),
-    ),
-    (
-        "settling time [s]",
-        (
-            ("settle_median", "o-", "C1", "median ('desired' runs)"),
-            ("settle_p90", "v--", "C1", "90 %"),
-        ),
-    ),
-    (
-        "final edge error [m]",
-        (
-            (
-                "error_median",
-                "o-",
-                "C2",
-                f"median (not diverged);\nbelow {ERROR_FLOOR:g} m drawn at it",
-            ),
-        ),
-    ),
-    (
-        "smallest distance [m]",
-        (
-            ("min_edge", "o-", "C4", "closest neighbours, all runs"),
-            ("pair_median", "D:", "C5", "closest pair (any robots),\nmedian run"),
-        ),
-    ),
+#: y labels of the four panels of a sweep column.
+YLABELS = ("runs [%]", "settling time [s]", "final edge error [m]", "smallest distance [m]")
+#: Lines of a sweep column: panel, statistic, format, colour, legend ({cm}: shape tolerance).
+LINES = (
+    (0, "desired", "o-", "C0", "desired (converged, {cm:g} cm)"),
+    (0, "final_shape", "^:", "C9", "final shape within {cm:g} cm"),
+    (0, "other", "x-.", "C7", "other shape (converged)"),
+    (0, "not_converged", "v-.", "C8", "not converged"),
+    (0, "diverged", "s--", "C3", "diverged"),
+    (1, "settle_median", "o-", "C1", "median ('desired' runs)"),
+    (1, "settle_p90", "v--", "C1", "90 %"),
+    (2, "error_median", "o-", "C2", f"median (not diverged);\nbelow {ERROR_FLOOR:g} m at it"),
+    (3, "min_edge", "o-", "C4", "closest neighbours, all runs"),
+    (3, "pair_median", "D:", "C5", "closest pair (any robots),\nmedian run"),
 )
 
 
@@ -91,11 +67,11 @@ def _draw_sweep(axes, table, key, label, baseline, none_level, log_x, legend):
         (tol, "k", "--", f"shape tolerance {100 * tol:g} cm"),
         (delta, "C3", "--", f"safety distance delta = {delta:g} m"),
     )
-    for ax, (ylabel, lines), (value, color, ls, name) in zip(axes, PANELS, references):
-        for stat, fmt, c, what in lines:
-            y = np.array([s[stat] for s in stats])
-            y = np.maximum(y, ERROR_FLOOR) if stat == "error_median" else y
-            ax.plot(x, y, fmt, color=c, label=what.format(cm=100 * tol))
+    for panel, stat, fmt, color, what in LINES:
+        y = np.array([s[stat] for s in stats])
+        y = np.maximum(y, ERROR_FLOOR) if stat == "error_median" else y
+        axes[panel].plot(x, y, fmt, color=color, label=what.format(cm=100 * tol))
+    for ax, ylabel, (value, color, ls, name) in zip(axes, YLABELS, references):
         if value is not None:
             ax.axhline(value, color=color, ls=ls, lw=1, label=name)
         ax.set_ylabel(ylabel)
@@ -113,21 +89,25 @@ def _draw_sweep(axes, table, key, label, baseline, none_level, log_x, legend):
             a.set_xscale("log")
             a.set_xticks(x, [f"{v:g}" for v in x])
             a.xaxis.set_minor_formatter(NullFormatter())
-        elif x.min() <= 0.0 <= x.max():
-            a.axvline(0.0, color="0.5", lw=0.8, ls=":")
 
 
 def _sweep_title(table, key: str | None = None) -> str:
     s = table.study
     varied = f"; {key} varied" if key else ""
     return (
-        f"{s.name}, {s.law.label()}, {s.spec.label()}{varied}:\n"
+        f"{s.name}, {s.law.label()},\n{s.spec.label()}{varied}:\n"
         f"{table.rows // len(s.settings())} starts per level, horizon {s.t_final:g} s"
     )
 
 
 def plot_fault_sweep(
-    table, key: str, label: str | None = None, baseline: dict | None = None, **options
+    table,
+    key: str,
+    label: str | None = None,
+    baseline: dict | None = None,
+    *,
+    none_level: float = 0.0,
+    log_x: bool = False,
 ) -> Figure:
     """One fault against its level: a single column of :func:`plot_fault_sweeps`.
 
@@ -141,17 +121,23 @@ def plot_fault_sweep(
         Level axis label with its unit, e.g. ``"sensor noise sigma [m]"`` (default ``key``).
     baseline : dict, optional
         :meth:`~formation.studies.StudyTable.statistics` of a reference study.
-    **options
-        ``none_level`` (float) and ``log_x`` (bool), as in :func:`plot_fault_sweeps`.
+    none_level : float
+        Where a level None (the field off) is drawn.
+    log_x : bool
+        Logarithmic level axis; every level must be positive.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     label = label or key
-    log_x = {label} if options.pop("log_x", False) else ()
-    title = _sweep_title(table, key)
-    return plot_fault_sweeps({label: (table, key)}, baseline, log_x=log_x, title=title, **options)
+    return plot_fault_sweeps(
+        {label: (table, key)},
+        baseline,
+        none_level=none_level,
+        log_x={label} if log_x else (),
+        title=_sweep_title(table, key),
+    )
 
 
 def plot_fault_sweeps(
@@ -264,10 +250,13 @@ def plot_stopped_robot(
     for r in range(f.n_robots):
         ax.plot(*p[0, r], "o", color=colors[r], ms=7, mfc="white")
         ax.plot(*p[-1, r], "o", color=colors[r], ms=8)
-        box = {"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8}
         offset = (8, -14 if r == robot else 6)
         ax.annotate(
-            f"robot {f.labels[r]}", p[-1, r], xytext=offset, textcoords="offset points", bbox=box
+            f"robot {f.labels[r]}",
+            p[-1, r],
+            xytext=offset,
+            textcoords="offset points",
+            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
         )
     ax.plot(*p[k_stop, robot], "x", color="k", ms=10, mew=2)
     ax.add_patch(Circle(p[k_stop, robot], f.delta, color="C3", fill=False, ls="--", lw=0.8))

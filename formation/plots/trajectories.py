@@ -1,14 +1,10 @@
 """Figures of simulated runs: the paper's Fig. 2-7, wheel speeds and an animation.
 
-Every function takes a :class:`formation.Trajectory` (and the index ``run`` of the run in
-its batch, default 0) and returns a
-:class:`matplotlib.figure.Figure` (or writes a GIF); nothing here calls ``plt.show``, so the
-module works headless (Agg) and in notebooks alike. Figures are built with
-:class:`matplotlib.figure.Figure` directly, not through pyplot, so they are independent of the
-active backend, never registered with pyplot (no figure leak in loops) and rendered by Agg on
-``savefig``; in a notebook show one with ``IPython.display.display(fig)``. Robots are named by
-``results.formation.labels`` and edges by ``results.formation.edge_names()``; units are SI (m, s,
-rad/s) and are written in every axis label.
+Every function takes a :class:`formation.Trajectory` and the index ``run`` of the run in its
+batch (default 0), and returns a :class:`matplotlib.figure.Figure` built without pyplot
+(headless, never registered with pyplot, rendered by Agg on ``savefig``) or writes a GIF.
+Robots are named by ``formation.labels``, edges by ``formation.edge_names()``; every axis
+label gives its SI unit.
 
 Functions
 ---------
@@ -60,71 +56,48 @@ MAX_FRAMES = 120
 
 
 def robot_colors(n: int) -> list:
-    """One colour per robot from matplotlib's ``tab10`` cycle (robot ``i`` -> colour ``i``).
+    """The colour of robot ``i`` is colour ``i`` of matplotlib's ``tab10`` cycle.
 
     Parameters
     ----------
     n : int
-        Number of robots.
+        How many colours (one per robot).
 
     Returns
     -------
     list
-        RGBA tuples.
+        ``n`` RGBA tuples.
     """
-    cmap = colormaps["tab10"]
-    return [cmap(i % 10) for i in range(n)]
+    return [colormaps["tab10"](i % 10) for i in range(n)]
 
 
-def _one_run(trajectory, run: int) -> SimpleNamespace:
-    """The arrays of run ``run`` of a Trajectory, without the batch axis."""
+def _one_run(trajectory, run: int, t_max: float | None = None):
+    """Run ``run`` of a Trajectory without the batch axis, and the mask of times <= t_max."""
     one = trajectory.run(run)
-    return SimpleNamespace(
-        formation=one.formation,
-        spec=one.spec,
-        time=one.time,
-        positions=one.positions[0],
-        twists=None if one.twists is None else one.twists[0],
-        wheel_speeds=None if one.wheel_speeds is None else one.wheel_speeds[0],
-        edge_lengths=one.edge_lengths[0],
-        settling_time=float(one.settling_time[0]),
-    )
-
-
-def _time_window(results, t_max: float | None) -> np.ndarray:
-    """Boolean mask of the samples with time <= ``t_max`` (all samples for None)."""
-    t = results.time
-    if t_max is None:
-        return np.ones(t.shape, dtype=bool)
-    if not (np.isfinite(t_max) and t_max > t[0]):
+    t = one.time
+    if t_max is not None and not (np.isfinite(t_max) and t_max > t[0]):
         raise OptionError(f"t_max must be a time in s after the first sample, got {t_max!r}")
-    return t <= t_max
-
-
-def _drawstyle(results) -> str:
-    """ "steps-post" for sampled-data runs (commands held over each period), else "default"."""
-    return "steps-post" if results.spec.sampled else "default"
+    keep = np.ones(t.shape, dtype=bool) if t_max is None else t <= t_max
+    first = {k: getattr(one, k) for k in ("positions", "twists", "wheel_speeds", "edge_lengths")}
+    r = SimpleNamespace(**{k: None if v is None else v[0] for k, v in first.items()})
+    r.formation, r.spec, r.time, r.settling_time = one.formation, one.spec, t, one.settling_time[0]
+    r.drawstyle = "steps-post" if one.spec.sampled else "default"  # commands held per period
+    return r, keep
 
 
 def _aligned(desired: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """``desired`` (N, 2) moved by the rigid motion (no scaling) that best fits ``target``.
-
-    Kabsch/Procrustes: rotation and translation minimising the sum of squared distances.
-    """
-    a = desired - desired.mean(axis=0)
-    b = target - target.mean(axis=0)
+    """``desired`` (N, 2) moved by the rigid motion (Kabsch, no scaling) best fitting ``target``."""
+    a, b = desired - desired.mean(axis=0), target - target.mean(axis=0)
     u, _, vt = np.linalg.svd(a.T @ b)
-    d = np.sign(np.linalg.det(u @ vt))
-    rot = u @ np.diag([1.0, d]) @ vt
+    rot = u @ np.diag([1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
     return a @ rot + target.mean(axis=0)
 
 
 def _draw_edges(ax: Axes, formation, p: np.ndarray, **style) -> list[Line2D]:
     lines = []
     for i, j in formation.edges:
-        (line,) = ax.plot(p[[i, j], 0], p[[i, j], 1], **style)
+        lines += ax.plot(p[[i, j], 0], p[[i, j], 1], **style)
         style.pop("label", None)  # one legend entry per set of edges
-        lines.append(line)
     return lines
 
 
@@ -139,31 +112,27 @@ def plot_positions(results, ax: Axes | None = None, desired=None, run: int = 0) 
     Parameters
     ----------
     results : formation.Trajectory
-    run : int
-        Which run of the batch (default 0).
+        The batch; run ``run`` of it is drawn.
     ax : matplotlib.axes.Axes, optional
         Axes to draw into; a new figure is made if omitted.
     desired : array_like (N, 2), optional
         Desired shape (m, any placement). It is drawn, moved rigidly onto the final positions
         (best least-squares fit, no scaling), as a dotted grey outline.
+    run : int
+        Which run of the batch.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    results = _one_run(results, run)
-    f = results.formation
-    p = results.positions
+    results, _ = _one_run(results, run)
+    f, p = results.formation, results.positions
     colors = robot_colors(f.n_robots)
     if ax is None:
-        fig = Figure(figsize=(8.6, 6.0), layout="constrained")
-        ax = fig.subplots()
-    else:
-        fig = ax.figure
+        ax = Figure(figsize=(8.6, 6.0), layout="constrained").subplots()
     _draw_edges(ax, f, p[0], color="0.6", ls="--", lw=1.0, label="graph at t = 0")
-    _draw_edges(
-        ax, f, p[-1], color="0.15", ls="-", lw=1.6, label=f"graph at t = {results.time[-1]:.3g} s"
-    )
+    end = f"graph at t = {results.time[-1]:.3g} s"
+    _draw_edges(ax, f, p[-1], color="0.15", ls="-", lw=1.6, label=end)
     if desired is not None:
         shape = np.asarray(desired, dtype=float)
         if shape.shape != p.shape[1:]:
@@ -174,24 +143,14 @@ def plot_positions(results, ax: Axes | None = None, desired=None, run: int = 0) 
         _draw_edges(
             ax, f, fit, color="tab:gray", ls=":", lw=2.0, label="desired shape (rigid best fit)"
         )
-    span = float(np.ptp(p.reshape(-1, 2), axis=0).max()) or 1.0
-    offset = 0.03 * span
-    for r in range(f.n_robots):
-        c = colors[r]
+    offset = 0.03 * (float(np.ptp(p.reshape(-1, 2), axis=0).max()) or 1.0)
+    for r, c in enumerate(colors):
         ax.plot(p[:, r, 0], p[:, r, 1], color=c, lw=1.2, alpha=0.8)
         ax.plot(*p[0, r], "o", mfc="white", mec=c, mew=1.8, ms=8, zorder=4)
         ax.plot(*p[-1, r], "o", color=c, ms=8, zorder=5)
         ax.add_patch(Circle(p[-1, r], f.delta, fill=False, ec=c, ls="-.", lw=0.9, alpha=0.7))
-        for q, weight in ((p[0, r], "normal"), (p[-1, r], "bold")):
-            ax.text(
-                q[0] + offset,
-                q[1] + offset,
-                f.labels[r],
-                fontsize=11,
-                color=c,
-                weight=weight,
-                zorder=6,
-            )
+        for (x, y), weight in ((p[0, r], "normal"), (p[-1, r], "bold")):
+            ax.text(x + offset, y + offset, f.labels[r], fontsize=11, color=c, weight=weight)
     handles, _ = ax.get_legend_handles_labels()
     handles += [
         Line2D(
@@ -201,15 +160,11 @@ def plot_positions(results, ax: Axes | None = None, desired=None, run: int = 0) 
         Line2D([], [], color="k", lw=1.2, label="trajectory"),
         Line2D([], [], color="k", ls="-.", lw=0.9, label=f"safety distance delta = {f.delta:g} m"),
     ]
-    ax.legend(
-        handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, borderaxespad=0.0
-    )
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="Initial (hollow) and final (filled) positions")
     ax.grid(True, alpha=0.3)
-    ax.set_title("Initial (hollow) and final (filled) positions")
-    return fig
+    return ax.figure
 
 
 def plot_velocities(results, t_max: float | None = None, run: int = 0) -> Figure:
@@ -218,47 +173,35 @@ def plot_velocities(results, t_max: float | None = None, run: int = 0) -> Figure
     Parameters
     ----------
     results : formation.Trajectory
-    run : int
-        Which run of the batch (default 0).
+        The batch; run ``run`` of it is drawn.
     t_max : float, optional
-        Last time shown, s (default: the whole run). The transient is often much shorter than
-        the horizon.
+        Last time shown, s (default: the whole run); the transient is often much shorter.
+    run : int
+        Which run of the batch.
 
     Returns
     -------
     matplotlib.figure.Figure
         Three stacked axes sharing the time axis.
     """
-    results = _one_run(results, run)
+    results, keep = _one_run(results, run, t_max)
     f = results.formation
-    keep = _time_window(results, t_max)
     t, tw = results.time[keep], results.twists[keep]
-    colors = robot_colors(f.n_robots)
-    style = _drawstyle(results)
     fig = Figure(figsize=(7.5, 6.5), layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
-    names = ("vx [m/s]", "vy [m/s]", "wz [rad/s]")
-    for k, (ax, name) in enumerate(zip(axes, names)):
-        for r in range(f.n_robots):
-            ax.plot(
-                t,
-                tw[:, r, k],
-                color=colors[r],
-                lw=1.3,
-                label=f"robot {f.labels[r]}",
-                drawstyle=style,
-            )
+    for k, (ax, name) in enumerate(zip(axes, ("vx [m/s]", "vy [m/s]", "wz [rad/s]"))):
+        for r, c in enumerate(robot_colors(f.n_robots)):
+            label = f"robot {f.labels[r]}"
+            ax.plot(t, tw[:, r, k], color=c, lw=1.3, label=label, drawstyle=results.drawstyle)
         lo, hi = ax.get_ylim()
         if hi - lo < 2 * MIN_HALF_RANGE[k]:  # keep rounding noise (1e-15) from filling the axes
-            mid = 0.5 * (lo + hi)
-            ax.set_ylim(mid - MIN_HALF_RANGE[k], mid + MIN_HALF_RANGE[k])
+            ax.set_ylim(0.5 * (lo + hi) - MIN_HALF_RANGE[k], 0.5 * (lo + hi) + MIN_HALF_RANGE[k])
         ax.set_ylabel(name)
         ax.grid(True, alpha=0.3)
         ax.axhline(0.0, color="k", lw=0.6)
     axes[0].legend(loc="upper right", ncol=min(f.n_robots, 4), fontsize=8)
     axes[0].set_title("Body-frame velocities of each robot")
-    axes[-1].set_xlabel("time [s]")
-    axes[-1].set_xlim(t[0], t[-1])
+    axes[-1].set(xlabel="time [s]", xlim=(t[0], t[-1]))
     return fig
 
 
@@ -270,35 +213,29 @@ def plot_edge_lengths(
     Parameters
     ----------
     results : formation.Trajectory
-    run : int
-        Which run of the batch (default 0).
+        The batch; run ``run`` of it is drawn.
     desired : float or array_like (E,), optional
         Desired edge lengths, m. Each distinct value is drawn as a black dashed line.
     t_max : float, optional
         Last time shown, s (default: the whole run).
     predicted : array_like (E,), optional
         Predicted equilibrium lengths (e.g. :func:`formation.analysis.equilibrium`), m, drawn
-        as short ticks at the right edge in the colour of each edge.
+        as markers at the right edge.
+    run : int
+        Which run of the batch.
 
     Returns
     -------
     matplotlib.figure.Figure
         One axes; edge ``i-j`` is labelled with the robot labels. A vertical dotted line marks
-        :attr:`Results.settling_time` (2 % band) when it lies inside the window.
+        the settling time (2 % band) when it lies inside the window.
     """
-    results = _one_run(results, run)
-    f = results.formation
-    keep = _time_window(results, t_max)
+    results, keep = _one_run(results, run, t_max)
     t, lengths = results.time[keep], results.edge_lengths[keep]
-    names = f.edge_names()
-    cmap = colormaps["Dark2"]
-    fig = Figure(figsize=(7.5, 4.5), layout="constrained")
-    ax = fig.subplots()
-    for e, name in enumerate(names):
-        final = results.edge_lengths[-1, e]
-        ax.plot(
-            t, lengths[:, e], color=cmap(e % 8), lw=1.6, label=f"edge {name} (final {final:.4f} m)"
-        )
+    ax = Figure(figsize=(7.5, 4.5), layout="constrained").subplots()
+    for e, name in enumerate(results.formation.edge_names()):
+        final = f"edge {name} (final {results.edge_lengths[-1, e]:.4f} m)"
+        ax.plot(t, lengths[:, e], color=colormaps["Dark2"](e % 8), lw=1.6, label=final)
     if desired is not None:
         values = np.unique(np.round(np.atleast_1d(np.asarray(desired, dtype=float)), 9))
         for n, v in enumerate(values):
@@ -306,25 +243,16 @@ def plot_edge_lengths(
     if predicted is not None:
         pred = np.asarray(predicted, dtype=float)
         ax.plot(
-            np.full(len(pred), t[-1]),
-            pred,
-            ls="",
-            marker="<",
-            ms=7,
-            color="k",
-            alpha=0.6,
-            label="predicted equilibrium",
+            np.full(len(pred), t[-1]), pred, "k<", ms=7, alpha=0.6, label="predicted equilibrium"
         )
     ts = results.settling_time
     if np.isfinite(ts) and ts <= t[-1]:
         ax.axvline(ts, color="tab:red", ls=":", lw=1.4, label=f"settling time {ts:.3g} s (2 %)")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("edge length |P_i - P_j| [m]")
-    ax.set_xlim(t[0], t[-1])
+    ax.set(xlabel="time [s]", ylabel="edge length |P_i - P_j| [m]", xlim=(t[0], t[-1]))
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8, framealpha=0.85)
     ax.set_title("Edge lengths l_ij")
-    return fig
+    return ax.figure
 
 
 def plot_wheel_speeds(results, t_max: float | None = None, run: int = 0) -> Figure:
@@ -333,10 +261,11 @@ def plot_wheel_speeds(results, t_max: float | None = None, run: int = 0) -> Figu
     Parameters
     ----------
     results : formation.Trajectory
-    run : int
-        Which run of the batch (default 0).
+        The batch (with wheel speeds, i.e. the wheel plant); run ``run`` of it is drawn.
     t_max : float, optional
         Last time shown, s (default: the whole run).
+    run : int
+        Which run of the batch.
 
     Returns
     -------
@@ -344,42 +273,27 @@ def plot_wheel_speeds(results, t_max: float | None = None, run: int = 0) -> Figu
         One axes per robot on a grid of two columns; the saturation +-max_wheel_speed is drawn
         dashed when the run used one.
     """
-    results = _one_run(results, run)
-    f = results.formation
-    keep = _time_window(results, t_max)
-    t, w = results.time[keep], results.wheel_speeds[keep]
-    n = f.n_robots
+    results, keep = _one_run(results, run, t_max)
+    t, w, n = results.time[keep], results.wheel_speeds[keep], results.formation.n_robots
     ncols = 2 if n > 1 else 1
-    nrows = int(np.ceil(n / ncols))
+    nrows = -(-n // ncols)
     fig = Figure(figsize=(9.0, 2.4 * nrows + 0.8), layout="constrained")
     axes = fig.subplots(nrows, ncols, sharex=True, squeeze=False)
-    cmap = colormaps["tab10"]
     limit = results.spec.max_wheel_speed
-    style = _drawstyle(results)
     for r, ax in enumerate(axes.flat):
+        ax.set_visible(r < n)
         if r >= n:
-            ax.set_visible(False)
             continue
-        for k in range(4):
+        for k, (name, ls) in enumerate(zip(WHEEL_NAMES, WHEEL_STYLES)):
+            color = colormaps["tab10"](k)
             ax.plot(
-                t,
-                w[:, r, k],
-                color=cmap(k),
-                ls=WHEEL_STYLES[k],
-                lw=1.4,
-                label=WHEEL_NAMES[k],
-                drawstyle=style,
+                t, w[:, r, k], color=color, ls=ls, lw=1.4, label=name, drawstyle=results.drawstyle
             )
         if limit is not None:
-            for s in (1, -1):
-                ax.axhline(
-                    s * limit,
-                    color="k",
-                    ls="--",
-                    lw=0.9,
-                    label=f"saturation +-{limit:g} rad/s" if s == 1 else None,
-                )
-        ax.set_title(f"robot {f.labels[r]} (peak {np.abs(w[:, r]).max():.3g} rad/s)", fontsize=10)
+            ax.axhline(limit, color="k", ls="--", lw=0.9, label=f"saturation +-{limit:g} rad/s")
+            ax.axhline(-limit, color="k", ls="--", lw=0.9)
+        peak = np.abs(w[:, r]).max()
+        ax.set_title(f"robot {results.formation.labels[r]} (peak {peak:.3g} rad/s)", fontsize=10)
         ax.set_ylabel("wheel speed [rad/s]")
         ax.grid(True, alpha=0.3)
         if r >= n - ncols:
@@ -410,8 +324,7 @@ def animate(
     Parameters
     ----------
     results : formation.Trajectory
-    run : int
-        Which run of the batch (default 0).
+        The batch; run ``run`` of it is animated.
     path : str or pathlib.Path
         Output file (``.gif``); parent folders are created.
     fps : int
@@ -421,25 +334,26 @@ def animate(
     t_max : float, optional
         Last time animated, s (default: the whole run).
     max_frames : int
-        Upper bound on the number of frames.
+        Upper bound on the number of frames (>= 2).
     dpi : int
         Resolution of the frames.
+    run : int
+        Which run of the batch.
 
     Returns
     -------
     pathlib.Path
         The written file.
     """
-    results = _one_run(results, run)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    f = results.formation
-    keep = np.nonzero(_time_window(results, t_max))[0]
+    results, keep = _one_run(results, run, t_max)
     if max_frames < 2:
         raise OptionError(f"max_frames must be >= 2, got {max_frames!r}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    f, p = results.formation, results.positions
+    keep = np.nonzero(keep)[0]
     frames = np.unique(np.linspace(0, len(keep) - 1, min(len(keep), max_frames)).round())
     frames = keep[frames.astype(int)]
-    p = results.positions
     colors = robot_colors(f.n_robots)
     fig = Figure(figsize=(5.0, 5.0))  # fixed layout: constrained layout per frame is slow
     ax = fig.subplots()
@@ -447,11 +361,8 @@ def animate(
     window = p[keep].reshape(-1, 2)
     lo, hi = window.min(axis=0) - f.delta, window.max(axis=0) + f.delta
     centre, half = 0.5 * (lo + hi), 0.5 * float((hi - lo).max())
-    ax.set_xlim(centre[0] - half, centre[0] + half)
-    ax.set_ylim(centre[1] - half, centre[1] + half)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    ax.set(xlim=centre[0] + np.array([-half, half]), ylim=centre[1] + np.array([-half, half]))
+    ax.set(aspect="equal", xlabel="x [m]", ylabel="y [m]")
     ax.grid(True, alpha=0.3)
     _draw_edges(ax, f, p[0], color="0.75", ls="--", lw=0.9)
     edges = _draw_edges(ax, f, p[0], color="0.2", lw=1.5)
@@ -461,9 +372,7 @@ def animate(
         ax.add_patch(Circle(p[0, r], f.delta, fill=False, ec=c, ls="-.", lw=0.8))
         for r, c in enumerate(colors)
     ]
-    texts = [
-        ax.text(0, 0, f.labels[r], color=c, weight="bold", zorder=6) for r, c in enumerate(colors)
-    ]
+    texts = [ax.text(0, 0, f.labels[r], color=c, weight="bold") for r, c in enumerate(colors)]
     title = ax.set_title("")
     offset = 0.04 * float((hi - lo).max())
 
@@ -480,6 +389,7 @@ def animate(
         title.set_text(f"t = {results.time[k]:.2f} s   (circles: delta = {f.delta:g} m)")
         return [*edges, *trails, *dots, *circles, *texts, title]
 
-    anim = FuncAnimation(fig, draw, frames=list(frames), blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
+    FuncAnimation(fig, draw, frames=[int(k) for k in frames], blit=False).save(
+        path, writer=PillowWriter(fps=fps), dpi=dpi
+    )
     return path
