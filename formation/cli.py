@@ -60,11 +60,11 @@ def _table(title: str, rows: list[tuple[str, str]]) -> str:
 def _law(args):
     from formation.law import Law
 
-    return Law(**{field: getattr(args, "law_" + field) for _, field, _ in _law_options()})
+    return Law(**{field: getattr(args, "law_" + field) for field in _law_options()})
 
 
 def _spec(args, scenario, engine: str | None = None):
-    fields = {field: getattr(args, "loop_" + field) for _, field, _ in _loop_options()}
+    fields = {field: getattr(args, "loop_" + field) for field in _loop_options()}
     if engine == "mujoco" and fields["control_period"] is None:
         fields["control_period"] = MUJOCO_PERIOD
     return scenario.spec(**fields)
@@ -257,86 +257,60 @@ def cmd_design(args) -> dict:
     return out
 
 
-def _law_options():
-    """(flags, field, argparse keywords) of every formation.Law field the CLI sets."""
+#: Flags that are not ``--`` + the field name with dashes.
+_FLAGS = {
+    "name": ("--law",),
+    "attraction": ("--potential", "--attraction"),
+    "seed": ("--noise-seed",),
+}
+
+
+def _law_options() -> dict:
+    """field -> (choices or type, help) of every formation.Law field the CLI sets."""
     from formation.law import ATTRACTIONS, BACKENDS, LAWS
 
-    return (
-        (
-            ("--law",),
-            "name",
-            dict(choices=LAWS, help="Eq. 14-16 as printed, or the exact gradient of Eq. 12"),
+    return {
+        "name": (LAWS, "Eq. 14-16 as printed, or the exact gradient of Eq. 12"),
+        "attraction": (ATTRACTIONS, "attraction term of Eq. 8"),
+        "avoid_radius": (
+            _positive,
+            "radius of the barrier between non-neighbours, m (default off)",
         ),
-        (
-            ("--potential", "--attraction"),
-            "attraction",
-            dict(choices=ATTRACTIONS, help="attraction term of Eq. 8"),
-        ),
-        (
-            ("--avoid-radius",),
-            "avoid_radius",
-            dict(
-                type=_positive,
-                help="sensing radius of the barrier between non-neighbours, m (default off)",
-            ),
-        ),
-        (("--avoid-gain",), "avoid_gain", dict(type=_positive, help="gain of that barrier")),
-        (
-            ("--avoid-width",),
-            "avoid_width",
-            dict(type=_positive, help="width k_p of that barrier, m (default the median k)"),
-        ),
-        (("--backend",), "backend", dict(choices=BACKENDS, help="kernels for numpy input")),
-    )
+        "avoid_gain": (_positive, "gain of that barrier"),
+        "avoid_width": (_positive, "width k_p of that barrier, m (default the median k)"),
+        "backend": (BACKENDS, "kernels for numpy input"),
+    }
 
 
-def _loop_options():
-    """(flags, field, argparse keywords) of every formation.LoopSpec field the CLI sets."""
+def _loop_options() -> dict:
+    """field -> (choices or type, help) of every formation.LoopSpec field the CLI sets."""
     from formation.loop import PLANTS
 
-    return (
-        (("--plant",), "plant", dict(choices=PLANTS, help="mecanum wheels, or P_dot = U")),
-        (("--heading-gain",), "heading_gain", dict(type=_non_negative, help="heading hold, 1/s")),
-        (
-            ("--control-period",),
-            "control_period",
-            dict(type=_positive, help="zero-order-hold period, s (default: continuous control)"),
-        ),
-        (
-            ("--delay-steps",),
-            "delay_steps",
-            dict(type=int, help="age of the positions the law sees, control periods"),
-        ),
-        (
-            ("--max-wheel-speed",),
-            "max_wheel_speed",
-            dict(type=_positive, help="wheel-speed saturation, rad/s (default none)"),
-        ),
-        (
-            ("--motor-time-constant",),
-            "motor_time_constant",
-            dict(type=_positive, help="first-order motor lag, s (default none)"),
-        ),
-        (
-            ("--sensor-noise",),
-            "sensor_noise",
-            dict(type=_non_negative, help="std of the neighbour positions a robot sees, m"),
-        ),
-        (("--noise-seed",), "seed", dict(type=int, help="seed of the sensor noise")),
-    )
+    return {
+        "plant": (PLANTS, "mecanum wheels, or P_dot = U"),
+        "heading_gain": (_non_negative, "heading hold, 1/s"),
+        "control_period": (_positive, "zero-order-hold period, s (default: continuous control)"),
+        "delay_steps": (int, "age of the positions the law sees, control periods"),
+        "max_wheel_speed": (_positive, "wheel-speed saturation, rad/s (default none)"),
+        "motor_time_constant": (_positive, "first-order motor lag, s (default none)"),
+        "sensor_noise": (_non_negative, "std of the neighbour positions a robot sees, m"),
+        "seed": (int, "seed of the sensor noise"),
+    }
 
 
 def _add_options(p: argparse.ArgumentParser, title: str, prefix: str, options, defaults) -> None:
     """Add ``options`` as ``prefix + field``, with the defaults of ``defaults`` (defined there)."""
     group = p.add_argument_group(title)
-    for flags, field, kwargs in options:
+    for field, (kind, help_) in options.items():
         default = getattr(defaults, field)
-        help_ = kwargs.pop("help")
         if default is not None and "(default" not in help_:
             help_ += (
                 f" (default {default:g})" if isinstance(default, float) else f" (default {default})"
             )
-        group.add_argument(*flags, dest=prefix + field, default=default, help=help_, **kwargs)
+        flags = _FLAGS.get(field, ("--" + field.replace("_", "-"),))
+        metavar = flags[0][2:].upper().replace("-", "_")
+        how = {"choices": kind} if isinstance(kind, tuple) else {"type": kind, "metavar": metavar}
+        group.add_argument(*flags, dest=prefix + field, default=default, help=help_, **how)
 
 
 def _add_law_options(p: argparse.ArgumentParser) -> None:

@@ -43,6 +43,12 @@ def _stack(m, parts):
     return np.stack(np.broadcast_arrays(*parts), axis=-1)
 
 
+def _rotated(kernel, theta, rates, what: str):
+    """Eq. 6 or its inverse: a generated rotation kernel on (..., 3) or (3, n) rates."""
+    m, parts = _components(rates, 3, what)
+    return _stack(m, kernel(m, _heading(theta, m), *parts))
+
+
 def _heading(theta, m):
     if m is CASADI:
         return theta
@@ -148,8 +154,7 @@ class MecanumGeometry:
         ndarray (..., 3) or CasADi (3, n)
             xdot, ydot (m/s), thetadot (rad/s) in the world frame.
         """
-        m, (vx, vy, wz) = _components(twist, 3, "twist")
-        return _stack(m, gen.eq6_world_rates(m, _heading(theta, m), vx, vy, wz))
+        return _rotated(gen.eq6_world_rates, theta, twist, "twist")
 
     @staticmethod
     def world_to_body(theta, world_rates):
@@ -165,8 +170,7 @@ class MecanumGeometry:
         ndarray (..., 3) or CasADi (3, n)
             vx, vy (m/s), wz (rad/s) in the body frame.
         """
-        m, (xd, yd, td) = _components(world_rates, 3, "world_rates")
-        return _stack(m, gen.eq6_body_twist(m, _heading(theta, m), xd, yd, td))
+        return _rotated(gen.eq6_body_twist, theta, world_rates, "world_rates")
 
 
 def saturate(wheel_speeds, limit: float):

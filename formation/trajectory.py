@@ -20,6 +20,13 @@ from formation.loop import LoopSpec
 __all__ = ["Trajectory"]
 
 
+def _metric(function, doc: str, name: str | None = None) -> cached_property:
+    """A property computing ``function(trajectory)`` once, on first access."""
+    prop = cached_property(function)
+    prop.__doc__ = f"{doc}; :func:`formation.metrics.{name or function.__name__}`."
+    return prop
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """B runs of one formation, law and loop on a common time grid.
@@ -127,37 +134,14 @@ class Trajectory:
         )
 
     # --- metrics, computed once on first access (formation.metrics has the definitions) -------
-    @cached_property
-    def pair_distances(self) -> np.ndarray | None:
-        """(B, T, P) m, all pairs, or None for large formations; :func:`metrics.pair_distances`."""
-        return metrics.pair_distances(self)
-
-    @cached_property
-    def edge_lengths(self) -> np.ndarray:
-        """(B, T, E) m; :func:`formation.metrics.edge_lengths`."""
-        return metrics.edge_lengths(self)
-
-    @cached_property
-    def signed_areas(self) -> np.ndarray:
-        """(B, T, Tr) m^2; :func:`formation.metrics.signed_areas`."""
-        return metrics.signed_areas(self)
-
-    @cached_property
-    def potential(self) -> np.ndarray:
-        """(B, T) the function the law descends; :func:`formation.metrics.potential`."""
-        return metrics.potential(self)
-
-    @cached_property
-    def min_pair_distance(self) -> np.ndarray:
-        """(B, T) m over all pairs, sampled; :func:`formation.metrics.min_pair_distance`."""
-        return metrics.min_pair_distance(self)[0]
-
-    @cached_property
-    def settling_time(self) -> np.ndarray:
-        """(B,) s; :func:`formation.metrics.settling_time`."""
-        return metrics.settling_time(self)
-
-    @cached_property
-    def converged(self) -> np.ndarray:
-        """(B,) bool; :func:`formation.metrics.converged`."""
-        return metrics.converged(self)
+    pair_distances = _metric(metrics.pair_distances, "(B, T, P) m, all pairs; None if large")
+    edge_lengths = _metric(metrics.edge_lengths, "(B, T, E) m")
+    signed_areas = _metric(metrics.signed_areas, "(B, T, Tr) m^2")
+    potential = _metric(metrics.potential, "(B, T) the function the law descends")
+    min_pair_distance = _metric(
+        lambda t: metrics.min_pair_distance(t)[0],
+        "(B, T) m, all pairs, sampled",
+        "min_pair_distance",
+    )
+    settling_time = _metric(metrics.settling_time, "(B,) s")
+    converged = _metric(metrics.converged, "(B,) bool")
