@@ -142,19 +142,24 @@ def min_pair_distance(trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
     return geometry.min_pair_distance(trajectory.positions)
 
 
-def closest_approach(trajectory: Trajectory) -> np.ndarray:
-    """The smallest distance between any two robots over the run, sampled.
+def closest_approach(trajectory: Trajectory, neighbours_only: bool = False) -> np.ndarray:
+    """The smallest distance between two robots over the run, sampled.
 
     Parameters
     ----------
     trajectory : Trajectory
+    neighbours_only : bool
+        Only pairs joined by an edge (those the barrier of Eq. 8 guards): below delta means a
+        sampled step jumped the barrier.
 
     Returns
     -------
     ndarray (B,)
         m (NaN samples of a diverged run are skipped).
     """
-    if trajectory.pair_distances is not None:  # no need for the pair: a plain minimum
+    if neighbours_only:
+        distance = np.fmin.reduce(trajectory.edge_lengths, axis=-1)
+    elif trajectory.pair_distances is not None:  # no need for the pair: a plain minimum
         distance = np.fmin.reduce(trajectory.pair_distances, axis=-1)
     else:
         distance = min_pair_distance(trajectory)[0]

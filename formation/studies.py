@@ -294,7 +294,7 @@ class Study:
         pick = {k: _plain(v) for k, v in setting.items()}
         f_changes = {k: v for k, v in pick.items() if k in _FORMATION_FIELDS}
         law_changes = {k: v for k, v in pick.items() if k in _LAW_FIELDS}
-        spec_changes = {k: v for k, v in pick.items() if k in _SPEC_FIELDS - _LAW_FIELDS}
+        spec_changes = {k: v for k, v in pick.items() if k in _SPEC_FIELDS}
         f = self.formation.with_params(**f_changes) if f_changes else self.formation
         return f, self.law.replace(**law_changes), self.spec.replace(**spec_changes)
 
@@ -335,10 +335,6 @@ def _run_chunk(study: Study, setting: dict, starts: np.ndarray, reference) -> di
     final = traj.final_positions
     lengths = geometry.edge_lengths(f, final)
     desired = geometry.edge_lengths(f, study.desired_shape)
-    with np.errstate(invalid="ignore"):
-        neighbours = np.nanmin(
-            np.where(np.isnan(traj.edge_lengths), np.inf, traj.edge_lengths), axis=(1, 2)
-        )
     areas = geometry.signed_areas(f, final)
     return {
         "outcome": metrics.classify(traj, reference, study.tol),
@@ -347,7 +343,7 @@ def _run_chunk(study: Study, setting: dict, starts: np.ndarray, reference) -> di
         "diverged": traj.diverged.copy(),
         "settling_time": metrics.settling_time(traj),
         "min_pair_distance": metrics.closest_approach(traj),
-        "min_edge_distance": neighbours,
+        "min_edge_distance": metrics.closest_approach(traj, neighbours_only=True),
         "max_edge_error": np.abs(lengths - desired).max(axis=1),
         "equilibrium_error": np.abs(lengths - reference.edge_lengths).max(axis=1),
         "final_lengths": lengths,
