@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 
 import numpy as np
@@ -398,13 +399,17 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         out = args.func(args)
+        if args.json:
+            print(json.dumps(out, indent=2, allow_nan=False))
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+    except BrokenPipeError:  # `formation scenarios | head -1`: the reader has what it wanted
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (FormationError, ImportError, OSError) as err:
         # ImportError: an optional extra is missing (mujoco, dask, pyarrow), the message says
         # which; OSError: cannot write --out, or reach --scheduler
         print(f"formation: error: {err}", file=sys.stderr)
         return 2
-    if args.json:
-        print(json.dumps(out, indent=2, allow_nan=False))
     return 0
 
 

@@ -7,11 +7,11 @@ import sys
 import numpy as np
 import pytest
 
+import formation as fm
 from formation.analysis import equilibrium
 from formation.cli import main
 from formation.design import k_for_length
 from formation.scenarios import get_scenario
-import formation as fm
 
 
 def run_json(capsys, *argv):
@@ -133,3 +133,13 @@ def test_sweep_json_counts_outcomes(capsys, tmp_path):
     assert out["runs"] == 6 and sum(out["outcomes"].values()) == 6
     assert set(out["outcomes"]) == {"desired", "mirrored", "other", "not converged", "diverged"}
     assert (tmp_path / "t.csv").read_text().startswith("run,")
+
+
+def test_a_closed_pipe_exits_quietly():
+    proc = subprocess.run(
+        f"{sys.executable} -m formation.cli simulate paper-1 --t-final 1 --json | head -1",
+        shell=True,
+        capture_output=True,
+        text=True,
+    )
+    assert proc.stdout.strip() == "{" and proc.stderr == ""
