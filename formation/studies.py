@@ -16,6 +16,7 @@ every combination runs on the same starts, each against its own reference equili
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import itertools
@@ -318,38 +319,32 @@ def _plain(value):
     return value.item() if isinstance(value, np.generic) else value
 
 
-def _run_chunk(study: Study, setting: dict, starts: np.ndarray, reference) -> dict:
+def _run_chunk(study: Study, setting: dict, first: int, starts: np.ndarray, reference) -> dict:
     """Simulate one chunk and reduce it to table columns (picklable for pools and Dask)."""
     f, law, spec = study.setup(setting)
-    traj = simulate(
-        f,
-        starts,
-        study.t_final,
-        law=law,
-        spec=spec,
-        engine=study.engine,
-        dt=None if spec.sampled else study.dt,
-        rtol=study.rtol,
-        atol=study.atol,
-    )
+    dt = None if spec.sampled else study.dt
+    traj = simulate(f, starts, study.t_final, law=law, spec=spec, engine=study.engine, dt=dt,
+                    rtol=study.rtol, atol=study.atol)  # fmt: skip
     final = traj.final_positions
-    lengths = geometry.edge_lengths(f, final)
-    desired = geometry.edge_lengths(f, study.desired_shape)
-    areas = geometry.signed_areas(f, final)
-    return {
-        "outcome": metrics.classify(traj, reference, study.tol),
-        "final_shape": metrics.classify_shapes(lengths, areas, reference, study.tol),
-        "converged": metrics.converged(traj),
-        "diverged": traj.diverged.copy(),
-        "settling_time": metrics.settling_time(traj),
-        "min_pair_distance": metrics.closest_approach(traj),
-        "min_edge_distance": metrics.closest_approach(traj, neighbours_only=True),
-        "max_edge_error": np.abs(lengths - desired).max(axis=1),
-        "equilibrium_error": np.abs(lengths - reference.edge_lengths).max(axis=1),
-        "final_lengths": lengths,
-        "final_areas": areas,
-        "final_positions": final,
-    }
+    lengths, areas = geometry.edge_lengths(f, final), geometry.signed_areas(f, final)
+    columns = {"run": first + np.arange(len(starts))}
+    columns.update({f"param_{k}": np.full(len(starts), _plain(v)) for k, v in setting.items()})
+    columns.update(
+        outcome=metrics.classify(traj, reference, study.tol),
+        final_shape=metrics.classify_shapes(lengths, areas, reference, study.tol),
+        converged=metrics.converged(traj),
+        diverged=traj.diverged.copy(),
+        settling_time=metrics.settling_time(traj),
+        min_pair_distance=metrics.closest_approach(traj),
+        min_edge_distance=metrics.closest_approach(traj, neighbours_only=True),
+        max_edge_error=np.abs(lengths - geometry.edge_lengths(f, study.desired_shape)).max(1),
+        equilibrium_error=np.abs(lengths - reference.edge_lengths).max(axis=1),
+    )
+    columns.update({f"edge_{n}": lengths[:, e] for e, n in enumerate(f.edge_names())})
+    columns.update({f"area_{n}": areas[:, t] for t, n in enumerate(f.triplet_names())})
+    for r, label in enumerate(f.labels):
+        columns.update({f"x_{label}": final[:, r, 0], f"y_{label}": final[:, r, 1]})
+    return columns
 
 
 @dataclass
@@ -601,8 +596,7 @@ def run_study(
     >>> table.rows
     4
     """
-    if workers is not None:
-        workers = check_number("workers", workers, "", integer=True)
+    workers = check_number("workers", workers or os.cpu_count() or 1, "", integer=True)
     starts = study.start_states()
     jobs = []
     for setting in study.settings():
@@ -615,76 +609,21 @@ def run_study(
             ) from None
         for lo in range(0, len(starts), study.chunk_size):
             jobs.append((setting, lo, starts[lo : lo + study.chunk_size], reference))
-    results = _execute(study, jobs, client, workers, progress)
-    return _assemble(study, jobs, results)
-
-
-def _execute(study, jobs, client, workers, progress):
     bar = None
     if progress:
         from tqdm import tqdm
 
-        total = sum(len(j[2]) for j in jobs)
-        bar = tqdm(total=total, desc=f"study {study.name}", unit="run")
-
-    def tick(job):
-        if bar is not None:
-            bar.update(len(job[2]))
-
-    if client is not None:
-        from dask.distributed import as_completed
-
-        futures = client.map(
-            _run_chunk,
-            [study] * len(jobs),
-            [j[0] for j in jobs],
-            [j[2] for j in jobs],
-            [j[3] for j in jobs],
-            pure=False,
-        )
-        index = {f.key: j for f, j in zip(futures, jobs)}
-        for fut in as_completed(futures):
-            tick(index[fut.key])
-        results = client.gather(futures)
-    else:
-        workers = workers or os.cpu_count() or 1
-        if workers == 1 or len(jobs) == 1:
-            results = []
-            for job in jobs:
-                results.append(_run_chunk(study, job[0], job[2], job[3]))
-                tick(job)
-        else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                futures = [pool.submit(_run_chunk, study, j[0], j[2], j[3]) for j in jobs]
-                results = []
-                for fut, job in zip(futures, jobs):
-                    results.append(fut.result())
-                    tick(job)
+        bar = tqdm(total=len(starts) * len(study.settings()), desc=study.name, unit="run")
+    with contextlib.ExitStack() as stack:
+        if client is None and workers > 1 and len(jobs) > 1:
+            client = stack.enter_context(ProcessPoolExecutor(max_workers=workers))
+        futures = None if client is None else [client.submit(_run_chunk, study, *j) for j in jobs]
+        results = []
+        for k, job in enumerate(jobs):  # Dask and pool futures both have .result()
+            results.append(_run_chunk(study, *job) if futures is None else futures[k].result())
+            if bar is not None:
+                bar.update(len(job[2]))
     if bar is not None:
         bar.close()
-    return results
-
-
-def _assemble(study, jobs, results) -> StudyTable:
-    f = study.formation
-    columns: dict[str, list] = {"run": []}
-    keys = sorted(study.params)
-    for k in keys:
-        columns[f"param_{k}"] = []
-    for (setting, lo, starts, _), res in zip(jobs, results):
-        count = len(starts)
-        columns["run"].append(np.arange(lo, lo + count))
-        for k in keys:
-            columns[f"param_{k}"].append(np.full(count, _plain(setting[k])))
-        for name, values in res.items():
-            if name not in ("final_lengths", "final_areas", "final_positions"):
-                columns.setdefault(name, []).append(values)
-        for e, name in enumerate(f.edge_names()):
-            columns.setdefault(f"edge_{name}", []).append(res["final_lengths"][:, e])
-        for t, name in enumerate(f.triplet_names()):
-            columns.setdefault(f"area_{name}", []).append(res["final_areas"][:, t])
-        for r, label in enumerate(f.labels):
-            for axis in (0, 1):
-                column = f"{'xy'[axis]}_{label}"
-                columns.setdefault(column, []).append(res["final_positions"][:, r, axis])
-    return StudyTable(study, {k: np.concatenate(v) for k, v in columns.items()})
+    columns = {key: np.concatenate([r[key] for r in results]) for key in results[0]}
+    return StudyTable(study, columns)
