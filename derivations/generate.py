@@ -94,14 +94,7 @@ EDGE_INPUTS = [
     (pot.delta, "safety distance delta, m"),
     (pot.alpha, "inter-robot influence alpha_ij (> 0)"),
 ]
-TRIANGLE_INPUTS = [
-    (pot.xi, "x of P_i, m"),
-    (pot.yi, "y of P_i, m"),
-    (pot.xj, "x of P_j, m"),
-    (pot.yj, "y of P_j, m"),
-    (pot.xk, "x of P_k, m"),
-    (pot.yk, "y of P_k, m"),
-]
+TRIANGLE_INPUTS = [(getattr(pot, f"{c}{v}"), f"{c} of P_{v}, m") for v in "ijk" for c in "xy"]
 GAIN_INPUTS = [(pot.K_T, "area gain K_T (> 0), m^-2 s^-1"), (pot.S_star, "desired S*, m^2")]
 FORCE_NAMES = ["fxi", "fyi", "fxj", "fyj", "fxk", "fyk"]
 

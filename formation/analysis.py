@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from formation import geometry
+from formation import geometry, metrics
+from formation.engines.cvodes import ClosedLoop
 from formation.errors import EquilibriumError, StateError
 from formation.graph import Formation
 from formation.law import Law, check_positions
@@ -36,7 +37,6 @@ __all__ = [
     "sampled_loop_matrix",
     "sampled_spectral_radius",
     "stability",
-    "state_names",
 ]
 
 ROOT_TOL = 1e-13  # |U| at the returned equilibrium, m/s
@@ -49,6 +49,7 @@ class Equilibrium:
     Attributes
     ----------
     formation : Formation
+        The formation whose law vanishes here.
     law : Law
     positions : (N, 2) m, with the centroid and rotation of the guess
     edge_lengths : (E,) m
@@ -89,19 +90,15 @@ def equilibrium(formation: Formation, guess, law: Law | str | None = None) -> Eq
     n = formation.n_robots
     centre = guess.mean(axis=0)
     ref = guess - centre
-    p = ca.SX.sym("p", n, 2)
-    lam = ca.SX.sym("lam", 3)
-    u = law.control(formation, p)
+    p, lam = ca.SX.sym("p", n, 2), ca.SX.sym("lam", 3)
     rel = p - ca.repmat(ca.DM(centre).T, n, 1)
     gauge = ca.vertcat(
         ca.sum1(rel).T / n,  # centroid stays at the guess's
         ca.sum1(ca.DM(ref[:, 0]) * rel[:, 1] - ca.DM(ref[:, 1]) * rel[:, 0]),  # no net rotation
     )
-    flat_p = ca.vec(p)
-    border = ca.jtimes(gauge, flat_p, lam, True)  # G^T lam
-    residual = ca.vertcat(ca.vec(u) + border, gauge)
-    unknowns = ca.vertcat(flat_p, lam)
-    g = ca.Function("g", [unknowns], [residual])
+    border = ca.jtimes(gauge, ca.vec(p), lam, True)  # G^T lam
+    residual = ca.vertcat(ca.vec(law.control(formation, p)) + border, gauge)
+    g = ca.Function("g", [ca.vertcat(ca.vec(p), lam)], [residual])
     solver = ca.rootfinder(
         "equilibrium", "newton", g, {"abstol": ROOT_TOL, "max_iter": 200, "error_on_fail": True}
     )
@@ -156,47 +153,30 @@ class Stability:
     @property
     def predicted_settling_time(self) -> float:
         """ln(1 / 0.02) / slowest_rate, s: a 2 % decay of the slowest position mode."""
-        return float(np.log(1.0 / 0.02) / self.slowest_rate)
+        return float(np.log(1.0 / metrics.SETTLING_BAND) / self.slowest_rate)
 
 
 ZERO_TOL = 1e-8  # 1/s: eigenvalues below this are the rigid-motion zero modes
 
 
-def state_names(n: int) -> list[str]:
-    """Names of the closed-loop states in the cvodes engine's order (wheel plant, no lag).
-
-    Parameters
-    ----------
-    n : int
-        Number of robots.
-
-    Returns
-    -------
-    list of str
-        x1..xN, y1..yN, theta1..thetaN.
-    """
-    return (
-        [f"x{i + 1}" for i in range(n)]
-        + [f"y{i + 1}" for i in range(n)]
-        + [f"theta{i + 1}" for i in range(n)]
-    )
-
-
-def _loop(formation, law, spec, motor_time_constant=None):
-    """The continuous wheel-level loop of ``spec`` (its geometry, heading gain; lag as given)."""
-    from formation.engines.cvodes import ClosedLoop
-
+def _loop(formation, positions, law, spec, lag=False):
+    """The continuous wheel-level loop of ``spec`` (geometry, heading gain; its motor lag if
+    ``lag``) and its state at ``positions`` (headings 0, motors at rest)."""
     spec = LoopSpec() if spec is None else spec
-    spec = spec.replace(
-        plant="wheels",
-        control_period=None,
-        delay_steps=0,
-        sensor_noise=0.0,
-        stopped_robot=None,
-        max_wheel_speed=None,
-        motor_time_constant=motor_time_constant,
+    tau = spec.motor_time_constant if lag else None
+    plain = LoopSpec(
+        geometry=spec.geometry, heading_gain=spec.heading_gain, motor_time_constant=tau
     )
-    return ClosedLoop(formation, Law.coerce(law), spec)
+    loop = ClosedLoop(formation, Law.coerce(law), plain)
+    z0 = np.zeros(loop.n_states)
+    z0[: 2 * formation.n_robots] = check_positions(formation, positions).T.ravel()
+    return loop, z0
+
+
+def _moving_radius(loop_matrix, tol: float) -> float:
+    """Largest |eigenvalue| of a sampled loop, the rigid-motion modes (eigenvalue 1) excluded."""
+    eig = np.linalg.eigvals(loop_matrix)
+    return float(np.abs(eig[np.abs(eig - 1.0) > tol]).max())
 
 
 def linearize(formation: Formation, positions, law: Law | str | None = None, spec=None):
@@ -214,28 +194,18 @@ def linearize(formation: Formation, positions, law: Law | str | None = None, spe
     Returns
     -------
     control.StateSpace
-        dz/dt = A z + B w, y = z; states x_i, y_i (m), theta_i (rad); inputs are velocity
-        disturbances on every state.
+        dz/dt = A z + B w, y = z; states x_i, y_i (m), theta_i (rad) in the cvodes engine's
+        order (x1..xN, y1..yN, theta1..thetaN); inputs are velocity disturbances on every state.
     """
     import control
 
-    loop = _loop(formation, law, spec)
-    p = check_positions(formation, positions)
-    z0 = np.concatenate([p[:, 0], p[:, 1], np.zeros(formation.n_robots)])
+    loop, z0 = _loop(formation, positions, law, spec)
     z = ca.SX.sym("z", loop.n_states)
     a = np.array(ca.Function("A", [z], [ca.jacobian(loop.rhs_continuous(z), z)])(z0))
-    names = state_names(formation.n_robots)
-    eye = np.eye(loop.n_states)
-    return control.ss(
-        a,
-        eye,
-        eye,
-        0 * eye,
-        states=names,
-        outputs=names,
-        inputs=[f"w_{s}" for s in names],
-        name=f"{loop.law.label()} at equilibrium",
-    )
+    names = [f"{c}{i + 1}" for c in ("x", "y", "theta") for i in range(formation.n_robots)]
+    eye, inputs = np.eye(loop.n_states), [f"w_{s}" for s in names]
+    label = f"{loop.law.label()} at equilibrium"
+    return control.ss(a, eye, eye, 0 * eye, states=names, outputs=names, inputs=inputs, name=label)
 
 
 def stability(formation: Formation, guess, law: Law | str | None = None, spec=None) -> Stability:
@@ -258,20 +228,13 @@ def stability(formation: Formation, guess, law: Law | str | None = None, spec=No
     -------
     Stability
     """
-    e = equilibrium(formation, guess, law)
-    sys_ = linearize(formation, e.positions, law, spec)
-    eig = np.sort(np.linalg.eigvals(sys_.A).real)
-    n = formation.n_robots
-    position_eig = np.sort(np.linalg.eigvals(sys_.A[: 2 * n, : 2 * n]).real)
-    moving = np.abs(position_eig)[np.abs(position_eig) > ZERO_TOL]
-    return Stability(
-        sys_,
-        eig,
-        int(np.sum(np.abs(eig) < ZERO_TOL)),
-        float(moving.min()),
-        float(moving.max()),
-        float(2.0 / np.abs(eig).max()),
-    )
+    system = linearize(formation, equilibrium(formation, guess, law).positions, law, spec)
+    eig = np.sort(np.linalg.eigvals(system.A).real)
+    n = 2 * formation.n_robots
+    rates = np.abs(np.linalg.eigvals(system.A[:n, :n]).real)
+    rates = rates[rates > ZERO_TOL]
+    zero_modes, period = int(np.sum(np.abs(eig) < ZERO_TOL)), float(2.0 / np.abs(eig).max())
+    return Stability(system, eig, zero_modes, float(rates.min()), float(rates.max()), period)
 
 
 def sampled_spectral_radius(system, period: float) -> float:
@@ -294,13 +257,9 @@ def sampled_spectral_radius(system, period: float) -> float:
     """
     import control
 
-    n = system.nstates
-    plant = control.ss(np.zeros((n, n)), np.eye(n), np.eye(n), np.zeros((n, n)))
-    discrete = control.c2d(plant, period, method="zoh")
-    loop = discrete.A + discrete.B @ system.A
-    eig = np.linalg.eigvals(loop)
-    moving = np.abs(eig - 1.0) > ZERO_TOL * period
-    return float(np.abs(eig[moving]).max())
+    eye = np.eye(system.nstates)
+    discrete = control.c2d(control.ss(0 * eye, eye, eye, 0 * eye), period, method="zoh")
+    return _moving_radius(discrete.A + discrete.B @ system.A, ZERO_TOL * period)
 
 
 def sampled_loop_matrix(
@@ -334,20 +293,12 @@ def sampled_loop_matrix(
     """
     import control
 
-    tau = None if spec is None else spec.motor_time_constant
-    loop = _loop(formation, law, spec, tau)
-    p = check_positions(formation, positions)
-    n = formation.n_robots
-    z0 = np.concatenate([p[:, 0], p[:, 1], np.zeros(n), np.zeros(loop.n_states - 3 * n)])
-    z, u = ca.SX.sym("z", loop.n_states), ca.SX.sym("u", 4 * n)
-    rates = loop.rhs_held(z, u)
-    jac = ca.Function(
-        "J",
-        [z, u],
-        [ca.jacobian(rates, z), ca.jacobian(rates, u), ca.jacobian(loop.command_fn(z), z)],
-    )
-    a, b, k = (np.array(m) for m in jac(z0, np.zeros(4 * n)))
-    plant = control.ss(a, b, np.eye(loop.n_states), np.zeros((loop.n_states, 4 * n)))
+    loop, z0 = _loop(formation, positions, law, spec, lag=True)
+    z, u = ca.SX.sym("z", loop.n_states), ca.SX.sym("u", loop.n_inputs)
+    rates = loop.rates(z, u)
+    jac = [ca.jacobian(rates, z), ca.jacobian(rates, u), ca.jacobian(loop.command_fn(z), z)]
+    a, b, k = (np.array(m) for m in ca.Function("J", [z, u], jac)(z0, np.zeros(loop.n_inputs)))
+    plant = control.ss(a, b, np.eye(loop.n_states), np.zeros_like(b))
     discrete = control.c2d(plant, period, method="zoh")
     return discrete.A + discrete.B @ k
 
@@ -378,12 +329,10 @@ def max_control_period(
     float
         s (``upper`` if every scanned period is stable).
     """
-    e = equilibrium(formation, guess, law)
+    at = equilibrium(formation, guess, law).positions
 
     def radius(period):
-        eig = np.linalg.eigvals(sampled_loop_matrix(formation, e.positions, period, law, spec))
-        moving = np.abs(eig - 1.0) > 1e-9
-        return float(np.abs(eig[moving]).max())
+        return _moving_radius(sampled_loop_matrix(formation, at, period, law, spec), 1e-9)
 
     # Scan upwards for the *first* unstable period (the stable set need not be an interval),
     # then refine between the last stable and the first unstable period by bisection.

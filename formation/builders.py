@@ -28,17 +28,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
-from formation import geometry
+from formation import geometry, rigidity
 from formation.design import design_from_shape
 from formation.errors import GraphError, OptionError, check_choice, check_number
 from formation.graph import Formation
-from formation.rigidity import (
-    check_rigid,
-    flat_triangles,
-    robot_list,
-    triangle_components,
-    triangle_sides,
-)
 
 __all__ = [
     "DESIGN_OPTIONS",
@@ -52,6 +45,8 @@ __all__ = [
 
 ORIENTATIONS = ("ccw", "cw")
 POLYGON_TRIANGULATIONS = ("zigzag", "fan")
+#: The design options every builder takes, with their defaults (see :func:`regular_polygon`).
+DESIGN_OPTIONS = dict(orientation="ccw", delta=None, alpha=1.0, k_t=1.0, potential="quadratic")
 
 
 # --- the return type ----------------------------------------------------------------------------
@@ -117,35 +112,10 @@ class Blueprint:
         """
         return geometry.signed_areas(self.formation, self.positions)
 
-    def poses(self, heading: float = 0.0) -> np.ndarray:
-        """Poses at the desired positions, every robot with the same heading.
-
-        Parameters
-        ----------
-        heading : float
-            theta of every robot, rad.
-
-        Returns
-        -------
-        ndarray (N, 3)
-            x (m), y (m), theta (rad).
-        """
-        heading = check_number("heading", heading, "rad", minimum=None)
-        return np.column_stack([self.positions, np.full(self.n_robots, heading)])
-
 
 # --- builders -----------------------------------------------------------------------------------
 def regular_polygon(
-    n: int,
-    side: float = 1.0,
-    centre: bool = False,
-    *,
-    triangulation: str = "zigzag",
-    orientation: str = "ccw",
-    delta: float | None = None,
-    alpha: float | Sequence[float] = 1.0,
-    k_t: float | Sequence[float] = 1.0,
-    potential: str = "quadratic",
+    n: int, side: float = 1.0, centre: bool = False, *, triangulation: str = "zigzag", **design
 ) -> Blueprint:
     """n robots on a circle, numbered counter-clockwise, side 1-2 horizontal at the bottom.
 
@@ -169,14 +139,12 @@ def regular_polygon(
         Add a centre robot (index n, label n + 1).
     triangulation : {"zigzag", "fan"}
         Used without a centre robot.
-    orientation : {"ccw", "cw"}
-        Triplet orientation: S* > 0 or S* < 0.
-    delta : float, optional
-        Safety distance, m; default half the shortest desired edge.
-    alpha, k_t : float or sequence
-        Per edge / per triplet gains, as in :class:`~formation.graph.Formation`.
-    potential : {"quadratic", "linear"}
-        Attraction that k is designed for.
+    **design
+        The :data:`DESIGN_OPTIONS` of every builder: ``orientation`` ({"ccw", "cw"}, triplet
+        orientation: S* > 0 or S* < 0); ``delta`` (safety distance, m; default half the shortest
+        desired edge); ``alpha``, ``k_t`` (per edge / per triplet gains, as in
+        :class:`~formation.graph.Formation`); ``potential`` ({"quadratic", "linear"}, the
+        attraction that k is designed for).
 
     Returns
     -------
@@ -198,11 +166,9 @@ def regular_polygon(
         i = np.arange(1, n - 1)
         triangles = np.column_stack([np.zeros(n - 2, dtype=int), i, i + 1])
     else:
-        order = np.zeros(n, dtype=int)  # 0, 1, n-1, 2, n-2, 3, ...
-        order[1::2] = np.arange(1, n // 2 + 1)
-        order[2::2] = n - np.arange(1, (n - 1) // 2 + 1)
+        step = np.arange(n)
+        order = np.where(step % 2, (step + 1) // 2, (n - step // 2) % n)  # 0, 1, n-1, 2, n-2, ...
         triangles = np.column_stack([order[:-2], order[1:-1], order[2:]])
-    design = dict(orientation=orientation, delta=delta, alpha=alpha, k_t=k_t, potential=potential)
     return _blueprint(positions, triangles, design)
 
 
@@ -228,7 +194,7 @@ def triangular_lattice(n_robots: int, spacing: float = 1.0, **design) -> Bluepri
     spacing : float
         Lattice spacing = every desired edge length, m.
     **design
-        orientation, delta, alpha, k_t, potential, as in :func:`regular_polygon`.
+        The :data:`DESIGN_OPTIONS`, as in :func:`regular_polygon`.
 
     Returns
     -------
@@ -241,41 +207,28 @@ def triangular_lattice(n_robots: int, spacing: float = 1.0, **design) -> Bluepri
         )
     spacing = check_number("spacing", spacing, "m")
     rho = int(np.ceil(np.sqrt(n_robots * np.sqrt(3.0) / (2.0 * np.pi)))) + 2
-    half = 2 * rho + 1  # the axial box |q|, |r| <= half holds the disc of radius rho + margin
+    half = 2 * rho + 1  # the axial box |q|, |r| <= half: the disc of radius rho, and margin
     q, r = (a.ravel() for a in np.meshgrid(np.arange(-half, half + 1), np.arange(-half, half + 1)))
     norm = q * q + q * r + r * r  # squared distance in units of spacing^2 (Eisenstein norm)
-    keep = norm <= rho * rho
-    q, r, norm = q[keep], r[keep], norm[keep]
-    x, y = q + 0.5 * r, (np.sqrt(3.0) / 2.0) * r
-    angle = np.mod(np.arctan2(y, x), 2.0 * np.pi)
-    order = np.lexsort((angle, norm))[:n_robots]
+    xy = np.column_stack([q + 0.5 * r, (np.sqrt(3.0) / 2.0) * r])
+    order = np.lexsort((np.mod(np.arctan2(xy[:, 1], xy[:, 0]), 2.0 * np.pi), norm))[:n_robots]
     q, r = q[order], r[order]
-    positions = spacing * np.column_stack([q + 0.5 * r, (np.sqrt(3.0) / 2.0) * r])
-
-    size = 2 * half + 3
-    grid = np.full((size, size), -1, dtype=np.int64)
+    grid = np.full((2 * half + 3, 2 * half + 3), -1, dtype=np.int64)  # -1: no robot there
     grid[q + half + 1, r + half + 1] = np.arange(n_robots)
-
-    def at(dq: int, dr: int) -> np.ndarray:
-        return grid[q + dq + half + 1, r + dr + half + 1]
-
-    me = np.arange(n_robots)
-    edges = [np.column_stack([me, at(dq, dr)]) for dq, dr in ((1, 0), (0, 1), (-1, 1))]
-    edges = np.concatenate(edges)
-    edges = edges[edges[:, 1] >= 0]
-    up = np.column_stack([me, at(1, 0), at(0, 1)])  # lower-left corner is robot `me`
-    down = np.column_stack([me, at(0, 1), at(-1, 1)])  # bottom corner is robot `me`
-    triangles = np.concatenate([up, down])
+    me, right, upper, upper_left = (
+        grid[q + dq + half + 1, r + dr + half + 1] for dq, dr in ((0, 0), (1, 0), (0, 1), (-1, 1))
+    )
+    edges = np.concatenate([np.column_stack([me, v]) for v in (right, upper, upper_left)])
+    # unit triangles with robot `me` as lower-left corner (up) or bottom corner (down)
+    triangles = np.concatenate(
+        [np.column_stack([me, right, upper]), np.column_stack([me, upper, upper_left])]
+    )
     triangles = triangles[np.all(triangles >= 0, axis=1)]
-    return _blueprint(positions, triangles, design, edges=edges)
+    return _blueprint(spacing * xy[order], triangles, design, edges=edges[edges[:, 1] >= 0])
 
 
 def from_positions(
-    positions,
-    *,
-    min_angle: float = 0.0,
-    labels: Sequence[str] | None = None,
-    **design,
+    positions, *, min_angle: float = 0.0, labels: Sequence[str] | None = None, **design
 ) -> Blueprint:
     """A formation for any desired positions: their Delaunay triangulation.
 
@@ -297,7 +250,7 @@ def from_positions(
     labels : sequence of str, optional
         Robot names for messages and figures.
     **design
-        orientation, delta, alpha, k_t, potential, as in :func:`regular_polygon`.
+        The :data:`DESIGN_OPTIONS`, as in :func:`regular_polygon`.
 
     Returns
     -------
@@ -322,7 +275,7 @@ def from_positions(
         )
     bad = np.nonzero(~np.all(np.isfinite(p), axis=1))[0]
     if bad.size:
-        raise GraphError(f"positions of robots {robot_list(names, bad)} are NaN or inf")
+        raise GraphError(f"positions of robots {rigidity.robot_list(names, bad)} are NaN or inf")
     centred = p - p.mean(axis=0)
     scale = float(np.abs(centred).max())
     close = sorted(cKDTree(p).query_pairs(1e-9 * max(scale, 1.0)))
@@ -340,7 +293,7 @@ def from_positions(
         )
     try:
         triangles = Delaunay(p).simplices.astype(np.int64)
-    except QhullError as err:  # pragma: no cover - degenerate inputs are caught above
+    except QhullError as err:  # pragma: no cover - e.g. an offset of 1e15 m, beyond precision
         first = str(err).strip().splitlines()[0]
         raise GraphError(f"cannot triangulate the desired positions: {first}") from None
     triangles = _drop_slivers(p, triangles, min_angle)
@@ -368,12 +321,12 @@ def _drop_slivers(p: np.ndarray, tri: np.ndarray, min_angle) -> np.ndarray:
             f"got {min_angle!r}"
         )
     angles = _min_angles(p, tri)
-    slivers = np.nonzero((angles < min_angle) | flat_triangles(p, tri))[0]
+    slivers = np.nonzero((angles < min_angle) | rigidity.flat_triangles(p, tri))[0]
     if slivers.size == 0:
         return tri
     keep = np.ones(len(tri), dtype=bool)
     cover = np.bincount(tri.ravel(), minlength=len(p))
-    _, side_id = triangle_sides(len(p), tri)  # (T, 3) side ids of every triangle
+    _, side_id = rigidity.triangle_sides(len(p), tri)  # (T, 3) side ids of every triangle
     uses = np.bincount(side_id.ravel())  # kept triangles on every side
     for s in slivers[np.argsort(angles[slivers], kind="stable")]:
         if np.any(cover[tri[s]] <= 1):
@@ -381,7 +334,10 @@ def _drop_slivers(p: np.ndarray, tri: np.ndarray, min_angle) -> np.ndarray:
         keep[s] = False
         # a triangle sharing an edge with at most one other is a leaf: dropping it cannot
         # split the rest, so the global connectivity test is only needed otherwise
-        if np.sum(uses[side_id[s]] - 1) <= 1 or triangle_components(len(p), tri[keep])[0] == 1:
+        if (
+            np.sum(uses[side_id[s]] - 1) <= 1
+            or rigidity.triangle_components(len(p), tri[keep])[0] == 1
+        ):
             cover[tri[s]] -= 1
             uses[side_id[s]] -= 1
         else:
@@ -389,23 +345,8 @@ def _drop_slivers(p: np.ndarray, tri: np.ndarray, min_angle) -> np.ndarray:
     return tri[keep]
 
 
-#: The design options every builder takes, with their defaults (see :func:`regular_polygon`).
-DESIGN_OPTIONS = {
-    "orientation": "ccw",
-    "delta": None,
-    "alpha": 1.0,
-    "k_t": 1.0,
-    "potential": "quadratic",
-}
-
-
 def _blueprint(
-    positions: np.ndarray,
-    triangles: np.ndarray,
-    design: dict,
-    *,
-    edges: np.ndarray | None = None,
-    labels: Sequence[str] | None = None,
+    positions: np.ndarray, triangles: np.ndarray, design: dict, *, edges=None, labels=None
 ) -> Blueprint:
     """Orient, design k and S* for ``positions``, validate, check rigidity."""
     unknown = sorted(set(design) - set(DESIGN_OPTIONS))
@@ -413,31 +354,20 @@ def _blueprint(
         raise OptionError(
             f"unknown design options {unknown}; builders take {sorted(DESIGN_OPTIONS)}"
         )
-    options = {**DESIGN_OPTIONS, **design}
-    orientation, delta, potential = options["orientation"], options["delta"], options["potential"]
-    alpha, k_t = options["alpha"], options["k_t"]
+    options = {**DESIGN_OPTIONS, **design}  # delta, alpha and k_t go on to the Formation
+    orientation, potential = options.pop("orientation"), options.pop("potential")
     check_choice("orientation", orientation, ORIENTATIONS)
     p = np.asarray(positions, dtype=float)
-    tri = np.asarray(triangles, dtype=np.int64).reshape(-1, 3).copy()
-    area = geometry.signed_areas_of(p, tri)
-    flip = area < 0 if orientation == "ccw" else area > 0
+    tri = np.array(triangles, dtype=np.int64)
+    flip = geometry.signed_areas_of(p, tri) * (1 if orientation == "ccw" else -1) < 0
     tri[flip] = tri[flip][:, [0, 2, 1]]
     if edges is None:
-        edges, _ = triangle_sides(len(p), tri)
-    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    if delta is None:
-        delta = 0.5 * float(geometry.edge_lengths_of(p, edges).min())
-    k, s_star = design_from_shape(p, edges, tri, delta, potential, labels=labels)
+        edges, _ = rigidity.triangle_sides(len(p), tri)
+    if options["delta"] is None:
+        options["delta"] = 0.5 * float(geometry.edge_lengths_of(p, edges).min())
+    k, s_star = design_from_shape(p, edges, tri, options["delta"], potential, labels=labels)
     formation = Formation(
-        len(p),
-        edges.tolist(),
-        tri.tolist(),
-        k=k,
-        s_star=s_star,
-        delta=delta,
-        alpha=alpha,
-        k_t=k_t,
-        labels=labels,
+        len(p), edges.tolist(), tri.tolist(), k=k, s_star=s_star, labels=labels, **options
     )
-    check_rigid(formation, p)
+    rigidity.check_rigid(formation, p)
     return Blueprint(formation, p)

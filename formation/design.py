@@ -42,12 +42,10 @@ _XTOL = 1e-15  # root tolerance in m: lengths are reported to ~1e-12 relative
 _RTOL = 4 * np.finfo(float).eps
 
 
-def _check_positive(name: str, value, allow_zero=False):
+def _check_positive(name: str, value) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
-    ok = np.isfinite(arr) & ((arr >= 0) if allow_zero else (arr > 0))
-    if not np.all(ok):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise OptionError(f"{name} must be finite and {bound}, got {value!r}")
+    if not np.all(np.isfinite(arr) & (arr > 0)):
+        raise OptionError(f"{name} must be finite and > 0, got {value!r}")
     return arr
 
 
@@ -55,13 +53,10 @@ def _dphi(r, k, delta, potential):
     return _STATIONARITY[potential](NUMPY, r, k, delta)[0]
 
 
-def _expand_bracket(f, lo: float, hi: float) -> float:
-    """Grow ``hi`` geometrically until f(hi) > 0 (f(lo) < 0 assumed)."""
-    for _ in range(200):
-        if f(hi) > 0:
-            return hi
-        hi = lo + 2.0 * (hi - lo)
-    raise RuntimeError("no bracket found for the root")  # unreachable for valid inputs
+def _each(scalar, values, delta: float, potential: str):
+    """``scalar(value, delta, potential)`` for every value: a float, or an array like values."""
+    out = np.vectorize(lambda v: scalar(float(v), delta, potential), otypes=[float])(values)
+    return float(out) if out.ndim == 0 else out
 
 
 def _scalar_length(k: float, delta: float, potential: str) -> float:
@@ -71,8 +66,9 @@ def _scalar_length(k: float, delta: float, potential: str) -> float:
     def f(gap):
         return _dphi(delta + gap, k, delta, potential)
 
-    lo = 1e-9 * k  # csch^2 is ~1e18 / k^2 here, so f(lo) < 0
-    hi = _expand_bracket(f, lo, max(k, 1.0))
+    lo, hi = 1e-9 * k, max(k, 1.0)  # csch^2 is ~1e18 / k^2 at lo, so f(lo) < 0
+    while f(hi) <= 0:  # grow hi geometrically to bracket the root
+        hi = lo + 2.0 * (hi - lo)
     return delta + brentq(f, lo, hi, xtol=_XTOL, rtol=_RTOL)
 
 
@@ -100,10 +96,8 @@ def equilibrium_length(k, delta, potential: str = "quadratic"):
     """
     check_choice("potential", potential, POTENTIALS)
     k = _check_positive("k", k)
-    delta = float(_check_positive("delta", delta, allow_zero=True))
-    scalar = np.vectorize(lambda kk: _scalar_length(float(kk), delta, potential), otypes=[float])
-    out = scalar(k)
-    return float(out) if out.ndim == 0 else out
+    delta = check_number("delta", delta, "m", minimum=0.0, strict=False)
+    return _each(_scalar_length, k, delta, potential)
 
 
 def _scalar_k(length: float, delta: float, potential: str) -> float:
@@ -111,12 +105,11 @@ def _scalar_k(length: float, delta: float, potential: str) -> float:
         return -_dphi(length, np.exp(log_k), delta, potential)  # increasing in k
 
     lo, hi = np.log(1e-6 * (length - delta)), np.log(max(length, 1.0))
-    for _ in range(200):
-        if g(lo) < 0:
-            break
+    while g(lo) >= 0:
         lo -= 2.0
-    hi = _expand_bracket(g, lo, hi)
-    return float(np.exp(brentq(g, lo, hi, xtol=1e-15, rtol=_RTOL)))
+    while g(hi) <= 0:
+        hi = lo + 2.0 * (hi - lo)
+    return float(np.exp(brentq(g, lo, hi, xtol=_XTOL, rtol=_RTOL)))
 
 
 def k_for_length(length, delta, potential: str = "quadratic"):
@@ -143,15 +136,13 @@ def k_for_length(length, delta, potential: str = "quadratic"):
     """
     check_choice("potential", potential, POTENTIALS)
     length = _check_positive("length", length)
-    delta = float(_check_positive("delta", delta, allow_zero=True))
+    delta = check_number("delta", delta, "m", minimum=0.0, strict=False)
     if np.any(length <= delta):
         raise OptionError(
             f"length must exceed the safety distance delta = {delta:g} m, got "
             f"{length!r}; no k puts an edge inside the barrier"
         )
-    scalar = np.vectorize(lambda L: _scalar_k(float(L), delta, potential), otypes=[float])
-    out = scalar(length)
-    return float(out) if out.ndim == 0 else out
+    return _each(_scalar_k, length, delta, potential)
 
 
 def vmin(k, delta, potential: str = "quadratic"):
@@ -169,8 +160,7 @@ def vmin(k, delta, potential: str = "quadratic"):
     float or ndarray
         The smallest edge tension, at the equilibrium length (dimensionless, as Eq. 8).
     """
-    r = equilibrium_length(k, delta, potential)
-    length = np.asarray(r, dtype=float)
+    length = np.asarray(equilibrium_length(k, delta, potential), dtype=float)
     phi = gen.edge_tension_quadratic if potential == "quadratic" else gen.edge_tension_linear
     return phi(NUMPY, length, 0.0 * length, np.asarray(k, dtype=float), delta, 1.0, 0.0)
 
@@ -190,8 +180,7 @@ def equilateral_area(side: float, clockwise: bool = True) -> float:
     float
         Signed area, m^2.
     """
-    side = float(_check_positive("side", side))
-    area = np.sqrt(3.0) / 4.0 * side**2
+    area = np.sqrt(3.0) / 4.0 * float(_check_positive("side", side)) ** 2
     return -area if clockwise else area
 
 
@@ -282,18 +271,13 @@ def design_from_shape(
     delta = check_number("delta", delta, "m", minimum=0.0, strict=False)
     lengths = geometry.edge_lengths_of(p, edges)
     s_star = geometry.signed_areas_of(p, triplets)
-    e = np.asarray(edges, dtype=np.intp).reshape(-1, 2)
-    if len(lengths) == 0:
-        return np.zeros(0), s_star
-    shortest = int(np.argmin(lengths))
-    if not lengths[shortest] > delta:
-        a, b = e[shortest]
+    if len(lengths) and not lengths.min() > delta:
+        a, b = np.asarray(edges)[np.argmin(lengths)]
         name = tuple(labels) if labels is not None else tuple(str(v + 1) for v in range(len(p)))
         raise GraphError(
             f"delta = {delta!r} m must be below the shortest desired edge, "
-            f"{lengths[shortest]:.6g} m between robots {name[a]} and {name[b]}; choose a "
+            f"{lengths.min():.6g} m between robots {name[a]} and {name[b]}; choose a "
             "smaller safety distance (default: half the shortest edge)"
         )
-    unique, where = np.unique(lengths, return_inverse=True)
-    k = np.atleast_1d(k_for_length(unique, delta, potential))[where.ravel()]
-    return k, s_star
+    unique, where = np.unique(lengths, return_inverse=True)  # k once per distinct length
+    return k_for_length(unique, delta, potential)[where.ravel()], s_star

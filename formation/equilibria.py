@@ -9,8 +9,6 @@ the robots (optionally followed by y -> -y) that keeps the potential (:func:`sym
 one *symmetry class*. Newton from random guesses also finds the saddles runs never settle in.
 """
 
-from __future__ import annotations
-
 import itertools
 from dataclasses import dataclass, replace
 
@@ -20,12 +18,10 @@ from formation import geometry
 from formation.analysis import ZERO_TOL, Equilibrium, equilibrium, linearize
 from formation.errors import EquilibriumError, OptionError, StateError
 from formation.graph import Formation
-from formation.law import Law
 from formation.metrics import SHAPE_TOL, classify_shapes
 
 __all__ = [
     "CLUSTER_TOL",
-    "MATCH_TOL",
     "MAX_SYMMETRY_ROBOTS",
     "RIGID_MODES",
     "CensusEntry",
@@ -83,9 +79,8 @@ class Symmetry:
         -------
         ndarray (..., N, 2)
         """
-        p = np.array(positions, dtype=float)[..., list(self.permutation), :]
-        p[..., 1] *= -1.0 if self.reflect else 1.0
-        return p
+        scale = [1.0, -1.0 if self.reflect else 1.0]
+        return np.asarray(positions, dtype=float)[..., list(self.permutation), :] * scale
 
     def label(self, formation: Formation) -> str:
         """The relabelling in cycle notation with robot labels, e.g. "(1 3), reflected".
@@ -99,33 +94,31 @@ class Symmetry:
         -------
         str
         """
-        seen, cycles = set(), []
-        for start, image in enumerate(self.permutation):
-            if start in seen or image == start:
-                continue
-            cycle, i = [], start
-            while i not in seen:
-                seen.add(i)
-                cycle.append(formation.labels[i])
-                i = self.permutation[i]
-            cycles.append("(" + " ".join(cycle) + ")")
-        text = "".join(cycles) or "identity"
-        return f"{text}, reflected" if self.reflect else text
+        cycles = []
+        for start in range(len(self.permutation)):
+            cycle = [start]
+            while self.permutation[cycle[-1]] != start:
+                cycle.append(self.permutation[cycle[-1]])
+            if len(cycle) > 1 and start == min(cycle):  # each cycle once, from its first robot
+                cycles.append("(" + " ".join(formation.labels[i] for i in cycle) + ")")
+        return ("".join(cycles) or "identity") + (", reflected" if self.reflect else "")
 
 
-def _keeps_potential(f: Formation, perm, flip: int) -> bool:
-    """Whether the relabelling (y -> flip y after it) maps edges to edges and triplets to
-    triplets with the same k, alpha and K_T, and the image of S* equal to S* where K_T > 0."""
-    edges = {frozenset(e): n for n, e in enumerate(f.edges)}
-    triplets = {frozenset(t): n for n, t in enumerate(f.triplets)}
-    edge_map = [edges.get(frozenset(perm[i] for i in e)) for e in f.edges]
-    tri_map = [triplets.get(frozenset(perm[i] for i in t)) for t in f.triplets]
-    if None in edge_map or None in tri_map:
+def _keeps_potential(f: Formation, symmetry: Symmetry) -> bool:
+    """Whether ``symmetry`` maps edges to edges and triplets to triplets with the same k, alpha
+    and K_T, and the image of S* (sign flipped by a reflection) equal to S* where K_T > 0."""
+    perm, flip = symmetry.permutation, -1 if symmetry.reflect else 1
+
+    def images(items):  # index of each item's image among items (None: not one of them)
+        index = {frozenset(x): k for k, x in enumerate(items)}
+        return [index.get(frozenset(perm[i] for i in x)) for x in items]
+
+    edge_map, tri_map = images(f.edges), images(f.triplets)
+    if None in edge_map + tri_map:
         return False
-    sign = []  # flip where the image triangle runs the same way round as its triplet
-    for t, n in zip(f.triplets, tri_map):
-        image, o = tuple(perm[i] for i in t), f.triplets[n]
-        sign.append(flip if image in (o, o[1:] + o[:1], o[2:] + o[:2]) else -flip)
+    # flip where the image triangle runs the same way round as its triplet (a rotation of it)
+    turns = [(o, o[1:] + o[:1], o[2:] + o[:2]) for o in (f.triplets[n] for n in tri_map)]
+    sign = [flip if tuple(perm[i] for i in t) in o else -flip for t, o in zip(f.triplets, turns)]
     active = f.k_t > 0  # a triplet with K_T = 0 exerts no force: its S* does not matter
     s_star = (np.array(sign) * f.s_star[tri_map])[active]
     mapped = np.r_[f.k[edge_map], f.alpha[edge_map], f.k_t[tri_map], s_star]
@@ -159,12 +152,8 @@ def symmetry_group(formation: Formation) -> tuple[Symmetry, ...]:
             f"symmetry_group tries all {n}! relabellings of {n} robots; it is limited to "
             f"{MAX_SYMMETRY_ROBOTS} robots: pass group=() to census (no symmetry classes)"
         )
-    return tuple(
-        Symmetry(perm, reflect)
-        for perm in itertools.permutations(range(n))
-        for reflect in (False, True)
-        if _keeps_potential(formation, perm, -1 if reflect else 1)
-    )
+    every = (Symmetry(p, r) for p in itertools.permutations(range(n)) for r in (False, True))
+    return tuple(s for s in every if _keeps_potential(formation, s))
 
 
 def reflection(formation: Formation) -> Symmetry:
@@ -205,20 +194,20 @@ def ends_in_image(formation: Formation, ends, image_ends, symmetry: Symmetry, to
     image = symmetry.apply_positions(ends)
     if np.shape(image_ends) != image.shape:
         raise StateError(f"image_ends has shape {np.shape(image_ends)}, ends {image.shape}")
-    gap = _invariants(formation, image_ends) - _invariants(formation, image)
-    with np.errstate(invalid="ignore"):
-        return np.abs(gap).max(axis=-1) < tol
+    # a NaN gap (a run not finite) compares False
+    return np.abs(_invariants(formation, image_ends) - _invariants(formation, image)).max(-1) < tol
 
 
 def _clusters(formation: Formation, positions, tol: float, group=()) -> list[np.ndarray]:
-    """Greedy: the first state left takes every state within ``tol`` of it or of its images."""
+    """Greedy: the first state left takes every state within ``tol`` of it (itself included) or
+    of its images. ``positions`` (B, N, 2), a sequence of (N, 2) or empty; finite."""
+    positions = np.reshape(positions, (-1, formation.n_robots, 2))
     values = _invariants(formation, positions)
     left, out = np.arange(len(values)), []
     while left.size:
         first = positions[left[0]]
         images = _invariants(formation, [first] + [s.apply_positions(first) for s in group])
         near = np.any(np.abs(values[left][None] - images[:, None]).max(axis=2) < tol, axis=0)
-        near[0] = True
         out.append(left[near])
         left = left[~near]
     return out
@@ -227,7 +216,7 @@ def _clusters(formation: Formation, positions, tol: float, group=()) -> list[np.
 # --- stability -------------------------------------------------------------------------------
 
 
-def jacobian_eigenvalues(formation: Formation, positions, law: Law | str | None = None):
+def jacobian_eigenvalues(formation: Formation, positions, law=None):
     """Real parts of the eigenvalues of dU/dP, ascending.
 
     dU/dP is the position block of :func:`formation.analysis.linearize` (the wheel plant moves
@@ -345,7 +334,7 @@ def census(formation: Formation, law, positions, reference, *, shape_tol=SHAPE_T
     StateError
         Positions of the wrong shape or not finite (a diverged run).
     """
-    law, n = Law.coerce(law), formation.n_robots
+    n = formation.n_robots
     p = np.asarray(positions, dtype=float)
     if p.ndim != 3 or p.shape[1:] != (n, 2) or not np.isfinite(p).all():
         raise StateError(f"census takes finite positions (B, {n}, 2), got {p.shape} (or NaN)")
@@ -357,23 +346,19 @@ def census(formation: Formation, law, positions, reference, *, shape_tol=SHAPE_T
             solved.append((equilibrium(formation, p[members[0]], law), members))
         except EquilibriumError:
             continue  # no zero of U near these states
-    at = np.array([eq.positions for eq, _ in solved]).reshape(-1, n, 2)
     found = [
         (solved[g[0]][0], np.sort(np.concatenate([solved[k][1] for k in g])))
-        for g in _clusters(formation, at, MATCH_TOL)
+        for g in _clusters(formation, [eq.positions for eq, _ in solved], MATCH_TOL)
     ]
     found.sort(key=lambda item: (-len(item[1]), item[1][0]))
-    at = np.array([eq.positions for eq, _ in found]).reshape(-1, n, 2)
-    classes = np.empty(len(found), dtype=int)
-    for k, members in enumerate(_clusters(formation, at, CLUSTER_TOL, group)):
-        classes[members] = k
-    lengths, areas = geometry.edge_lengths(formation, at), geometry.signed_areas(formation, at)
-    outcomes = classify_shapes(lengths, areas, reference, shape_tol)
+    clusters = _clusters(formation, [eq.positions for eq, _ in found], CLUSTER_TOL, group)
+    classes = {int(i): k for k, members in enumerate(clusters) for i in members}
     entries = []
-    for (eq, members), outcome, k in zip(found, outcomes, classes):
+    for i, (eq, members) in enumerate(found):
         lam = jacobian_eigenvalues(formation, eq.positions, law)
+        outcome = classify_shapes(eq.edge_lengths, eq.signed_areas, reference, shape_tol)
         kw = dict(count=len(members), share=len(members) / len(p), outcome=str(outcome))
-        kw.update(symmetry_class=int(k), verdict=verdict(lam), eigenvalues=lam, members=members)
+        kw.update(symmetry_class=classes[i], verdict=verdict(lam), eigenvalues=lam, members=members)
         entries.append(CensusEntry(**vars(eq), **kw))
     return entries
 
@@ -392,11 +377,10 @@ def study_census(table, **setting) -> list[CensusEntry]:
     list of CensusEntry
         Shares over the setting's converged runs; ``members`` are ``run`` numbers.
     """
-    study = table.study
-    f, law, _ = study.setup(setting)
+    f, law, _ = table.study.setup(setting)
     mask = table.where(**setting) & np.asarray(table.columns["converged"], dtype=bool)
-    reference = equilibrium(f, study.desired_shape, law)
-    entries = census(f, law, table.final_positions(mask), reference, shape_tol=study.tol)
+    reference = equilibrium(f, table.study.desired_shape, law)
+    entries = census(f, law, table.final_positions(mask), reference, shape_tol=table.study.tol)
     runs = np.asarray(table.columns["run"])[mask]
     return [replace(e, members=np.sort(runs[e.members])) for e in entries]
 
@@ -430,17 +414,13 @@ def census_markdown(entries, count_label: str = "runs", by_class: bool = False) 
     for group in rows or [[e] for e in entries]:
         e = group[0]
         moving = e.eigenvalues[np.abs(e.eigenvalues) > ZERO_TOL]
-        word = e.verdict + (f" ({e.unstable_modes} unstable)" if e.unstable_modes else "")
-        if e.verdict == "degenerate":
-            word += f" ({e.eigenvalues.size - moving.size} zero modes)"
-        cells = (
-            [e.class_label]
-            + [str(len(group))] * by_class
-            + [", ".join(dict.fromkeys(m.outcome for m in group))]
-            + [str(sum(m.count for m in group)), f"{100 * sum(m.share for m in group):.1f} %"]
-            + [f"{x:.4f}" for x in np.r_[e.edge_lengths, e.signed_areas]]
-            + [f"{max(m.residual for m in group):.1e}"]
-            + [f"{moving.max() if moving.size else np.nan:.3f}", word]
-        )
+        details = {"stable": "", "degenerate": f" ({e.eigenvalues.size - moving.size} zero modes)"}
+        word = e.verdict + details.get(e.verdict, f" ({e.unstable_modes} unstable)")
+        largest = moving.max() if moving.size else np.nan
+        cells = [e.class_label, *[str(len(group))] * by_class]
+        cells += [", ".join(dict.fromkeys(m.outcome for m in group))]
+        cells += [str(sum(m.count for m in group)), f"{100 * sum(m.share for m in group):.1f} %"]
+        cells += [f"{x:.4f}" for x in np.r_[e.edge_lengths, e.signed_areas]]
+        cells += [f"{max(m.residual for m in group):.1e}", f"{largest:.3f}", word]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

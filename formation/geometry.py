@@ -106,8 +106,7 @@ def edge_pairs(formation: Formation) -> np.ndarray:
     ndarray (E,) of int
         ``pair_distances(p)[..., edge_pairs(f)]`` equals ``edge_lengths(f, p)`` bit for bit.
     """
-    n = formation.n_robots
-    i, j = formation.edge_index
+    n, (i, j) = formation.n_robots, formation.edge_index
     flat = np.ravel_multi_index((np.minimum(i, j), np.maximum(i, j)), (n, n))
     return np.searchsorted(np.ravel_multi_index(np.triu_indices(n, 1), (n, n)), flat)
 
@@ -128,10 +127,9 @@ def closest_pair(distances: np.ndarray, n_robots: int) -> tuple[np.ndarray, np.n
     pair : ndarray (..., 2)
         0-based robot indices, i < j.
     """
-    ia, ib = np.triu_indices(n_robots, 1)
     k = np.argmin(distances, axis=-1)
-    best = np.take_along_axis(distances, k[..., None], axis=-1)[..., 0]
-    return best, np.stack([ia[k], ib[k]], axis=-1)
+    pair = np.stack(np.triu_indices(n_robots, 1), axis=-1)[k]
+    return np.take_along_axis(distances, k[..., None], axis=-1)[..., 0], pair
 
 
 def signed_areas(formation: Formation, positions) -> np.ndarray:
@@ -154,11 +152,8 @@ def signed_areas(formation: Formation, positions) -> np.ndarray:
 
 def _areas(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Eq. 17 for index arrays a, b, c: the one numpy call of the generated kernel."""
-    x, y = p[..., 0], p[..., 1]
-    out = gen.eq17_signed_area(
-        NUMPY, x[..., a], y[..., a], x[..., b], y[..., b], x[..., c], y[..., c]
-    )
-    return np.asarray(out, dtype=float)
+    corners = [p[..., v, axis] for v in (a, b, c) for axis in (0, 1)]  # x_a, y_a, x_b, ...
+    return np.asarray(gen.eq17_signed_area(NUMPY, *corners), dtype=float)
 
 
 def _index_array(name: str, value, width: int, n_points: int) -> np.ndarray:
@@ -240,11 +235,9 @@ def non_neighbour_pairs(formation: Formation) -> tuple[np.ndarray, np.ndarray]:
     i, j : ndarray of int
         0-based robot indices with i < j.
     """
-    edges = {frozenset(e) for e in formation.edges}
-    n = formation.n_robots
-    pairs = [(a, b) for a in range(n) for b in range(a + 1, n) if frozenset((a, b)) not in edges]
-    arr = np.asarray(pairs, dtype=int).reshape(-1, 2)
-    return arr[:, 0], arr[:, 1]
+    i, j = np.triu_indices(formation.n_robots, 1)
+    edges = edge_pairs(formation)
+    return np.delete(i, edges), np.delete(j, edges)
 
 
 def min_pair_distance(positions):

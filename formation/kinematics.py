@@ -43,19 +43,15 @@ def _stack(m, parts):
     return np.stack(np.broadcast_arrays(*parts), axis=-1)
 
 
-def _rotated(kernel, theta, rates, what: str):
-    """Eq. 6 or its inverse: a generated rotation kernel on (..., 3) or (3, n) rates."""
+def _rotated(kernel, theta, rates, what: str, *geometry):
+    """Eq. 6, its inverse or Eq. 7: a generated kernel of the heading theta and (..., 3) or
+    (3, n) rates (and the geometry)."""
     m, parts = _components(rates, 3, what)
-    return _stack(m, kernel(m, _heading(theta, m), *parts))
-
-
-def _heading(theta, m):
-    if m is CASADI:
-        return theta
-    arr = np.asarray(theta, dtype=float)
-    if not np.all(np.isfinite(arr)):
-        raise StateError("theta contains NaN or inf; pass finite headings in rad")
-    return arr
+    if m is NUMPY:
+        theta = np.asarray(theta, dtype=float)
+        if not np.all(np.isfinite(theta)):
+            raise StateError("theta contains NaN or inf; pass finite headings in rad")
+    return _stack(m, kernel(m, theta, *parts, *geometry))
 
 
 @dataclass(frozen=True)
@@ -135,8 +131,7 @@ class MecanumGeometry:
         ndarray (..., 4) or CasADi (4, n)
             Wheel speeds, rad/s.
         """
-        m, (xd, yd, td) = _components(world_rates, 3, "world_rates")
-        return _stack(m, gen.eq7_wheel_speeds(m, _heading(theta, m), xd, yd, td, *self._geometry))
+        return _rotated(gen.eq7_wheel_speeds, theta, world_rates, "world_rates", *self._geometry)
 
     @staticmethod
     def body_to_world(theta, twist):
@@ -162,8 +157,8 @@ class MecanumGeometry:
 
         Parameters
         ----------
-        theta, world_rates
-            As in :meth:`inverse_world`.
+        theta, world_rates : array_like or CasADi
+            Headings and world rates, shaped as for :meth:`inverse_world`.
 
         Returns
         -------
@@ -191,11 +186,9 @@ def saturate(wheel_speeds, limit: float):
         Saturated wheel speeds, rad/s.
     """
     if is_casadi(wheel_speeds):
-        w = wheel_speeds
-        peak = ca.fmax(
-            ca.fmax(ca.fabs(w[0, :]), ca.fabs(w[1, :])), ca.fmax(ca.fabs(w[2, :]), ca.fabs(w[3, :]))
-        )
-        return w * ca.repmat(ca.fmin(1.0, limit / ca.fmax(peak, 1e-300)), 4, 1)
+        size = ca.fabs(wheel_speeds)
+        peak = ca.fmax(ca.fmax(size[0, :], size[1, :]), ca.fmax(size[2, :], size[3, :]))
+        return wheel_speeds * ca.repmat(ca.fmin(1.0, limit / ca.fmax(peak, 1e-300)), 4, 1)
     w = np.asarray(wheel_speeds, dtype=float)
     peak = np.abs(w).max(axis=-1, keepdims=True)
     return w * np.minimum(1.0, limit / np.maximum(peak, 1e-300))

@@ -29,8 +29,6 @@ or a sparse selection product (CasADi).
 
 from __future__ import annotations
 
-import contextlib
-import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -41,6 +39,7 @@ from formation import native
 from formation._generated import potentials as gen
 from formation._generated import proximity as prox
 from formation._mathns import CASADI, NUMPY, is_casadi
+from formation.design import vmin
 from formation.errors import (
     OptionError,
     SafetyDistanceError,
@@ -110,14 +109,9 @@ class Law:
         check_choice("law", self.name, LAWS)
         check_choice("attraction", self.attraction, ATTRACTIONS)
         check_choice("backend", self.backend, BACKENDS)
-        set_ = object.__setattr__
-        set_(
-            self,
-            "avoid_radius",
-            check_number("avoid_radius", self.avoid_radius, "m", optional=True),
-        )
-        set_(self, "avoid_gain", check_number("avoid_gain", self.avoid_gain, ""))
-        set_(self, "avoid_width", check_number("avoid_width", self.avoid_width, "m", optional=True))
+        for field, unit in (("avoid_radius", "m"), ("avoid_gain", ""), ("avoid_width", "m")):
+            value = check_number(field, getattr(self, field), unit, optional=field != "avoid_gain")
+            object.__setattr__(self, field, value)
         if self.backend == "native" and self.avoid_radius is not None:
             raise OptionError(
                 "the compiled kernels have no proximity barrier; use backend='numpy' or 'auto' "
@@ -136,12 +130,10 @@ class Law:
         -------
         Law
         """
-        if law is None:
-            return cls()
         if isinstance(law, Law):
             return law
-        if isinstance(law, str):
-            return cls(law)
+        if law is None or isinstance(law, str):
+            return cls() if law is None else cls(law)
         raise OptionError(f"law must be a formation.Law or one of {LAWS}, got {law!r}")
 
     def replace(self, **changes) -> Law:
@@ -157,15 +149,6 @@ class Law:
         Law
         """
         return replace_fields(self, changes)
-
-    def as_dict(self) -> dict:
-        """The fields as a plain dict (for JSON and tables).
-
-        Returns
-        -------
-        dict
-        """
-        return dataclasses.asdict(self)
 
     def label(self) -> str:
         """A short description for titles and tables, e.g. ``"printed law"``.
@@ -252,7 +235,7 @@ class Law:
         if not is_casadi(positions):
             positions = self._checked(formation, positions, validate, avoid)
             if self._native():
-                return native.control(formation, positions, self.name, self.attraction)
+                return native.bind(formation, self.name, self.attraction)(positions)
         return _control(formation, positions, self, avoid)
 
     def function(self, formation: Formation):
@@ -305,9 +288,8 @@ class Law:
         avoid = self.barrier(formation)
         if not is_casadi(positions):
             positions = self._checked(formation, positions, validate, avoid)
-            with contextlib.nullcontext() if validate else np.errstate(all="ignore"):
-                return _potential(formation, positions, self, avoid)
-        return _potential(formation, positions, self, avoid)
+        with np.errstate(all=None if validate else "ignore"):  # all=None: as set outside
+            return _potential(formation, positions, self, avoid)
 
 
 def control(formation: Formation, positions, law: Law | str | None = None, validate: bool = True):
@@ -373,26 +355,13 @@ def check_positions(formation: Formation, positions) -> np.ndarray:
             f"positions must have shape ({formation.n_robots}, 2) (x, y in m per "
             f"robot), or (..., {formation.n_robots}, 2) for a batch; got {p.shape}"
         )
-    where = ""
-    if not np.all(np.isfinite(p)):
-        bad_at = np.argwhere(~np.isfinite(p))[0]
-        where = f" (batch item {tuple(int(v) for v in bad_at[:-2])})" if p.ndim > 2 else ""
-        bad = sorted({formation.labels[k] for k in np.nonzero(~np.isfinite(p))[-2]})
-        raise StateError(f"positions of robots {', '.join(bad)} are NaN or inf{where}")
-    i, j = formation.edge_index
-    d = p[..., i, :] - p[..., j, :]
-    lengths = np.hypot(d[..., 0], d[..., 1])
-    if np.any(lengths <= formation.delta):
-        flat = np.argmin(np.where(lengths <= formation.delta, lengths, np.inf))
-        at = np.unravel_index(flat, lengths.shape)
-        e = int(at[-1])
-        if p.ndim > 2:
-            where = f" in batch item {tuple(int(v) for v in at[:-1])}"
-        raise SafetyDistanceError(
-            f"robots {formation.labels[i[e]]} and {formation.labels[j[e]]} are "
-            f"{lengths[at]:.4g} m apart{where}, at or inside the safety distance delta = "
-            f"{formation.delta:g} m where Eq. 8 is undefined; start them further apart"
-        )
+    bad = ~np.isfinite(p)
+    if bad.any():
+        item = tuple(int(v) for v in np.argwhere(bad)[0][:-2])
+        where = f" (batch item {item})" if p.ndim > 2 else ""
+        robots = ", ".join(sorted({formation.labels[k] for k in np.nonzero(bad)[-2]}))
+        raise StateError(f"positions of robots {robots} are NaN or inf{where}")
+    _check_apart(formation, p, formation.edge_index, "", "Eq. 8")
     return p
 
 
@@ -415,42 +384,24 @@ def check_pair_distances(formation: Formation, positions) -> None:
     SafetyDistanceError
         A non-neighbour pair is at or inside delta.
     """
+    pairs = non_neighbour_pairs(formation)
     p = np.asarray(positions, dtype=float)
-    a, b = non_neighbour_pairs(formation)
-    if a.size == 0:
-        return
-    d = np.linalg.norm(p[..., a, :] - p[..., b, :], axis=-1)
-    if np.any(d <= formation.delta):
-        at = np.unravel_index(int(np.argmin(d)), d.shape)
-        e = int(at[-1])
+    _check_apart(formation, p, pairs, " (not neighbours)", "the proximity barrier")
+
+
+def _check_apart(formation, p, pairs, kind: str, undefined: str) -> None:
+    """Raise SafetyDistanceError if one of the robot ``pairs`` (a, b) is at or inside delta."""
+    a, b = pairs
+    d = p[..., a, :] - p[..., b, :]
+    distance = np.hypot(d[..., 0], d[..., 1])
+    if np.any(distance <= formation.delta):
+        at = np.unravel_index(int(np.argmin(distance)), distance.shape)
         where = f" in batch item {tuple(int(v) for v in at[:-1])}" if p.ndim > 2 else ""
         raise SafetyDistanceError(
-            f"robots {formation.labels[a[e]]} and {formation.labels[b[e]]} (not neighbours) "
-            f"are {d[at]:.4g} m apart{where}, at or inside delta = {formation.delta:g} m where "
-            "the proximity barrier is undefined; start them further apart"
+            f"robots {formation.labels[a[at[-1]]]} and {formation.labels[b[at[-1]]]}{kind} are "
+            f"{distance[at]:.4g} m apart{where}, at or inside the safety distance delta = "
+            f"{formation.delta:g} m where {undefined} is undefined; start them further apart"
         )
-
-
-def _proximity_terms(formation, m, x, y, gather, kernel, settings):
-    """Kernel outputs on every non-neighbour pair, zeroed for pairs at or beyond R_s."""
-    a, b = non_neighbour_pairs(formation)
-    if a.size == 0:  # complete graph: every pair is an edge
-        return a, b, None
-    radius, gain, width = settings
-    dx = gather(x, a) - gather(x, b)
-    dy = gather(y, a) - gather(y, b)
-    if m is CASADI:
-        inside = ca.sqrt(dx**2 + dy**2) < radius
-        out = kernel(m, dx, dy, width, formation.delta, gain, radius)
-        outs = out if isinstance(out, tuple) else (out,)
-        masked = tuple(ca.if_else(inside, v, 0.0) for v in outs)
-    else:
-        inside = np.hypot(dx, dy) < radius
-        with np.errstate(all="ignore"):  # pairs beyond R_s or at r = 0 are masked out below
-            out = kernel(m, dx, dy, width, formation.delta, gain, radius)
-        outs = out if isinstance(out, tuple) else (out,)
-        masked = tuple(np.where(inside, v, 0.0) for v in outs)
-    return a, b, masked if isinstance(out, tuple) else masked[0]
 
 
 _DENSE_SCATTER_UP_TO = 64  # robots; batched scatter by one-hot product up to this size
@@ -472,102 +423,103 @@ def _selection(index_bytes: bytes, n: int) -> ca.DM:
     return ca.DM(ca.Sparsity.triplet(n, len(index), index, list(range(len(index)))), 1.0)
 
 
-def _namespace(positions):
-    """(m, x, y, as_param, scatter) for numpy (N, 2) arrays or CasADi (N, 2) matrices."""
-    if is_casadi(positions):
-        x, y = positions[:, 0], positions[:, 1]
+def _gather(values, index):
+    """``values`` (..., N) numpy or (N, 1) CasADi at the robots ``index``."""
+    return values[index.tolist()] if is_casadi(values) else values[..., index]
 
-        def scatter(index, values, n):
-            return ca.mtimes(_selection(np.ascontiguousarray(index).tobytes(), n), values)
 
-        def gather(v, index):
-            return v[[int(t) for t in index]]
+def _scatter(index, values, n: int):
+    """Sum ``values`` (..., E) into robots (..., n) by ``index``.
 
-        return CASADI, x, y, ca.DM, gather, scatter
+    CasADi: a sparse selection product. Numpy: one bincount for a single formation; for a
+    batch of small formations a product with the (E, n) one-hot matrix of ``index``; for a
+    batch of large ones a flat bincount.
+    """
+    if is_casadi(values):
+        return ca.mtimes(_selection(np.ascontiguousarray(index).tobytes(), n), values)
+    if values.ndim == 1:
+        return np.bincount(index, weights=values, minlength=n)
+    if n <= _DENSE_SCATTER_UP_TO:
+        return values @ _one_hot(index.tobytes(), n)
+    lead = values.shape[:-1]
+    count = int(np.prod(lead))
+    flat = (np.arange(count)[:, None] * n + index[None, :]).ravel()
+    return np.bincount(flat, weights=values.ravel(), minlength=count * n).reshape(*lead, n)
 
-    def scatter(index, values, n):
-        """Sum ``values`` (..., E) into robots (..., n).
 
-        One bincount for a single formation; for a batch of small formations a product with
-        the (E, n) one-hot matrix of ``index``; for a batch of large ones a flat bincount.
-        """
-        if values.ndim == 1:
-            return np.bincount(index, weights=values, minlength=n)
-        if n <= _DENSE_SCATTER_UP_TO:
-            return values @ _one_hot(index.tobytes(), n)
-        lead = values.shape[:-1]
-        count = int(np.prod(lead))
-        flat = (np.arange(count)[:, None] * n + index[None, :]).ravel()
-        return np.bincount(flat, weights=values.ravel(), minlength=count * n).reshape(*lead, n)
-
-    def gather(v, index):
-        return v[..., index]
-
-    return NUMPY, positions[..., 0], positions[..., 1], np.asarray, gather, scatter
+def _differences(x, y, a, b):
+    return _gather(x, a) - _gather(x, b), _gather(y, a) - _gather(y, b)
 
 
 def _terms(formation: Formation, positions, edge_kernel, edge_extra, triplet_kernel):
     """The generated edge and triplet kernels evaluated on gathered coordinates.
 
-    Returns the namespace tuple of :func:`_namespace` and the two kernels' outputs.
+    Returns ``coords`` = (math namespace, x, y) of numpy (..., N, 2) or CasADi (N, 2)
+    ``positions``, and the two kernels' outputs.
     """
-    ns = m, x, y, param, gather, _ = _namespace(positions)
-    i, j = formation.edge_index
-    dx, dy = gather(x, i) - gather(x, j), gather(y, i) - gather(y, j)
+    if is_casadi(positions):
+        m, x, y, param = CASADI, positions[:, 0], positions[:, 1], ca.DM
+    else:
+        m, x, y, param = NUMPY, positions[..., 0], positions[..., 1], np.asarray
+    dx, dy = _differences(x, y, *formation.edge_index)
     edge_params = (param(formation.k), formation.delta, param(formation.alpha))
     edge = edge_kernel(m, dx, dy, *edge_params, *(param(v) for v in edge_extra))
-    tri_coords = [gather(v, t) for t in formation.triplet_index for v in (x, y)]
+    tri_coords = [_gather(v, t) for t in formation.triplet_index for v in (x, y)]
     tri = triplet_kernel(m, *tri_coords, param(formation.k_t), param(formation.s_star))
-    return ns, edge, tri
+    return (m, x, y), edge, tri
+
+
+def _proximity_terms(formation, coords, kernel, settings) -> tuple:
+    """(a, b, outputs): the barrier kernel on the non-neighbour pairs (a, b) of ``coords`` (see
+    :func:`_terms`), zeroed for pairs at or beyond R_s."""
+    m, x, y = coords
+    a, b = non_neighbour_pairs(formation)
+    radius, gain, width = settings
+    dx, dy = _differences(x, y, a, b)
+    with np.errstate(all="ignore"):  # pairs beyond R_s or at r = 0 are masked out below
+        out = kernel(m, dx, dy, width, formation.delta, gain, radius)
+    if m is CASADI:
+        inside, where = ca.sqrt(dx**2 + dy**2) < radius, ca.if_else
+    else:
+        inside, where = np.hypot(dx, dy) < radius, np.where
+    return a, b, [where(inside, v, 0.0) for v in (out if isinstance(out, tuple) else (out,))]
 
 
 def _control(formation: Formation, positions, law: Law, avoid):
     """Eq. 14 on the generated kernels (numpy or CasADi), no checks."""
-    ns, (fx, fy), forces = _terms(
-        formation, positions, _EDGE_FORCE[law.attraction], (), gen.eq16_triplet_forces
-    )
-    m, x, y, _, gather, scatter = ns
+    edge_force = _EDGE_FORCE[law.attraction]
+    coords, edge, forces = _terms(formation, positions, edge_force, (), gen.eq16_triplet_forces)
     n = formation.n_robots
     i, j = formation.edge_index
     w_edge, w_tri = gen.EDGE_WEIGHT[law.name], gen.TRIPLET_WEIGHT[law.name]
-    ux = w_edge * (scatter(i, fx, n) - scatter(j, fx, n))
-    uy = w_edge * (scatter(i, fy, n) - scatter(j, fy, n))
-    for vertex, fxv, fyv in zip(formation.triplet_index, forces[0::2], forces[1::2]):
-        ux = ux + w_tri * scatter(vertex, fxv, n)
-        uy = uy + w_tri * scatter(vertex, fyv, n)
     if avoid is not None:
-        pa, pb, (px, py) = _proximity_terms(formation, m, x, y, gather, prox.proximity_force, avoid)
-        if pa.size:
-            ux = ux + w_edge * (scatter(pa, px, n) - scatter(pb, px, n))
-            uy = uy + w_edge * (scatter(pa, py, n) - scatter(pb, py, n))
-    if m is CASADI:
-        return ca.horzcat(ux, uy)
-    return np.stack([ux, uy], axis=-1)
+        pa, pb, pulls = _proximity_terms(formation, coords, prox.proximity_force, avoid)
+    u = []
+    for axis in (0, 1):
+        total = w_edge * (_scatter(i, edge[axis], n) - _scatter(j, edge[axis], n))
+        for vertex, value in zip(formation.triplet_index, forces[axis::2]):
+            total = total + w_tri * _scatter(vertex, value, n)
+        if avoid is not None:
+            total = total + w_edge * (_scatter(pa, pulls[axis], n) - _scatter(pb, pulls[axis], n))
+        u.append(total)
+    return ca.horzcat(*u) if coords[0] is CASADI else np.stack(u, axis=-1)
 
 
 @lru_cache(maxsize=256)
 def _vmin(k: tuple, delta: float, attraction: str) -> np.ndarray:
-    from formation.design import vmin  # design imports law's siblings only; no cycle at import
-
     return np.atleast_1d(vmin(np.array(k), delta, attraction))
 
 
 def _potential(formation: Formation, positions, law: Law, avoid):
     """The potential on the generated kernels (numpy or CasADi), no checks."""
-    vmin = _vmin(tuple(formation.k), formation.delta, law.attraction)
-    ns, edge, tri = _terms(
-        formation, positions, _EDGE_TENSION[law.attraction], (vmin,), gen.triplet_tension
-    )
-    m, x, y, _, gather, _ = ns
+    extra = (_vmin(tuple(formation.k), formation.delta, law.attraction),)
+    tension = _EDGE_TENSION[law.attraction]
+    coords, edge, tri = _terms(formation, positions, tension, extra, gen.triplet_tension)
+    add = ca.sum1 if coords[0] is CASADI else (lambda v: np.sum(v, axis=-1))
     w_edge = gen.EDGE_WEIGHT[law.name]
     w_tri = gen.EQ16_OVER_TENSION_GRADIENT * gen.TRIPLET_WEIGHT[law.name]
-    pairs = None
+    total = w_edge * add(edge) + w_tri * add(tri)
     if avoid is not None:
-        _, _, pairs = _proximity_terms(formation, m, x, y, gather, prox.proximity_tension, avoid)
-    if m is CASADI:
-        total = w_edge * ca.sum1(edge) + w_tri * ca.sum1(tri)
-        return total if pairs is None else total + w_edge * ca.sum1(pairs)
-    total = w_edge * np.sum(edge, axis=-1) + w_tri * np.sum(tri, axis=-1)
-    if pairs is not None:
-        total = total + w_edge * np.sum(pairs, axis=-1)
-    return float(total) if np.ndim(total) == 0 else total
+        _, _, (pairs,) = _proximity_terms(formation, coords, prox.proximity_tension, avoid)
+        total = total + w_edge * add(pairs)
+    return float(total) if coords[0] is NUMPY and np.ndim(total) == 0 else total

@@ -99,37 +99,19 @@ class LoopSpec:
         check_choice("plant", self.plant, PLANTS)
         if not isinstance(self.geometry, MecanumGeometry):
             raise OptionError(f"geometry must be a MecanumGeometry, got {self.geometry!r}")
-        set_ = object.__setattr__
-        set_(
-            self,
-            "heading_gain",
-            check_number("heading_gain", self.heading_gain, "1/s", strict=False),
-        )
-        for name, unit in (
-            ("control_period", "s"),
-            ("max_wheel_speed", "rad/s"),
-            ("motor_time_constant", "s"),
+        for name, unit, bounds in (
+            ("heading_gain", "1/s", {"strict": False}),
+            ("control_period", "s", {"optional": True}),
+            ("delay_steps", "control periods", {"strict": False, "integer": True}),
+            ("max_wheel_speed", "rad/s", {"optional": True}),
+            ("motor_time_constant", "s", {"optional": True}),
+            ("sensor_noise", "m", {"strict": False}),
+            ("stopped_robot", "", {"strict": False, "optional": True, "integer": True}),
+            ("stop_time", "s", {"strict": False}),
+            ("seed", "", {"minimum": None, "integer": True}),
         ):
-            set_(self, name, check_number(name, getattr(self, name), unit, optional=True))
-        set_(
-            self,
-            "delay_steps",
-            check_number(
-                "delay_steps", self.delay_steps, "control periods", strict=False, integer=True
-            ),
-        )
-        set_(
-            self, "sensor_noise", check_number("sensor_noise", self.sensor_noise, "m", strict=False)
-        )
-        set_(
-            self,
-            "stopped_robot",
-            check_number(
-                "stopped_robot", self.stopped_robot, "", strict=False, optional=True, integer=True
-            ),
-        )
-        set_(self, "stop_time", check_number("stop_time", self.stop_time, "s", strict=False))
-        set_(self, "seed", check_number("seed", self.seed, "", minimum=None, integer=True))
+            value = check_number(name, getattr(self, name), unit, **bounds)
+            object.__setattr__(self, name, value)  # frozen: store the checked number
         if self.control_period is None and (self.delay_steps or self.sensor_noise):
             raise OptionError(
                 "delay_steps and sensor_noise act on the sampled positions: set control_period "
@@ -154,20 +136,18 @@ class LoopSpec:
         -------
         tuple of str
         """
-        used = [
-            "wheel plant" if self.plant == "wheels" else "integrator plant",
-            "zero-order hold" if self.sampled else "continuous control",
-        ]
-        for part, on in (
+        optional = (
             ("wheel limit", self.max_wheel_speed is not None),
             ("motor lag", self.motor_time_constant is not None),
             ("delay", self.delay_steps > 0),
             ("sensor noise", self.sensor_noise > 0),
             ("stopped robot", self.stopped_robot is not None),
-        ):
-            if on:
-                used.append(part)
-        return tuple(used)
+        )
+        return (
+            "wheel plant" if self.plant == "wheels" else "integrator plant",
+            "zero-order hold" if self.sampled else "continuous control",
+            *(part for part, used in optional if used),
+        )
 
     def replace(self, **changes) -> LoopSpec:
         """A copy with some fields changed (:func:`formation.errors.replace_fields`).

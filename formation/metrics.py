@@ -64,6 +64,7 @@ def edge_lengths(trajectory: Trajectory) -> np.ndarray:
     Parameters
     ----------
     trajectory : Trajectory
+        Any engine's runs.
 
     Returns
     -------
@@ -83,6 +84,7 @@ def pair_distances(trajectory: Trajectory) -> np.ndarray | None:
     Parameters
     ----------
     trajectory : Trajectory
+        With at most ``DENSE_PAIRS_UP_TO`` robots for a result.
 
     Returns
     -------
@@ -100,6 +102,7 @@ def signed_areas(trajectory: Trajectory) -> np.ndarray:
     Parameters
     ----------
     trajectory : Trajectory
+        Its triplets and positions.
 
     Returns
     -------
@@ -115,6 +118,7 @@ def potential(trajectory: Trajectory) -> np.ndarray:
     Parameters
     ----------
     trajectory : Trajectory
+        The law it ran is the law whose potential this is.
 
     Returns
     -------
@@ -129,6 +133,7 @@ def min_pair_distance(trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
     Parameters
     ----------
     trajectory : Trajectory
+        Closest pair per sample, neighbours or not.
 
     Returns
     -------
@@ -232,10 +237,8 @@ def settling_time(trajectory: Trajectory, band: float = SETTLING_BAND) -> np.nda
     ndarray (B,)
         s; NaN for a run that has not converged (:func:`converged`) or diverged.
     """
-    t = trajectory.time
-    out = t[settling_index(trajectory.edge_lengths, band)].astype(float)
-    out[~converged(trajectory, band)] = np.nan
-    return out
+    settled = trajectory.time[settling_index(trajectory.edge_lengths, band)]
+    return np.where(converged(trajectory, band), settled, np.nan)
 
 
 def divergence_limit(formation: Formation, positions) -> np.ndarray:
@@ -245,7 +248,7 @@ def divergence_limit(formation: Formation, positions) -> np.ndarray:
     ----------
     formation : Formation
     positions : array_like (..., N, 2)
-        Initial positions, m.
+        Where the runs start, m (one limit per run of a batch).
 
     Returns
     -------
@@ -306,13 +309,11 @@ def classify_shapes(lengths, areas, reference, tol: float = SHAPE_TOL) -> np.nda
     ...                 [[-0.4, -0.4], [0.4, 0.4], [-0.4, 0.3]], ref).tolist()
     ['desired', 'mirrored', 'other']
     """
-    lengths, areas = np.asarray(lengths, dtype=float), np.asarray(areas, dtype=float)
     sign = np.sign(np.asarray(reference.signed_areas, dtype=float))
     signs = np.where(np.abs(areas) < AREA_TOL, 0.0, np.sign(areas))
-    same = np.all(signs == sign, axis=-1)
+    error = np.abs(np.subtract(lengths, reference.edge_lengths)).max(axis=-1)
+    desired = np.all(signs == sign, axis=-1) & (error < tol)
     flipped = np.all(signs == -sign, axis=-1)
-    error = np.abs(lengths - np.asarray(reference.edge_lengths, dtype=float)).max(axis=-1)
-    desired = same & (error < tol)
     return np.where(desired, "desired", np.where(flipped, "mirrored", "other"))
 
 
@@ -333,12 +334,7 @@ def classify(trajectory: Trajectory, reference, tol: float = SHAPE_TOL) -> np.nd
         "diverged", else "not converged" (:func:`converged`), else the final shape's class
         from :func:`classify_shapes`.
     """
-    final = trajectory.positions[:, -1]
-    shape = classify_shapes(
-        geometry.edge_lengths(trajectory.formation, final),
-        geometry.signed_areas(trajectory.formation, final),
-        reference,
-        tol,
-    )
+    areas = geometry.signed_areas(trajectory.formation, trajectory.positions[:, -1])
+    shape = classify_shapes(trajectory.edge_lengths[:, -1], areas, reference, tol)
     out = np.where(converged(trajectory), shape, "not converged")
     return np.where(trajectory.diverged, "diverged", out).astype(object).astype(str)

@@ -31,7 +31,7 @@ import numpy as np
 from formation._generated import potentials as gen
 from formation.errors import NativeUnavailableError, StateError
 
-__all__ = ["available", "bind", "build", "cache_dir", "control"]
+__all__ = ["available", "bind", "build", "cache_dir"]
 
 SOURCE = Path(__file__).resolve().parent / "_generated" / "native.c"
 # Plain IEEE arithmetic (no -ffast-math); -fno-math-errno lets the compiler treat exp and sqrt
@@ -47,26 +47,15 @@ def cache_dir() -> Path:
     pathlib.Path
         ``$FORMATION_CACHE_DIR``, else ``$XDG_CACHE_HOME/formation`` or ``~/.cache/formation``.
     """
-    if os.environ.get("FORMATION_CACHE_DIR"):
-        return Path(os.environ["FORMATION_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "formation"
-
-
-def _compiler() -> str:
-    cc = os.environ.get("CC") or "cc"
-    if shutil.which(cc) is None:
-        raise NativeUnavailableError(
-            f"no C compiler {cc!r} on PATH (set CC, or FORMATION_NATIVE=0)"
-        )
-    return cc
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "formation"
+    return Path(os.environ.get("FORMATION_CACHE_DIR") or base)
 
 
 def build() -> Path:
     """Compile native.c into the cache folder unless it is there; return the library path.
 
-    The library is written to a temporary name and renamed, so concurrent processes (a pool of
-    sweep workers) never load a half-written file.
+    The library is written to a temporary folder and renamed, so concurrent processes (a pool
+    of sweep workers) never load a half-written file.
 
     Returns
     -------
@@ -79,26 +68,24 @@ def build() -> Path:
         No compiler, or the compiler failed (its message is included).
     """
     source = SOURCE.read_bytes()
-    cc = _compiler()
+    cc = os.environ.get("CC") or "cc"
+    if shutil.which(cc) is None:
+        raise NativeUnavailableError(
+            f"no C compiler {cc!r} on PATH (set CC, or FORMATION_NATIVE=0)"
+        )
     # the machine type is in the key: a shared home folder may serve x86-64 and arm64 hosts
     key = " ".join((cc, *FLAGS, platform.machine(), platform.system())).encode()
-    digest = hashlib.sha256(source + key).hexdigest()[:16]
-    target = cache_dir() / f"formation-native-{digest}.so"
+    target = cache_dir() / f"formation-native-{hashlib.sha256(source + key).hexdigest()[:16]}.so"
     if target.exists():
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
-    os.close(fd)
-    try:
-        run = subprocess.run(
-            [cc, *FLAGS, str(SOURCE), "-o", tmp, "-lm"], capture_output=True, text=True
-        )
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        library = Path(tmp) / target.name
+        command = [cc, *FLAGS, str(SOURCE), "-o", str(library), "-lm"]
+        run = subprocess.run(command, capture_output=True, text=True)
         if run.returncode != 0:
             raise NativeUnavailableError(f"{cc} failed to compile {SOURCE.name}:\n{run.stderr}")
-        os.replace(tmp, target)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        os.replace(library, target)
     return target
 
 
@@ -134,43 +121,21 @@ def available() -> bool:
     return _library() is not None
 
 
-# Per formation: its arrays in the dtypes the C code reads (kept alive here), and the bound
-# evaluators per (law, potential).
-_ARGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: Per formation, the bound evaluators by (law, potential).
+_BOUND: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _incidence(items: np.ndarray, n_robots: int) -> tuple[np.ndarray, np.ndarray]:
+def _pointer(values) -> ctypes.c_void_p:
+    """A C pointer to contiguous ``values``, which it keeps alive."""
+    return np.ascontiguousarray(values).ctypes.data_as(ctypes.c_void_p)
+
+
+def _incidence(items: np.ndarray, n_robots: int) -> list[ctypes.c_void_p]:
     """CSR rows: for every robot, the flat slots ``width * item + vertex`` it appears in."""
-    slots = np.arange(items.size, dtype=np.int64)
     robot = items.ravel()
-    order = np.argsort(robot, kind="stable")
     start = np.zeros(n_robots + 1, dtype=np.int64)
     np.cumsum(np.bincount(robot, minlength=n_robots), out=start[1:])
-    return start, slots[order]
-
-
-def _formation_arrays(formation) -> dict:
-    cached = _ARGS.get(formation)
-    if cached is None:
-        n = formation.n_robots
-        edge_start, edge_terms = _incidence(formation.edge_array, n)
-        tri_start, tri_terms = _incidence(formation.triplet_array, n)
-        as_int, as_float = (lambda a: np.ascontiguousarray(a, dtype=np.int64)), np.ascontiguousarray
-        arrays = {
-            "edges": as_int(formation.edge_array),
-            "k": as_float(formation.k, dtype=np.float64),
-            "alpha": as_float(formation.alpha, dtype=np.float64),
-            "edge_start": edge_start,
-            "edge_terms": edge_terms,
-            "triplets": as_int(formation.triplet_array),
-            "k_t": as_float(formation.k_t, dtype=np.float64),
-            "s_star": as_float(formation.s_star, dtype=np.float64),
-            "tri_start": tri_start,
-            "tri_terms": tri_terms,
-        }
-        cached = {"arrays": arrays, "bound": {}}
-        _ARGS[formation] = cached
-    return cached
+    return [_pointer(start), _pointer(np.argsort(robot, kind="stable").astype(np.int64))]
 
 
 def bind(formation, law: str, potential: str):
@@ -199,29 +164,26 @@ def bind(formation, law: str, potential: str):
     lib = _library()
     if lib is None:
         raise NativeUnavailableError('compiled kernels are not available; use Law(backend="numpy")')
-    cached = _formation_arrays(formation)
-    evaluate = cached["bound"].get((law, potential))
-    if evaluate is not None:
-        return evaluate
-    ptr = {name: ctypes.c_void_p(a.ctypes.data) for name, a in cached["arrays"].items()}
+    bound = _BOUND.setdefault(formation, {})
+    if (law, potential) in bound:
+        return bound[law, potential]
     n = formation.n_robots
+    edges, triplets = (np.array(v, dtype=np.int64) for v in (formation.edges, formation.triplets))
     fixed = (  # the arguments of formation_control between the positions and the output
-        ctypes.c_int64(len(formation.edges)),
-        ptr["edges"],
-        ptr["k"],
-        ptr["alpha"],
+        ctypes.c_int64(len(edges)),
+        _pointer(edges),
+        _pointer(formation.k),
+        _pointer(formation.alpha),
         ctypes.c_double(formation.delta),
         ctypes.c_int32(potential == "linear"),
         ctypes.c_double(gen.EDGE_WEIGHT[law]),
-        ptr["edge_start"],
-        ptr["edge_terms"],
-        ctypes.c_int64(len(formation.triplets)),
-        ptr["triplets"],
-        ptr["k_t"],
-        ptr["s_star"],
+        *_incidence(edges, n),
+        ctypes.c_int64(len(triplets)),
+        _pointer(triplets),
+        _pointer(formation.k_t),
+        _pointer(formation.s_star),
         ctypes.c_double(gen.TRIPLET_WEIGHT[law]),
-        ptr["tri_start"],
-        ptr["tri_terms"],
+        *_incidence(triplets, n),
     )
     function = lib.formation_control
 
@@ -234,32 +196,5 @@ def bind(formation, law: str, potential: str):
             raise MemoryError(f"formation_control could not allocate scratch for {p.shape}")
         return out
 
-    cached["bound"][(law, potential)] = evaluate
+    bound[law, potential] = evaluate
     return evaluate
-
-
-def control(formation, positions: np.ndarray, law: str, potential: str) -> np.ndarray:
-    """Eq. 14 for numpy positions (..., N, 2), like :func:`formation.law.control` (no checks).
-
-    ``law`` and ``potential`` must already be valid names; the caller validates them.
-
-    Parameters
-    ----------
-    formation : Formation
-    positions : ndarray (..., N, 2)
-        m.
-    law : {"printed", "gradient"}
-    potential : {"quadratic", "linear"}
-        The attraction.
-
-    Returns
-    -------
-    ndarray (..., N, 2)
-        Velocities, m/s.
-
-    Raises
-    ------
-    NativeUnavailableError
-        If the library is not available (check :func:`available` first).
-    """
-    return bind(formation, law, potential)(positions)

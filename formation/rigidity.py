@@ -28,7 +28,6 @@ from formation.graph import Formation
 __all__ = [
     "FLAT_TOL",
     "RANK_TEST_MAX_ROBOTS",
-    "RIGIDITY_METHODS",
     "check_rigid",
     "flat_triangles",
     "is_rigid",
@@ -42,8 +41,6 @@ __all__ = [
 FLAT_TOL = 1e-10
 #: largest formation for which :func:`is_rigid` runs the dense rank test by itself.
 RANK_TEST_MAX_ROBOTS = 300
-#: the tests :func:`is_rigid` can run.
-RIGIDITY_METHODS = ("auto", "triangles", "rank")
 _MAX_NAMES = 8  # robots named in one message before "..."
 
 
@@ -85,10 +82,9 @@ def triangle_sides(n_robots: int, triangles) -> tuple[np.ndarray, np.ndarray]:
         Row of ``sides`` of the sides (0, 1), (1, 2), (0, 2) of every triangle, corners sorted.
     """
     t = np.sort(np.asarray(triangles, dtype=np.int64).reshape(-1, 3), axis=1)
-    pairs = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [0, 2]]])
-    key, side_id = np.unique(pairs[:, 0] * n_robots + pairs[:, 1], return_inverse=True)
-    sides = np.column_stack([key // n_robots, key % n_robots])
-    return sides, side_id.reshape(3, len(t)).T
+    key = t[:, [0, 1, 0]] * n_robots + t[:, [1, 2, 2]]  # sides (0, 1), (1, 2), (0, 2)
+    key, side_of = np.unique(key, return_inverse=True)
+    return np.column_stack([key // n_robots, key % n_robots]), side_of.reshape(len(t), 3)
 
 
 def flat_triangles(points, triangles) -> np.ndarray:
@@ -107,10 +103,8 @@ def flat_triangles(points, triangles) -> np.ndarray:
         True where the corners are (nearly) collinear, so the area cannot hold the shape.
     """
     tri = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
-    area = np.abs(geometry.signed_areas_of(points, tri))
-    sides = [geometry.edge_lengths_of(points, tri[:, [a, b]]) for a, b in ((0, 1), (1, 2), (2, 0))]
-    longest = np.max(np.stack(sides), axis=0)
-    return area <= FLAT_TOL * longest**2
+    sides = [geometry.edge_lengths_of(points, tri[:, pair]) for pair in ([0, 1], [1, 2], [2, 0])]
+    return np.abs(geometry.signed_areas_of(points, tri)) <= FLAT_TOL * np.max(sides, axis=0) ** 2
 
 
 def triangle_components(n_robots: int, triplets) -> tuple[int, np.ndarray]:
@@ -131,26 +125,19 @@ def triangle_components(n_robots: int, triplets) -> tuple[int, np.ndarray]:
         Piece 0..count-1 of every triangle; pieces are numbered in order of their first
         triangle, so piece 0 holds the first triangle.
     """
-    _, side_of = triangle_sides(n_robots, triplets)
-    m = len(side_of)
-    if m == 0:
-        return 0, np.zeros(0, dtype=int)
-    size = m + int(side_of.max()) + 1  # bipartite graph: triangles, then sides
+    sides, side_of = triangle_sides(n_robots, triplets)
+    m, size = len(side_of), len(side_of) + len(sides)  # bipartite graph: triangles, then sides
     rows = np.repeat(np.arange(m), 3)
     graph = coo_matrix((np.ones(3 * m), (rows, m + side_of.ravel())), shape=(size, size))
     _, label = connected_components(graph, directed=False)
     _, first, piece = np.unique(label[:m], return_index=True, return_inverse=True)
-    rank = np.argsort(np.argsort(first))  # number pieces in order of first appearance
-    return len(first), rank[piece.ravel()]
+    return len(first), np.argsort(np.argsort(first))[piece.ravel()]  # in order of appearance
 
 
 def _desired(formation: Formation, positions) -> np.ndarray:
-    p = np.asarray(positions, dtype=float)
-    if p.shape != (formation.n_robots, 2):
-        raise GraphError(
-            f"desired positions must have shape ({formation.n_robots}, 2) (x, y in m), "
-            f"got {p.shape}"
-        )
+    p, shape = np.asarray(positions, dtype=float), (formation.n_robots, 2)
+    if p.shape != shape:
+        raise GraphError(f"desired positions must have shape {shape} (x, y in m), got {p.shape}")
     return p
 
 
@@ -176,14 +163,10 @@ def rigidity_rank(formation: Formation, positions) -> tuple[int, int]:
         2N - 3, the rank of an infinitesimally rigid framework.
     """
     p = _desired(formation, positions)
-    n = formation.n_robots
-    i, j = formation.edge_index
-    d = p[i] - p[j]
-    rows = np.arange(len(i))
-    matrix = np.zeros((len(i), 2 * n))
-    matrix[rows, 2 * i], matrix[rows, 2 * i + 1] = d[:, 0], d[:, 1]
-    matrix[rows, 2 * j], matrix[rows, 2 * j + 1] = -d[:, 0], -d[:, 1]
-    return int(np.linalg.matrix_rank(matrix)), 2 * n - 3
+    n, (i, j) = formation.n_robots, formation.edge_index
+    incidence = np.eye(n)[i] - np.eye(n)[j]  # +1 at robot i, -1 at robot j, per edge
+    matrix = incidence[:, :, None] * (p[i] - p[j])[:, None, :]  # (E, N, 2): (x, y) per robot
+    return int(np.linalg.matrix_rank(matrix.reshape(len(i), 2 * n))), 2 * n - 3
 
 
 def is_rigid(formation: Formation, positions, *, method: str = "auto") -> bool:
@@ -208,15 +191,13 @@ def is_rigid(formation: Formation, positions, *, method: str = "auto") -> bool:
         ``False`` from ``"triangles"`` (or ``"auto"`` on a large formation) means "not shown
         rigid", not "flexible".
     """
-    check_choice("method", method, RIGIDITY_METHODS)
-    if method == "rank":
-        rank, wanted = rigidity_rank(formation, positions)
-        return rank == wanted
-    if _rigidity_problem(formation, positions) is None:
+    check_choice("method", method, ("auto", "triangles", "rank"))
+    if method != "rank" and _rigidity_problem(formation, positions) is None:
         return True
-    if method == "auto" and formation.n_robots <= RANK_TEST_MAX_ROBOTS:
-        return is_rigid(formation, positions, method="rank")
-    return False
+    if method == "triangles" or (method == "auto" and formation.n_robots > RANK_TEST_MAX_ROBOTS):
+        return False
+    rank, wanted = rigidity_rank(formation, positions)
+    return rank == wanted
 
 
 def check_rigid(formation: Formation, positions) -> None:
@@ -226,8 +207,9 @@ def check_rigid(formation: Formation, positions) -> None:
 
     Parameters
     ----------
-    formation, positions
-        As in :func:`is_rigid`.
+    formation : Formation
+    positions : array_like (N, 2)
+        The shape its triangles must hold (as for :func:`is_rigid`), m.
 
     Returns
     -------
@@ -239,21 +221,17 @@ def check_rigid(formation: Formation, positions) -> None:
         A triplet is flat, or the triangles fall into pieces that can move against each other
         (joined at one robot, by one edge, or not at all).
     """
-    problem = _rigidity_problem(formation, positions)
-    if problem is not None:
+    if (problem := _rigidity_problem(formation, positions)) is not None:
         raise GraphError(problem)
 
 
 def _rigidity_problem(formation: Formation, positions) -> str | None:
     """What keeps the triangles from being rigid, as a message, or None."""
-    p = _desired(formation, positions)
-    tri = np.asarray(formation.triplets, dtype=np.int64).reshape(-1, 3)
-    names = formation.labels
-    flat = np.nonzero(flat_triangles(p, tri))[0]
+    tri, names = np.asarray(formation.triplets, dtype=np.int64).reshape(-1, 3), formation.labels
+    flat = np.nonzero(flat_triangles(_desired(formation, positions), tri))[0]
     if flat.size:
-        t = tri[flat[0]]
         return (
-            f"triplet {'-'.join(names[v] for v in t)} is flat: its robots are (nearly) "
+            f"triplet {formation.triplet_names()[flat[0]]} is flat: its robots are (nearly) "
             "collinear at the desired positions, so its area cannot hold the shape; move one "
             f"of them off the line or drop that triangle ({flat.size} flat in all)"
         )
@@ -261,35 +239,34 @@ def _rigidity_problem(formation: Formation, positions) -> str | None:
     if count <= 1:
         return None
     verts = [set(tri[piece == c].ravel().tolist()) for c in range(count)]
+    listed = [robot_list(names, v) for v in verts]
     adjacency = {frozenset(e) for e in formation.edges}
     for c in range(1, count):
-        shared = verts[0] & verts[c]
-        if len(shared) == 1:
+        if len(shared := verts[0] & verts[c]) == 1:
             (v,) = shared
-            a = next(u for u in sorted(verts[0] - {v}) if frozenset((u, v)) in adjacency)
-            b = next(u for u in sorted(verts[c] - {v}) if frozenset((u, v)) in adjacency)
+            a = next(names[u] for u in sorted(verts[0] - {v}) if frozenset((u, v)) in adjacency)
+            b = next(names[u] for u in sorted(verts[c] - {v}) if frozenset((u, v)) in adjacency)
             return (
-                f"the triangles through robots {robot_list(names, verts[0])} and those "
-                f"through robots {robot_list(names, verts[c])} meet only at robot "
-                f"{names[v]}, a hinge they can turn about; add a triangle across it, e.g. "
-                f"edge {names[a]}-{names[b]} and triplet ({names[a]}, {names[v]}, {names[b]})"
+                f"the triangles through robots {listed[0]} and those through robots {listed[c]} "
+                f"meet only at robot {names[v]}, a hinge they can turn about; add a triangle "
+                f"across it, e.g. edge {a}-{b} and triplet ({a}, {names[v]}, {b})"
             )
     for c in range(1, count):
         links = [(a, b) for a in sorted(verts[0]) for b in sorted(verts[c] - verts[0])]
         links = [(a, b) for a, b in links if frozenset((a, b)) in adjacency]
         if len(links) == 1:
             ((a, b),) = links
-            n0 = next(u for u in sorted(verts[0] - {a}) if frozenset((u, a)) in adjacency)
+            n0 = next(names[u] for u in sorted(verts[0] - {a}) if frozenset((u, a)) in adjacency)
+            a, b = names[a], names[b]
             return (
-                f"robots {names[a]}, {names[b]} are only joined by one edge: the triangles "
-                f"through robots {robot_list(names, verts[0])} and those through robots "
-                f"{robot_list(names, verts[c])} can turn about it; add a triangle on it, e.g. "
-                f"edge {names[n0]}-{names[b]} and triplet ({names[n0]}, {names[a]}, {names[b]})"
+                f"robots {a}, {b} are only joined by one edge: the triangles through robots "
+                f"{listed[0]} and those through robots {listed[c]} can turn about it; add a "
+                f"triangle on it, e.g. edge {n0}-{b} and triplet ({n0}, {a}, {b})"
             )
-    pieces = "; ".join(f"robots {robot_list(names, v)}" for v in verts[:4])
     more = f" and {count - 4} more" if count > 4 else ""
+    pieces = "; ".join(f"robots {v}" for v in listed[:4]) + more
     return (
-        f"the triangles fall into {count} pieces that share no edge ({pieces}{more}), so the "
+        f"the triangles fall into {count} pieces that share no edge ({pieces}), so the "
         "pieces can move against each other; add triangles (edges and triplets) so that "
         "every piece shares an edge of a common triangle with the next"
     )

@@ -101,72 +101,37 @@ class Scenario:
         return geometry.signed_areas(self.formation, self.desired_shape)
 
 
-def _paper(name, text, k, s_star, delta, k_t, side, start, designed):
-    shape = rhombus_shape(side)
-    if designed:
-        k, s_star = design.design_from_shape(shape, RHOMBUS_EDGES, RHOMBUS_TRIPLETS, delta)
-    f = Formation(
-        4, RHOMBUS_EDGES, RHOMBUS_TRIPLETS, k=k, s_star=s_star, delta=delta, alpha=1.0, k_t=k_t
-    )
-    poses = np.column_stack([start, np.zeros(4)])
-    return Scenario(name, text, f, poses, shape)
-
-
 # Starts: a skewed quadrilateral with robot 2 above and 4 below the 1-3 line, every pair well
 # outside delta. Experiment 2 uses the same start scaled by sqrt(10), like its target.
 _START = np.array([[-0.2, 0.1], [0.9, 1.3], [1.6, -0.1], [0.4, -1.2]])
 
-SCENARIOS: dict[str, Scenario] = {
-    s.name: s
-    for s in (
-        _paper(
-            "paper-1",
-            "paper experiment 1 as printed: k=0.85175781, S*=-0.43301, "
-            "delta=0.5, alpha=1, K_T=5 (1 m rhombus intended)",
-            0.85175781,
-            -0.43301,
-            0.5,
-            5.0,
-            1.0,
-            _START,
-            designed=False,
-        ),
-        _paper(
-            "paper-2",
-            "paper experiment 2 as printed: k=8.5175781, S*=-4.3301, "
-            "delta=1.0, alpha=1, K_T=1.5 (sqrt(10) m rhombus implied by S*)",
-            8.5175781,
-            -4.3301,
-            1.0,
-            1.5,
-            np.sqrt(10.0),
-            np.sqrt(10.0) * _START,
-            designed=False,
-        ),
-        _paper(
-            "paper-1-designed",
-            "paper-1 with k and S* designed so the 1 m rhombus is an exact equilibrium",
-            None,
-            None,
-            0.5,
-            5.0,
-            1.0,
-            _START,
-            designed=True,
-        ),
-        _paper(
-            "paper-2-designed",
-            "paper-2 with k and S* designed so the sqrt(10) m rhombus is an exact equilibrium",
-            None,
-            None,
-            1.0,
-            1.5,
-            np.sqrt(10.0),
-            np.sqrt(10.0) * _START,
-            designed=True,
-        ),
+
+def _rhombus(name, text, k, s_star, delta, k_t, side) -> Scenario:
+    f = Formation(4, RHOMBUS_EDGES, RHOMBUS_TRIPLETS, k=k, s_star=s_star, delta=delta, k_t=k_t)
+    poses = np.column_stack([side * _START, np.zeros(4)])
+    return Scenario(name, text, f, poses, rhombus_shape(side))
+
+
+def _paper(number, k, s_star, delta, k_t, side, size, note) -> tuple[Scenario, Scenario]:
+    """Experiment ``number`` as printed, and with k and S* designed for its ``size`` m rhombus."""
+    name = f"paper-{number}"
+    printed = (
+        f"paper experiment {number} as printed: k={k}, S*={s_star}, delta={delta}, alpha=1, "
+        f"K_T={k_t:g} ({size} m rhombus {note})"
     )
-}
+    designed = f"{name} with k and S* designed so the {size} m rhombus is an exact equilibrium"
+    exact = design.design_from_shape(rhombus_shape(side), RHOMBUS_EDGES, RHOMBUS_TRIPLETS, delta)
+    return (
+        _rhombus(name, printed, k, s_star, delta, k_t, side),
+        _rhombus(f"{name}-designed", designed, *exact, delta, k_t, side),
+    )
+
+
+_EXPERIMENTS = (  # the printed paper-1, paper-2, then their designed variants
+    _paper(1, 0.85175781, -0.43301, 0.5, 5.0, 1.0, "1", "intended"),
+    _paper(2, 8.5175781, -4.3301, 1.0, 1.5, np.sqrt(10.0), "sqrt(10)", "implied by S*"),
+)
+SCENARIOS: dict[str, Scenario] = {s.name: s for pair in zip(*_EXPERIMENTS) for s in pair}
 
 
 def get_scenario(name: str) -> Scenario:

@@ -7,7 +7,7 @@ only call it, on first access.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -18,6 +18,16 @@ from formation.law import Law
 from formation.loop import LoopSpec
 
 __all__ = ["Trajectory"]
+
+#: The fields with a leading run axis (B, ...); the others are shared by the runs.
+_PER_RUN = (
+    "positions",
+    "headings",
+    "wheel_commands",
+    "wheel_speeds",
+    "diverged",
+    "measured_twists",
+)
 
 
 def _metric(function, doc: str, name: str | None = None) -> cached_property:
@@ -109,29 +119,15 @@ class Trajectory:
         Parameters
         ----------
         index : int
+            0-based; -1 is the last run.
 
         Returns
         -------
         Trajectory
         """
         pick = slice(index, index + 1 if index != -1 else None)
-
-        def take(a):
-            return None if a is None else a[pick]
-
-        return Trajectory(
-            self.formation,
-            self.law,
-            self.spec,
-            self.engine,
-            self.time,
-            self.positions[pick],
-            self.headings[pick],
-            take(self.wheel_commands),
-            take(self.wheel_speeds),
-            self.diverged[pick],
-            take(self.measured_twists),
-        )
+        per_run = {name: getattr(self, name) for name in _PER_RUN}
+        return replace(self, **{k: None if v is None else v[pick] for k, v in per_run.items()})
 
     # --- metrics, computed once on first access (formation.metrics has the definitions) -------
     pair_distances = _metric(metrics.pair_distances, "(B, T, P) m, all pairs; None if large")

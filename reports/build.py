@@ -20,6 +20,7 @@ from nbclient import NotebookClient
 from nbconvert import HTMLExporter
 
 HERE = Path(__file__).resolve().parent
+KERNEL = {"name": "python3", "display_name": "Python 3", "language": "python"}
 
 
 def report_sources() -> list[Path]:
@@ -29,26 +30,14 @@ def report_sources() -> list[Path]:
 
 
 def execute(source: Path, out_dir: Path, fast: bool = False, timeout: int = 1800) -> Path:
-    """Execute one report; return the path of the executed notebook."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    figures = out_dir / source.stem
-    figures.mkdir(exist_ok=True)
-    os.environ["FORMATION_REPORT_DIR"] = str(figures)
+    """Execute one report (run from the repository root); return the executed notebook's path."""
+    os.environ["FORMATION_REPORT_DIR"] = str(out_dir / source.stem)  # the report creates it
     os.environ["FORMATION_FAST"] = "1" if fast else "0"
     os.environ.setdefault("MPLBACKEND", "Agg")
     notebook = jupytext.read(source)
-    notebook.metadata["kernelspec"] = {
-        "name": "python3",
-        "display_name": "Python 3",
-        "language": "python",
-    }
-    client = NotebookClient(
-        notebook,
-        timeout=timeout,
-        kernel_name="python3",
-        resources={"metadata": {"path": str(HERE.parent)}},
-    )
-    client.execute()
+    notebook.metadata["kernelspec"] = KERNEL
+    resources = {"metadata": {"path": str(HERE.parent)}}
+    NotebookClient(notebook, timeout=timeout, resources=resources).execute()
     target = out_dir / f"{source.stem}.ipynb"
     nbformat.write(notebook, target)
     html, _ = HTMLExporter().from_notebook_node(notebook)
@@ -62,14 +51,11 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="build/reports", type=Path)
     parser.add_argument("--fast", action="store_true", help="short horizons (test mode)")
     args = parser.parse_args(argv)
-    sources = report_sources()
-    if args.names:
-        known = {p.stem: p for p in sources}
-        missing = [n for n in args.names if n not in known]
-        if missing:
-            parser.error(f"unknown report(s) {missing}; available: {sorted(known)}")
-        sources = [known[n] for n in args.names]
-    for source in sources:
+    known = {p.stem: p for p in report_sources()}
+    missing = [n for n in args.names if n not in known]
+    if missing:
+        parser.error(f"unknown report(s) {missing}; available: {sorted(known)}")
+    for source in [known[n] for n in args.names] or known.values():
         print(f"executing {source.name} ...", flush=True)
         print(f"  wrote {execute(source, args.out, fast=args.fast)}")
     return 0

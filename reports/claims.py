@@ -33,13 +33,13 @@
 # runs.
 
 # %%
-# %matplotlib inline
 import os
 import warnings
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
-from IPython.display import Markdown, display
+from IPython.display import Image, Markdown, display
 
 from formation import Law, equilibria
 from formation.analysis import equilibrium
@@ -63,17 +63,24 @@ K_T = [0.0, 5.0]
 AVOID_RADIUS = 1.0  # sensing radius R_s, m: 2 x delta, below the rhombus's 2-4 diagonal
 RADII = [0.75, 1.0, 1.5] if FAST else [0.6, 0.75, 1.0, 1.25, 1.5]
 RESIDUAL_TOL = 1e-9  # m/s: every listed equilibrium is a zero of U to this
-DPI = 120
 scenario = get_scenario(SCENARIO)
 base = scenario.formation
 NON_EDGES = np.column_stack(non_neighbour_pairs(base))  # the 2-4 pair of the rhombus
 BARRIER = Law(avoid_radius=AVOID_RADIUS)
-intro = (
+
+
+def show(fig, name: str, dpi: int = 120) -> None:
+    """Save ``fig`` as OUT/name.png and display the saved file."""
+    fig.savefig(OUT / f"{name}.png", dpi=dpi)
+    plt.close(fig)
+    display(Image(filename=str(OUT / f"{name}.png")))
+
+
+Markdown(
     f"Scenario `{SCENARIO}`: edges {', '.join(base.edge_names())}; triplets "
     f"{', '.join(base.triplet_names())}; delta = {base.delta:g} m. {RUNS} random starts per "
     f"setting (seed {SEED}), {PAIRED} of them also reflected, {GUESSES} Newton guesses."
 )
-display(Markdown(intro))
 
 # %% [markdown]
 # ## 1. The area term: desired, mirrored or other
@@ -87,10 +94,8 @@ avoid = run_study(Study(SCENARIO, runs=RUNS, seed=SEED, law=BARRIER, params={"k_
 PAPER, GUARDED = "paper's law", f"barrier, R_s = {AVOID_RADIUS:g} m"
 TABLES = {PAPER: plain, GUARDED: avoid}
 COUNTS, CLOSE = {}, {}  # (law, K_T) -> outcome counts, runs closer than delta
-lines = [
-    "| law | K_T | " + " | ".join(OUTCOMES) + " | runs closer than delta |",
-    "|---" * (len(OUTCOMES) + 3) + "|",
-]
+head = " | ".join(["law", "K_T", *OUTCOMES, "runs closer than delta"])
+lines = [f"| {head} |", "|---" * (len(OUTCOMES) + 3) + "|"]
 for name, table in TABLES.items():
     for k_t in K_T:
         mask = table.where(k_t=k_t)
@@ -99,13 +104,10 @@ for name, table in TABLES.items():
         cells = [name, f"{k_t:g}", *(str(c[o]) for o in OUTCOMES), f"{close}"]
         lines.append("| " + " | ".join(cells) + f" ({100 * close / mask.sum():.1f} %) |")
 display(Markdown("\n".join(lines)))
-print(plain.summary())
-print(avoid.summary())
+print(plain.summary(), avoid.summary(), sep="\n")
 
 # %%
-fig = plots.plot_outcome_shares(TABLES)
-fig.savefig(OUT / "outcomes.png", dpi=DPI)
-display(fig)
+show(plots.plot_outcome_shares(TABLES), "outcomes")
 
 # %% [markdown]
 # ### Mirror-image starts
@@ -120,11 +122,8 @@ mirror = equilibria.reflection(base)
 starts = mirror.apply_positions(plain.study.start_states()[:PAIRED])
 reflected = run_study(Study(SCENARIO, starts=starts, params={"k_t": K_T}))
 PAIRS, SYMMETRIC = {}, {}
-rows = [
-    "| K_T | pairs | reflected start ends in reflected final state | desired -> mirrored | "
-    "desired -> desired |",
-    "|---|---|---|---|---|",
-]
+head = "K_T | pairs | reflected start ends in reflected final state | desired -> mirrored"
+rows = [f"| {head} | desired -> desired |", "|---|---|---|---|---|"]
 for k_t in K_T:
     first = plain.where(k_t=k_t) & (plain.columns["run"] < PAIRED)
     second = reflected.where(k_t=k_t)
@@ -138,9 +137,7 @@ for k_t in K_T:
         f"{int(np.sum((o1 == 'desired') & (o2 == 'desired')))} |"
     )
 display(Markdown("\n".join(rows)))
-fig = plots.plot_outcome_pairs(PAIRS)
-fig.savefig(OUT / "mirror_pairs.png", dpi=DPI)
-display(fig)
+show(plots.plot_outcome_pairs(PAIRS), "mirror_pairs")
 
 # %% [markdown]
 # ## 2. Local minima: the distinct equilibria the runs settle in
@@ -170,9 +167,7 @@ assert worst < RESIDUAL_TOL, f"a cluster is not an equilibrium (max |U| = {worst
 # %%
 desired_eq = equilibrium(base, scenario.desired_shape)
 gallery = {f"{name}, K_T = {k_t:g}": entries for (name, k_t), entries in CENSUS.items()}
-fig = plots.plot_equilibria(gallery, reference=desired_eq.positions)
-fig.savefig(OUT / "equilibria.png", dpi=110)
-display(fig)
+show(plots.plot_equilibria(gallery, reference=desired_eq.positions), "equilibria", dpi=110)
 
 # %% [markdown]
 # ### Rootfinding from varied guesses
@@ -197,8 +192,7 @@ for k_t in K_T:
     assert all(e.residual < RESIDUAL_TOL for e in s)
 newton = {f"Newton, K_T = {k_t:g}": s for k_t, s in SEARCH.items()}
 fig = plots.plot_equilibria(newton, reference=desired_eq.positions, count_label="guesses", cols=5)
-fig.savefig(OUT / "newton_equilibria.png", dpi=110)
-display(fig)
+show(fig, "newton_equilibria", dpi=110)
 
 # %% [markdown]
 # ## 3. Collision avoidance over all pairs
@@ -216,14 +210,10 @@ display(fig)
 # law: potential and control with the barrier minus those without, robots 2 and 4 at distance r.
 
 # %%
-fig = plots.plot_proximity_barrier(base, BARRIER)
-fig.savefig(OUT / "proximity_barrier.png", dpi=DPI)
-display(fig)
+show(plots.plot_proximity_barrier(base, BARRIER), "proximity_barrier")
 
 # %%
-fig = plots.plot_closest_approach(TABLES)
-fig.savefig(OUT / "min_pair_distance.png", dpi=DPI)
-display(fig)
+show(plots.plot_closest_approach(TABLES), "min_pair_distance")
 
 # %% [markdown]
 # ### Sensing radius
@@ -237,19 +227,15 @@ k_t = K_T[-1]
 diag = float(edge_lengths_of(desired_eq.positions, NON_EDGES)[0])
 grid = {"k_t": [k_t], "avoid_radius": [None, *RADII]}  # None: the paper's law
 scan = run_study(Study(SCENARIO, runs=RUNS, seed=SEED, params=grid))
-lines = [
-    "| R_s (m) | desired | mirrored | other | not converged | runs closer than delta |",
-    "|---|---|---|---|---|---|",
-]
+head = " | ".join(["R_s (m)", *OUTCOMES[:4], "runs closer than delta"])
+lines = [f"| {head} |", "|---" * 6 + "|"]
 for radius in [None, *RADII]:
     mask = scan.where(avoid_radius=radius)
     c, close = scan.counts(mask), scan.statistics(mask)["closer"]
     level = "none (paper)" if radius is None else f"{radius:g}"
     lines.append("| " + " | ".join([level, *(str(c[o]) for o in OUTCOMES[:4]), str(close)]) + " |")
 display(Markdown(f"K_T = {k_t:g}; desired 2-4 distance {diag:.4f} m.\n\n" + "\n".join(lines)))
-fig = plots.plot_outcome_shares({"sensing radius": scan})
-fig.savefig(OUT / "sensing_radius.png", dpi=DPI)
-display(fig)
+show(plots.plot_outcome_shares({"sensing radius": scan}), "sensing_radius")
 
 # %% [markdown]
 # ## Findings
@@ -263,37 +249,34 @@ gap_24 = [float(edge_lengths_of(e.positions, NON_EDGES)[0]) for e in folded]
 assert max(gap_24, default=0) < 1e-6, "K_T = 0 'other' states are not all folded"
 assert all(Law().potential(base.with_params(k_t=lo), e.positions) < 1e-9 for e in folded)
 saddles = {k_t: [e.symmetry_class for e in s if e.verdict == "saddle"] for k_t, s in SEARCH.items()}
-stuck_classes = sorted({e.symmetry_class for e in stuck})
+classes = {}  # symmetry class -> the stuck equilibria in it
+for e in sorted(stuck, key=lambda e: e.symmetry_class):
+    classes.setdefault(e.symmetry_class, []).append(e)
 kinds = "; ".join(
-    f"class {members[0].class_label}, {members[0].outcome}: {sum(e.count for e in members)} runs "
-    f"in {len(members)} equilibri{'a related by symmetry' if len(members) > 1 else 'um'}, sides "
-    + ", ".join(f"{x:.4f}" for x in members[0].edge_lengths[:4])
-    + " m, areas "
-    + ", ".join(f"{x:+.4f}" for x in members[0].signed_areas)
-    + " m^2"
-    for members in [[e for e in stuck if e.symmetry_class == c] for c in stuck_classes]
+    f"class {m[0].class_label}, {m[0].outcome}: {sum(e.count for e in m)} runs in {len(m)} "
+    f"equilibri{'a related by symmetry' if len(m) > 1 else 'um'}, sides "
+    f"{', '.join(f'{x:.4f}' for x in m[0].edge_lengths[:4])} m, areas "
+    f"{', '.join(f'{x:+.4f}' for x in m[0].signed_areas)} m^2"
+    for m in classes.values()
 )
-text = [
-    f"* **K_T = {lo:g}**: desired {c_lo['desired']}, mirrored {c_lo['mirrored']}, other "
-    f"{c_lo['other']} of {RUNS}. The other runs end *folded* (2 and 4 on the same side of the "
-    "1-3 diagonal, on top of each other): every edge is at its minimiser, so the desired "
-    "shape, its mirror and the folded states are all global minima (V = 0). In "
-    f"{SYMMETRIC[lo]} of {PAIRED} mirror pairs the reflected start ends in the reflected "
-    f"final state; at K_T = {hi:g}, {SYMMETRIC[hi]}.",
-    f"* **K_T = {hi:g}**: desired {c_hi['desired']}, mirrored {c_hi['mirrored']}, other "
-    f"{c_hi['other']}. The area term removes the exact mirror image, but "
-    f"{sum(e.count for e in stuck)} runs ({100 * sum(e.count for e in stuck) / RUNS:.1f} %) "
-    f"stop in {len(stuck)} other *stable* equilibria (local minima, no positive eigenvalue) of "
-    f"{len(stuck_classes)} symmetry classes ({kinds}). The claim that the area term avoids "
-    "local-minimum stagnation does not hold for these parameters. Newton from "
-    f"{GUESSES} random guesses also finds {len(saddles[hi])} saddles in {len(set(saddles[hi]))} "
-    f"classes between the basins ({len(saddles[lo])} in {len(set(saddles[lo]))} at K_T = {lo:g}).",
-    f"* **Collisions**: with the paper's law {CLOSE[PAPER, hi]} of {RUNS} runs "
-    f"(K_T = {hi:g}) and {CLOSE[PAPER, lo]} (K_T = {lo:g}) bring a pair closer than "
-    "delta, necessarily the non-neighbours 2 and 4 (every edge keeps its Eq. 8 barrier). "
-    f"With the proximity barrier (R_s = {AVOID_RADIUS:g} m): {CLOSE[GUARDED, hi]} and "
-    f"{CLOSE[GUARDED, lo]}; the desired share at K_T = {hi:g} goes from "
-    f"{c_hi['desired']} to {COUNTS[GUARDED, hi]['desired']} of {RUNS}, and the desired "
-    f"equilibrium is unchanged (its 2-4 distance, {diag:.3f} m, is beyond R_s).",
-]
-display(Markdown("\n".join(text)))
+n_stuck = sum(e.count for e in stuck)
+Markdown(f"""
+* **K_T = {lo:g}**: desired {c_lo["desired"]}, mirrored {c_lo["mirrored"]}, other {c_lo["other"]}
+  of {RUNS}. The other runs end *folded* (2 and 4 on the same side of the 1-3 diagonal, on top of
+  each other): every edge is at its minimiser, so the desired shape, its mirror and the folded
+  states are all global minima (V = 0). In {SYMMETRIC[lo]} of {PAIRED} mirror pairs the reflected
+  start ends in the reflected final state; at K_T = {hi:g}, {SYMMETRIC[hi]}.
+* **K_T = {hi:g}**: desired {c_hi["desired"]}, mirrored {c_hi["mirrored"]}, other {c_hi["other"]}.
+  The area term removes the exact mirror image, but {n_stuck} runs ({100 * n_stuck / RUNS:.1f} %)
+  stop in {len(stuck)} other *stable* equilibria (local minima, no positive eigenvalue) of
+  {len(classes)} symmetry classes ({kinds}). The claim that the area term avoids local-minimum
+  stagnation does not hold for these parameters. Newton from {GUESSES} random guesses also finds
+  {len(saddles[hi])} saddles in {len(set(saddles[hi]))} classes between the basins
+  ({len(saddles[lo])} in {len(set(saddles[lo]))} at K_T = {lo:g}).
+* **Collisions**: with the paper's law {CLOSE[PAPER, hi]} of {RUNS} runs (K_T = {hi:g}) and
+  {CLOSE[PAPER, lo]} (K_T = {lo:g}) bring a pair closer than delta, necessarily the
+  non-neighbours 2 and 4 (every edge keeps its Eq. 8 barrier). With the proximity barrier
+  (R_s = {AVOID_RADIUS:g} m): {CLOSE[GUARDED, hi]} and {CLOSE[GUARDED, lo]}; the desired share at
+  K_T = {hi:g} goes from {c_hi["desired"]} to {COUNTS[GUARDED, hi]["desired"]} of {RUNS}, and the
+  desired equilibrium is unchanged (its 2-4 distance, {diag:.3f} m, is beyond R_s).
+""")

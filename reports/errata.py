@@ -27,14 +27,13 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
-from IPython.display import Markdown, display
+from IPython.display import Image, Markdown, display
 
 from derivations import errata
 from formation import design
 from formation._generated import potentials as gen
 from formation._mathns import NUMPY
 
-FAST = os.environ.get("FORMATION_FAST", "0") == "1"  # nothing here is slow; kept for symmetry
 OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/errata"))
 OUT.mkdir(parents=True, exist_ok=True)
 E1, E2 = errata.EXPERIMENTS
@@ -106,49 +105,41 @@ display(Markdown(errata.markdown_table(rows, ["equation", "status", "evidence", 
 params = errata.parameter_findings()
 display(Markdown(errata.markdown_table(params, ["experiment", "quantity", "value", "how"])))
 
-
 # %%
-def value(experiment, quantity):
-    (row,) = [r for r in params if r["experiment"] == experiment and r["quantity"] == quantity]
-    return row["number"]
+value = {(row["experiment"], row["quantity"]): row["number"] for row in params}
 
-
-k_02, k_diff, _ = value(E1.name, "k for 1 m at delta = 0.2 m (Eq. 13)")
-_, bisect_step = value(E1.name, "printed k as a bisection midpoint")
-c_k, area_ratio, c_delta = value(E2.name, "ratios to experiment 1: k, S*, delta")
+k_02, k_diff, _ = value[E1.name, "k for 1 m at delta = 0.2 m (Eq. 13)"]
+_, bisect_step = value[E1.name, "printed k as a bisection midpoint"]
+c_k, area_ratio, c_delta = value[E2.name, "ratios to experiment 1: k, S*, delta"]
 c_area = np.sqrt(area_ratio)
-display(
-    Markdown(
-        f"""
+Markdown(f"""
 **Experiment 1.** S* = {E1.s_star} m^2 is an equilateral triangle of side
-{value(E1.name, "side implied by S*"):.6f} m, as stated. But k = {E1.k} at delta = {E1.delta} m
-rests an edge at {value(E1.name, "edge length from k (quadratic)"):.4f} m under Eq. 8 and
-{value(E1.name, "edge length from k (linear)"):.4f} m under Eq. 13; the k that gives 1 m is
-{value(E1.name, "k for the stated 1 m (quadratic)"):.6f} for both (they agree at 1 m). The
+{value[E1.name, "side implied by S*"]:.6f} m, as stated. But k = {E1.k} at delta = {E1.delta} m
+rests an edge at {value[E1.name, "edge length from k (quadratic)"]:.4f} m under Eq. 8 and
+{value[E1.name, "edge length from k (linear)"]:.4f} m under Eq. 13; the k that gives 1 m is
+{value[E1.name, "k for the stated 1 m (quadratic)"]:.6f} for both (they agree at 1 m). The
 printed k is Eq. 13's k for a 1 m edge with **delta = 0.2 m**: the delta that makes it give
-1 m is {value(E1.name, "delta that makes k give the stated 1 m (linear)"):.7f} m. It is so to
+1 m is {value[E1.name, "delta that makes k give the stated 1 m (linear)"]:.7f} m. It is so to
 five digits, not eight: the exact k is {k_02:.8f}, {abs(k_diff):.2g} larger. The printed digits
 equal midpoint {bisect_step} of a bisection on [0.8, 0.9], which fits a bisection stopped early
 (a reading, not a proof).
 
 **Experiment 2.** S* = {E2.s_star} m^2 is {area_ratio:g} times experiment 1's, so the triangles
-have side {value(E2.name, "side implied by S*"):.5f} m. k is {c_k:g} times experiment 1's and
+have side {value[E2.name, "side implied by S*"]:.5f} m. k is {c_k:g} times experiment 1's and
 delta {c_delta:g} times. Scaling every length by c scales k and delta by c and areas by
 c^2, so the three ratios ask for c = {c_k:g}, {c_area:.4g} and {c_delta:g}: there is no single
-scale. Nor would
-one help: Eq. 8 and Eq. 13 are not scale-invariant (the ratio row is not 1). The printed k gives
-{value(E2.name, "edge length from k (quadratic)"):.4f} m (Eq. 8) or
-{value(E2.name, "edge length from k (linear)"):.4f} m (Eq. 13), against the
-{value(E2.name, "side implied by S*"):.4f} m that S* implies; that side would need
-k = {value(E2.name, "k for the S* side (quadratic)"):.4f} (Eq. 8) or
-{value(E2.name, "k for the S* side (linear)"):.4f} (Eq. 13).
+scale. Nor would one help: Eq. 8 and Eq. 13 are not scale-invariant (the ratio row is not 1).
+The printed k gives
+{value[E2.name, "edge length from k (quadratic)"]:.4f} m (Eq. 8) or
+{value[E2.name, "edge length from k (linear)"]:.4f} m (Eq. 13), against the
+{value[E2.name, "side implied by S*"]:.4f} m that S* implies; that side would need
+k = {value[E2.name, "k for the S* side (quadratic)"]:.4f} (Eq. 8) or
+{value[E2.name, "k for the S* side (linear)"]:.4f} (Eq. 13).
 
 **What the package does.** Scenarios reproducing the paper keep its numbers as printed;
 `design.k_for_length` and `design.design_from_shape` give the k that makes a wanted shape an
 exact equilibrium for either attraction.
-"""
-    )
-)
+""")
 
 # %% [markdown]
 # ## 3. The single-edge tension at the paper's parameters
@@ -160,38 +151,26 @@ exact equilibrium for either attraction.
 
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-intended = {E1.name: E1.stated_edge, E2.name: value(E2.name, "side implied by S*")}
-source = {E1.name: "stated", E2.name: "side S* implies"}
-styles = {
-    "quadratic": ("C0", "Eq. 8 as printed: coth + r²/2"),
-    "linear": ("C1", "Eq. 13: coth + r"),
-}
-for ax, e in zip(axes, errata.EXPERIMENTS):
-    r_max = 1.5 * max(intended[e.name], design.equilibrium_length(e.k, e.delta, "linear"))
+intended = [(E1.stated_edge, "stated"), (value[E2.name, "side implied by S*"], "side S* implies")]
+forms = {"quadratic": ("C0", "Eq. 8 as printed: coth + r²/2"), "linear": ("C1", "Eq. 13: coth + r")}
+for ax, e, (want, source) in zip(axes, errata.EXPERIMENTS, intended):
+    r_max = 1.5 * max(want, design.equilibrium_length(e.k, e.delta, "linear"))
     r = np.linspace(e.delta + 1e-3, r_max, 800)
-    for p, (color, label) in styles.items():
+    for p, (color, label) in forms.items():
         tension = getattr(gen, f"edge_tension_{p}")
         v_min = design.vmin(e.k, e.delta, p)
         phi = tension(NUMPY, r, 0.0 * r, e.k, e.delta, 1.0, v_min)
         r_star = design.equilibrium_length(e.k, e.delta, p)
         ax.plot(r, phi, color=color, label=label)
         ax.plot([r_star], [0.0], "o", color=color, label=f"rest length {r_star:.4f} m")
-    ax.axvline(
-        intended[e.name],
-        color="k",
-        ls="--",
-        lw=1,
-        label=f"intended {intended[e.name]:.4f} m ({source[e.name]})",
-    )
+    ax.axvline(want, color="k", ls="--", lw=1, label=f"intended {want:.4f} m ({source})")
     ax.axvspan(0.0, e.delta, color="0.85", label=f"|l| ≤ δ = {e.delta:g} m")
-    ax.set_xlim(0.0, r[-1])
-    ax.set_ylim(-0.2, 3.0)
-    ax.set_xlabel("edge length |l_ij| (m)")
-    ax.set_ylabel("φ(|l_ij|) − V_min (paper units, α = 1)")
-    ax.set_title(f"{e.name}: k = {e.k}, δ = {e.delta:g} m")
+    ax.set(xlim=(0.0, r[-1]), ylim=(-0.2, 3.0), title=f"{e.name}: k = {e.k}, δ = {e.delta:g} m")
+    ax.set(xlabel="edge length |l_ij| (m)", ylabel="φ(|l_ij|) − V_min (paper units, α = 1)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper right")
 fig.suptitle("Single-edge tension at the paper's parameters")
 fig.tight_layout()
 fig.savefig(OUT / "edge_tension.png", dpi=130)
-plt.show()
+plt.close(fig)
+display(Image(filename=str(OUT / "edge_tension.png")))

@@ -36,6 +36,7 @@ import base64
 import os
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import HTML, Image, Markdown, display
 
@@ -51,12 +52,12 @@ T_COPPELIA = 8.0 if FAST else 30.0  # s; saturated runs are slower (and cheap: 0
 PAPER_SETTLING = 15.0  # s, the paper's claim
 DPI = 120
 GIF_FRAMES = 80
-LAW_CASES = {  # case name -> (scenario suffix, law)
-    "printed": ("", "printed"),
-    "gradient": ("", "gradient"),
-    "designed": ("-designed", "printed"),
-}
+# case name -> (scenario suffix, law)
+LAW_CASES = dict(
+    printed=("", "printed"), gradient=("", "gradient"), designed=("-designed", "printed")
+)
 COPPELIA = dict(max_wheel_speed=10.0, control_period=0.05)  # loop of the CoppeliaSim-like run
+EXPERIMENTS = ("paper-1", "paper-2")
 
 
 def run(name: str, law: str = "printed", t_final: float = T_FINAL, **loop):
@@ -68,7 +69,7 @@ def run(name: str, law: str = "printed", t_final: float = T_FINAL, **loop):
 
 def figures(exp: str, case: str, tag: str) -> None:
     """Save and show the paper's three figures and the wheel speeds of one run."""
-    r, s, eq = RUNS[exp, case], SCEN[exp, case], EQUILIBRIA[exp, case]
+    r, s, eq = RUNS[exp, case], SCEN[exp, "printed"], EQUILIBRIA[exp, "printed"]
     ts = r.settling_time[0]  # show four settling times (at least 1 s), not the whole horizon
     t_show = min(r.time[-1], max(1.0, np.ceil(8 * ts) / 2 if np.isfinite(ts) else r.time[-1]))
     figs = {
@@ -81,6 +82,7 @@ def figures(exp: str, case: str, tag: str) -> None:
         span = "" if name == "positions" else f", first {t_show:g} s of {r.time[-1]:g} s"
         fig.suptitle(f"{tag}: {name.replace('_', ' ')}{span}")
         fig.savefig(OUT / f"{tag}_{name}.png", dpi=DPI)
+        plt.close(fig)
         display(Image(filename=str(OUT / f"{tag}_{name}.png")))
 
 
@@ -95,17 +97,11 @@ print(f"fast mode: {FAST}; horizon {T_FINAL} s; figures in {OUT}")
 
 # %%
 RUNS, EQUILIBRIA, SCEN = {}, {}, {}
-for exp in ("paper-1", "paper-2"):
+for exp in EXPERIMENTS:
     for case, (suffix, law) in LAW_CASES.items():
         s = SCEN[exp, case] = get_scenario(exp + suffix)
         RUNS[exp, case] = run(s.name, law)
         EQUILIBRIA[exp, case] = equilibrium(s.formation, s.desired_shape, law)
-for (exp, case), r in RUNS.items():
-    print(
-        f"{exp:8s} {case:9s} settling {r.settling_time[0]:6.3f} s, converged {r.converged[0]}, "
-        f"peak wheel speed {np.abs(r.wheel_speeds).max():7.1f} rad/s, "
-        f"peak speed {np.linalg.norm(r.world_velocities, axis=-1).max():6.2f} m/s"
-    )
 
 
 def comparison_table(exp: str) -> Markdown:
@@ -113,10 +109,9 @@ def comparison_table(exp: str) -> Markdown:
     s0 = SCEN[exp, "printed"]
     f = s0.formation
     cols = [f"l {n} [m]" for n in f.edge_names()] + [f"S {n} [m^2]" for n in f.triplet_names()]
-    rows = ["| case | " + " | ".join(cols) + " | max edge error | settling [s] |"]
-    rows.append("|" + " --- |" * (len(cols) + 3))
-    want = np.concatenate([s0.desired_lengths, s0.desired_areas])
-    rows.append("| desired | " + " | ".join(f"{v:.4f}" for v in want) + " | | |")
+    want = " | ".join(f"{v:.4f}" for v in np.concatenate([s0.desired_lengths, s0.desired_areas]))
+    rows = [f"| case | {' | '.join(cols)} | max edge error | settling [s] |"]
+    rows += ["|" + " --- |" * (len(cols) + 3), f"| desired | {want} | | |"]
     for case in LAW_CASES:
         e, r = EQUILIBRIA[exp, case], RUNS[exp, case]
         for what, lengths, areas, settle in (
@@ -147,40 +142,33 @@ display(comparison_table("paper-1"))
 
 # %%
 f1 = SCEN["paper-1", "printed"].formation
-k1, d1 = float(f1.k[0]), f1.delta
-r1, e1 = RUNS["paper-1", "printed"], EQUILIBRIA["paper-1", "printed"]
+k1, d1, s1 = float(f1.k[0]), f1.delta, float(f1.s_star[0])
+r1, e1 = RUNS["paper-1", "printed"], EQUILIBRIA["paper-1", "printed"].edge_lengths
+side, diag = r1.edge_lengths[0, -1, [0, 4]]
+gradient, ends = (RUNS["paper-1", c].edge_lengths[0, -1] for c in ("gradient", "designed"))
 designed = SCEN["paper-1", "designed"].formation
-display(
-    Markdown(f"""
+Markdown(f"""
 * The edge term alone: one edge with k = {k1} at delta = {d1:g} m rests at
   **{design.equilibrium_length(k1, d1):.4f} m** (the minimiser of Eq. 8,
-  `design.equilibrium_length`), not at 1 m.
-  (With the linear attraction that Eq. 13 solves it would be
-  {design.equilibrium_length(k1, d1, "linear"):.4f} m; the paper's k gives
+  `design.equilibrium_length`), not at 1 m. (With the linear attraction that Eq. 13 solves it
+  would be {design.equilibrium_length(k1, d1, "linear"):.4f} m; the paper's k gives
   {design.equilibrium_length(k1, 0.2, "linear"):.4f} m only under Eq. 13 with delta = 0.2 m.)
-* The area term: S* = {float(f1.s_star[0])} m^2 is the signed area of an equilateral triangle
-  of side **{design.equilateral_side(float(f1.s_star[0])):.4f} m**.
+* The area term: S* = {s1} m^2 is the signed area of an equilateral triangle of side
+  **{design.equilateral_side(s1):.4f} m**.
 * The two terms disagree, so the equilibrium is a compromise: the sides settle at
-  **{r1.edge_lengths[0, -1, 0]:.4f} m** and the 1-3 diagonal at
-  **{r1.edge_lengths[0, -1, 4]:.4f} m**
-  (predicted without simulation: {e1.edge_lengths[0]:.4f} m and {e1.edge_lengths[4]:.4f} m),
-  areas {r1.signed_areas[0, -1, 0]:.4f} m^2 instead of {float(f1.s_star[0])} m^2. The edge errors
-  of {100 * (r1.edge_lengths[0, -1, 0] - 1):.1f} % (sides) and
-  {100 * (r1.edge_lengths[0, -1, 4] - 1):.1f} % (diagonal) are the "small error" of Fig. 4; the
-  shape is no longer a pair of equilateral triangles either (diagonal/side =
-  {r1.edge_lengths[0, -1, 4] / r1.edge_lengths[0, -1, 0]:.4f}).
+  **{side:.4f} m** and the 1-3 diagonal at **{diag:.4f} m** (predicted without simulation:
+  {e1[0]:.4f} m and {e1[4]:.4f} m), areas {r1.signed_areas[0, -1, 0]:.4f} m^2 instead of {s1} m^2.
+  The edge errors of {100 * (side - 1):.1f} % (sides) and {100 * (diag - 1):.1f} % (diagonal) are
+  the "small error" of Fig. 4; the shape is no longer a pair of equilateral triangles either
+  (diagonal/side = {diag / side:.4f}).
 * The exact gradient weighs the edge term by 2 and the area term by 3/2, shifting the
-  compromise towards the edges' own length: sides
-  {RUNS["paper-1", "gradient"].edge_lengths[0, -1, 0]:.4f} m, diagonal
-  {RUNS["paper-1", "gradient"].edge_lengths[0, -1, 4]:.4f} m.
+  compromise towards the edges' own length: sides {gradient[0]:.4f} m, diagonal {gradient[4]:.4f} m.
 * Design removes the conflict: `design_from_shape` picks k = {float(designed.k[0]):.8f} (the k
   whose single-edge minimiser is exactly 1 m at delta = {d1:g} m) and
-  S* = {float(designed.s_star[0]):.6f} m^2. Then every term is at
-  its own minimum at the rhombus, and the run ends at edges
-  {", ".join(f"{v:.6f}" for v in RUNS["paper-1", "designed"].edge_lengths[0, -1])} m
-  (largest error {np.abs(RUNS["paper-1", "designed"].edge_lengths[0, -1] - 1).max():.1e} m).
+  S* = {float(designed.s_star[0]):.6f} m^2. Then every term is at its own minimum at the rhombus,
+  and the run ends at edges {", ".join(f"{v:.6f}" for v in ends)} m
+  (largest error {np.abs(ends - 1).max():.1e} m).
 """)
-)
 
 # %% [markdown]
 # ## Experiment 2: the bigger rhombus (paper Fig. 5-7)
@@ -196,16 +184,17 @@ f2 = SCEN["paper-2", "printed"].formation
 k2, d2 = float(f2.k[0]), f2.delta
 r2 = RUNS["paper-2", "printed"]
 want2 = SCEN["paper-2", "printed"].desired_lengths[0]
-err1 = np.abs(r1.edge_lengths[0, -1] / SCEN["paper-1", "printed"].desired_lengths - 1).max()
-err2 = np.abs(r2.edge_lengths[0, -1] / SCEN["paper-2", "printed"].desired_lengths - 1).max()
-display(
-    Markdown(f"""
+side2, diag2 = r2.edge_lengths[0, -1, [0, 4]]
+err1, err2 = (
+    np.abs(RUNS[e, "printed"].edge_lengths[0, -1] / SCEN[e, "printed"].desired_lengths - 1).max()
+    for e in EXPERIMENTS
+)
+Markdown(f"""
 * Here the conflict points the other way: one edge with k = {k2} at delta = {d2:g} m rests at
-  **{design.equilibrium_length(k2, d2):.4f} m**, shorter than the side
-  **{want2:.4f} m** implied by S* = {float(f2.s_star[0])} m^2. The sides settle at
-  {r2.edge_lengths[0, -1, 0]:.4f} m ({100 * (r2.edge_lengths[0, -1, 0] / want2 - 1):+.1f} %) and the
-  diagonal at {r2.edge_lengths[0, -1, 4]:.4f} m
-  ({100 * (r2.edge_lengths[0, -1, 4] / want2 - 1):+.1f} %).
+  **{design.equilibrium_length(k2, d2):.4f} m**, shorter than the side **{want2:.4f} m** implied by
+  S* = {float(f2.s_star[0])} m^2. The sides settle at {side2:.4f} m
+  ({100 * (side2 / want2 - 1):+.1f} %) and the diagonal at {diag2:.4f} m
+  ({100 * (diag2 / want2 - 1):+.1f} %).
 * The largest relative edge error is {100 * err2:.1f} % against {100 * err1:.1f} % in
   experiment 1, which agrees with the paper's remark that the second experiment converged with
   less error. The error is a property of the gains, not of the simulator: the predicted
@@ -213,7 +202,6 @@ display(
 * With designed gains (k = {SCEN["paper-2", "designed"].formation.k[0]:.6f}) the run ends at
   {", ".join(f"{v:.6f}" for v in RUNS["paper-2", "designed"].edge_lengths[0, -1])} m.
 """)
-)
 
 # %% [markdown]
 # ## Settling time against the paper's "under 15 seconds"
@@ -224,15 +212,15 @@ display(
 
 # %%
 rows = [
-    "| experiment | case | settling [s] | < 15 s | peak wheel speed [rad/s] "
+    "| experiment | case | converged | settling [s] | < 15 s | peak wheel speed [rad/s] "
     "| peak robot speed [m/s] | closest pair [m] (delta) |",
-    "|" + " --- |" * 7,
+    "|" + " --- |" * 8,
 ]
 for (exp, case), r in RUNS.items():
     ts = r.settling_time[0]
     rows.append(
-        f"| {exp} | {case} | {ts:.2f} | {'yes' if ts < PAPER_SETTLING else 'no'} | "
-        f"{np.abs(r.wheel_speeds).max():.0f} | "
+        f"| {exp} | {case} | {r.converged[0]} | {ts:.3f} | "
+        f"{'yes' if ts < PAPER_SETTLING else 'no'} | {np.abs(r.wheel_speeds).max():.1f} | "
         f"{np.linalg.norm(r.world_velocities, axis=-1).max():.2f} | "
         f"{r.min_pair_distance.min():.3f} ({r.formation.delta:g}) |"
     )
@@ -247,17 +235,14 @@ display(Markdown("\n".join(rows)))
 # and the commands are held for 0.05 s (zero-order hold).
 
 # %%
-for exp in ("paper-1", "paper-2"):
+for exp in EXPERIMENTS:
     c = RUNS[exp, "coppelia"] = run(exp, "printed", T_COPPELIA, **COPPELIA)
-    SCEN[exp, "coppelia"] = SCEN[exp, "printed"]
-    EQUILIBRIA[exp, "coppelia"] = EQUILIBRIA[exp, "printed"]
     r = RUNS[exp, "printed"]
     print(
         f"{exp}: settling {c.settling_time[0]:.2f} s (unsaturated continuous "
         f"{r.settling_time[0]:.2f} s); final edges {np.round(c.edge_lengths[0, -1], 4)} m "
         f"(continuous {np.round(r.edge_lengths[0, -1], 4)} m); peak wheel speed "
-        f"{np.abs(c.wheel_speeds).max():.2f} rad/s; closest pair "
-        f"{c.min_pair_distance.min():.3f} m"
+        f"{np.abs(c.wheel_speeds).max():.2f} rad/s; closest pair {c.min_pair_distance.min():.3f} m"
     )
 
 # %%
@@ -271,7 +256,7 @@ figures("paper-2", "coppelia", "exp2_coppelia")
 
 # %%
 SAMPLED = {}
-for exp in ("paper-1", "paper-2"):
+for exp in EXPERIMENTS:
     try:
         r = run(exp, "printed", control_period=0.05)
         SAMPLED[exp] = f"converges (settling {r.settling_time[0]:.2f} s)"
@@ -286,12 +271,9 @@ for exp in ("paper-1", "paper-2"):
 
 # %%
 c1, c2 = RUNS["paper-1", "coppelia"], RUNS["paper-2", "coppelia"]
-shift = max(
-    np.abs(
-        RUNS[exp, "coppelia"].edge_lengths[0, -1] - RUNS[exp, "printed"].edge_lengths[0, -1]
-    ).max()
-    for exp in ("paper-1", "paper-2")
-)
+final = {key: r.edge_lengths[0, -1] for key, r in RUNS.items()}
+shift = max(np.abs(final[e, "coppelia"] - final[e, "printed"]).max() for e in EXPERIMENTS)
+peak = [np.abs(RUNS[e, "printed"].wheel_speeds).max() for e in EXPERIMENTS]
 same = (
     "unchanged: saturation scales each robot's velocity but keeps its direction, so the "
     "equilibria are those of the unsaturated law and the hold does not move them (final "
@@ -300,19 +282,15 @@ same = (
     else f"not yet reached at the end of this {T_COPPELIA:g} s horizon (final edges still "
     f"differ from the continuous run by {shift:.1e} m)."
 )
-display(
-    Markdown(f"""
+Markdown(f"""
 With saturation the transient stretches to {c1.settling_time[0]:.2f} s (experiment 1) and
 {c2.settling_time[0]:.2f} s (experiment 2), still under the paper's 15 s, and the final shape is
 {same}
-Unsaturated, the law's initial wheel speeds
-({np.abs(RUNS["paper-1", "printed"].wheel_speeds).max():.0f} and
-{np.abs(RUNS["paper-2", "printed"].wheel_speeds).max():.0f} rad/s) come with a time
-scale comparable to the 0.05 s hold: without saturation the sampled loop of experiment 1
+Unsaturated, the law's initial wheel speeds ({peak[0]:.0f} and {peak[1]:.0f} rad/s) come with a
+time scale comparable to the 0.05 s hold: without saturation the sampled loop of experiment 1
 {SAMPLED["paper-1"]} and that of experiment 2 {SAMPLED["paper-2"]}. A real robot, or
 CoppeliaSim, runs the paper's gains at a 0.05 s step only because its motors saturate.
 """)
-)
 
 # %% [markdown]
 # ## Animations
@@ -321,7 +299,7 @@ CoppeliaSim, runs the paper's gains at a 0.05 s step only because its motors sat
 # the transient, not real-time). Fast mode writes only one small GIF.
 
 # %%
-GIFS = [(e, c, f"exp{e[-1]}_{c}") for c in ("printed", "coppelia") for e in ("paper-1", "paper-2")]
+GIFS = [(e, c, f"exp{e[-1]}_{c}") for c in ("printed", "coppelia") for e in EXPERIMENTS]
 for exp, case, tag in GIFS[2:3] if FAST else GIFS:
     r = RUNS[exp, case]
     t_gif = min(r.time[-1], max(0.5, 1.5 * r.settling_time[0]))  # the motion, little standstill

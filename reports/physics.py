@@ -19,15 +19,17 @@
 
 # %%
 import os
-import time
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
-from IPython.display import Image, display
+from IPython.display import Image, Markdown, display
 
-from formation import MecanumGeometry, physics
+from formation import MecanumGeometry, physics, simulate
+from formation.analysis import equilibrium, max_control_period
+from formation.scenarios import get_scenario
 
 FAST = os.environ.get("FORMATION_FAST", "0") == "1"
 OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/physics"))
@@ -35,6 +37,7 @@ OUT.mkdir(parents=True, exist_ok=True)
 GEOM = MecanumGeometry(wheel_radius=0.05, l1=0.15, l2=0.2)
 PARAMS = physics.PhysicsParams()
 DURATION, MEASURE_FROM = (1.0, 0.4) if FAST else (3.0, 0.5)
+track = partial(physics.track_twist, GEOM, duration=DURATION, measure_from=MEASURE_FROM)
 print(PARAMS)
 
 
@@ -62,9 +65,8 @@ for n in (8, 10, 12):
     angles, heights = physics.wheel_envelope(GEOM, replace(PARAMS, rollers_per_wheel=n))
     pitch = 2 * np.pi / n
     ax.plot(angles / pitch, 1e3 * (heights - GEOM.wheel_radius), label=f"{n} rollers")
+ax.set(ylabel="axle height - R (mm)", title="Wheel roundness with ellipsoid rollers")
 ax.set_xlabel("wheel angle / roller pitch (one pitch = 360 deg / rollers)")
-ax.set_ylabel("axle height - R (mm)")
-ax.set_title("Wheel roundness with ellipsoid rollers")
 ax.legend()
 show(fig, "roundness")
 
@@ -76,12 +78,9 @@ show(fig, "roundness")
 # `|(dvx, dvy, (l1 + l2) dwz)| / |(vx, vy, (l1 + l2) wz)|`.
 
 # %%
-TWISTS = {
-    "forward": (0.3, 0.0, 0.0),
-    "sideways": (0.0, 0.3, 0.0),
-    "rotation": (0.0, 0.0, 1.0),
-    "combined": (0.2, -0.15, 0.5),
-}
+TWISTS = dict(
+    forward=(0.3, 0, 0), sideways=(0, 0.3, 0), rotation=(0, 0, 1), combined=(0.2, -0.15, 0.5)
+)
 VARIANTS = {
     "model (implicitfast, tilt calibrated)": PARAMS,
     "no roller tilt": replace(PARAMS, roller_tilt=0.0),
@@ -95,9 +94,7 @@ errors = {}
 for label, params in VARIANTS.items():
     errors[label] = {}
     for name, twist in TWISTS.items():
-        result = physics.track_twist(
-            GEOM, twist, DURATION, measure_from=MEASURE_FROM, params=params
-        )
+        result = track(twist, params=params)
         errors[label][name] = 100 * result.relative_error
         if label.startswith("model"):
             print(
@@ -121,25 +118,19 @@ for label, row in errors.items():
 counts = (8, 10, 12) if FAST else (8, 10, 12, 16)
 simulated, corrected, predicted = [], [], []
 for n in counts:
-    raw = replace(PARAMS, rollers_per_wheel=n, roller_tilt=0.0)
-    tilted = replace(PARAMS, rollers_per_wheel=n)
-    for params, store in ((raw, simulated), (tilted, corrected)):
-        result = physics.track_twist(
-            GEOM, (0.0, 0.3, 0.0), DURATION, measure_from=MEASURE_FROM, params=params
-        )
-        store.append(100 * (result.achieved[1] / 0.3 - 1))
-    a = np.pi / n
-    predicted.append(100 * (a / np.log(1 / np.cos(a) + np.tan(a)) - 1))
+    for tilt, store in ((0.0, simulated), (None, corrected)):  # None: the calibrated tilt
+        params = replace(PARAMS, rollers_per_wheel=n, roller_tilt=tilt)
+        store.append(100 * (track(TWISTS["sideways"], params=params).achieved[1] / 0.3 - 1))
+    # the mean lateral gain of 45 deg rollers is the factor the calibrated tilt cancels
+    predicted.append(100 * (np.tan(np.pi / 4 - physics.geometric_roller_tilt(n)) - 1))
 
 fig, ax = plt.subplots(figsize=(6, 3.5))
 ax.plot(counts, predicted, "k--", label="geometric prediction, 45 deg rollers")
 ax.plot(counts, simulated, "o-", label="simulated, 45 deg rollers")
 ax.plot(counts, corrected, "s-", label="simulated, calibrated tilt (default)")
 ax.axhline(0, color="grey", lw=0.8)
-ax.set_xticks(counts)
-ax.set_xlabel("rollers per wheel")
+ax.set(xticks=counts, xlabel="rollers per wheel", title="Lateral gain of the roller wheel")
 ax.set_ylabel("sideways speed / Eq. 5 value - 1 (%)")
-ax.set_title("Lateral gain of the roller wheel")
 ax.legend()
 show(fig, "lateral_gain")
 
@@ -167,9 +158,7 @@ for label, params in (
         vy.append(fleet.body_twists()[0, 1])
     ax.plot(t, vy, label=label)
 ax.axhline(step_twist[1], color="k", ls="--", lw=0.8, label="commanded")
-ax.set_xlabel("time (s)")
-ax.set_ylabel("body vy (m/s)")
-ax.set_title("Sideways step response")
+ax.set(xlabel="time (s)", ylabel="body vy (m/s)", title="Sideways step response")
 ax.legend()
 show(fig, "step_response")
 
@@ -196,7 +185,6 @@ for n in sizes:
         world = np.column_stack([rates, -2.0 * poses[:, 2]])
         return GEOM.inverse_world(poses[:, 2], world)
 
-    start = time.perf_counter()
     log = physics.run_closed_loop(fleet, control, t_final=t_final)
     logs[n] = (log, goal)
     err = np.linalg.norm(log.poses[-1, :, :2] - goal, axis=1).max()
@@ -210,10 +198,7 @@ fig, axes = plt.subplots(1, 2, figsize=(10, 4))
 for i in range(log.poses.shape[1]):
     (line,) = axes[0].plot(log.poses[:, i, 0], log.poses[:, i, 1], label=f"robot {i + 1}")
     axes[0].plot(*goal[i], "x", color=line.get_color())
-axes[0].set_aspect("equal")
-axes[0].set_xlabel("x (m)")
-axes[0].set_ylabel("y (m)")
-axes[0].set_title("4 robots to goals (x)")
+axes[0].set(aspect="equal", xlabel="x (m)", ylabel="y (m)", title="4 robots to goals (x)")
 axes[0].legend(fontsize=8)
 axes[1].plot(log.t, log.wheels_commanded[:, 0, :], "--", lw=1)
 axes[1].set_prop_cycle(None)
@@ -221,9 +206,7 @@ axes[1].plot(log.t, log.wheels_measured[:, 0, :], lw=1, label=[f"wheel {i}" for 
 axes[1].plot([], [], "k-", lw=1, label="solid: measured")
 axes[1].plot([], [], "k--", lw=1, label="dashed: commanded")
 axes[1].legend(fontsize=8, title="wheels 1/4 and 2/3 coincide", title_fontsize=8)
-axes[1].set_xlabel("time (s)")
-axes[1].set_ylabel("robot 1 wheel speed (rad/s)")
-axes[1].set_title("robot 1: wheel speeds")
+axes[1].set(xlabel="time (s)", ylabel="robot 1 wheel speed (rad/s)", title="robot 1: wheel speeds")
 show(fig, "closed_loop")
 
 # %% [markdown]
@@ -238,18 +221,11 @@ show(fig, "closed_loop")
 # while MuJoCo's torque-capped servos saturate by themselves. Solid: MuJoCo; dashed: CasADi.
 
 # %%
-from formation import simulate  # noqa: E402
-from formation.analysis import equilibrium  # noqa: E402
-from formation.scenarios import get_scenario  # noqa: E402
-
-names = (
-    ("paper-1", "paper-1-designed")
-    if FAST
-    else ("paper-1", "paper-2", "paper-1-designed", "paper-2-designed")
-)
+names = ("paper-1", "paper-2", "paper-1-designed", "paper-2-designed")
+names = names[::2] if FAST else names  # fast: paper-1 as printed and designed
 horizon = 4.0 if FAST else 15.0
 loop = dict(control_period=0.05, max_wheel_speed=10.0)
-rows = []
+rows, gaps = [], []
 fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.8), squeeze=False)
 for ax, name in zip(axes[0], names):
     s = get_scenario(name)
@@ -261,20 +237,17 @@ for ax, name in zip(axes[0], names):
         (line,) = ax.plot(phys.time, phys.edge_lengths[0, :, e], lw=1.2, label=f"edge {label}")
         ax.plot(kin.time, kin.edge_lengths[0, :, e], "--", lw=1, color=line.get_color())
     ax.axhline(s.desired_lengths[0], color="k", lw=0.8, ls=":", label="desired")
-    ax.set_title(name)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("edge length (m)")
-    rows.append(
-        (
-            name,
-            1e3 * np.abs(phys.edge_lengths[0, -1] - kin.edge_lengths[0, -1]).max(),
-            1e3 * np.abs(phys.edge_lengths[0, -1] - eq.edge_lengths).max(),
-            phys.settling_time[0],
-            kin.settling_time[0],
-            np.abs(phys.wheel_speeds).max(),
-            phys.min_pair_distance.min(),
-        )
+    ax.set(title=name, xlabel="time (s)", ylabel="edge length (m)")
+    to_kinematic, to_equilibrium = (
+        1e3 * np.abs(phys.edge_lengths[0, -1] - e).max()
+        for e in (kin.edge_lengths[0, -1], eq.edge_lengths)
     )
+    rows.append(
+        f"| {name} | {to_kinematic:.2f} | {to_equilibrium:.2f} | {phys.settling_time[0]:.2f} | "
+        f"{kin.settling_time[0]:.2f} | {np.abs(phys.wheel_speeds).max():.1f} | "
+        f"{phys.min_pair_distance.min():.3f} |"
+    )
+    gaps.append(to_equilibrium)
 axes[0][0].plot([], [], "k-", lw=1.2, label="solid: MuJoCo")
 axes[0][0].plot([], [], "k--", lw=1, label="dashed: CasADi")
 axes[0][0].legend(fontsize=7)
@@ -283,16 +256,16 @@ print(
     "| scenario | MuJoCo - CasADi final edge (mm) | MuJoCo - equilibrium (mm) | "
     "settling MuJoCo (s) | settling CasADi (s) | peak wheel (rad/s) | min pair (m) |"
 )
-print("|---|---|---|---|---|---|---|")
-for r in rows:
-    print(
-        f"| {r[0]} | {r[1]:.2f} | {r[2]:.2f} | {r[3]:.2f} | {r[4]:.2f} | {r[5]:.1f} | {r[6]:.3f} |"
-    )
+print("|---|---|---|---|---|---|---|", *rows, sep="\n")
 
-# %% [markdown]
-# Reading the table: MuJoCo ends within about 1.5 mm of the kinematic equilibrium in every
-# experiment, so the law works on robots with rollers, contacts and friction. Where the CasADi
-# sampled-data loop disagrees by centimetres (paper-2-designed), it is the kinematic loop that
-# has not settled: its linearisation allows at most 2 / max|lambda| = 47.8 ms
-# (`formation stability paper-2-designed`), below the 50 ms period, so it keeps oscillating
-# inside the saturation; MuJoCo's servos and inertia damp that oscillation.
+# %%
+late = get_scenario("paper-2-designed")  # the case where the kinematic loop has not settled
+limit = max_control_period(late.formation, late.desired_shape, spec=late.spec())
+Markdown(f"""
+Reading the table: MuJoCo ends within {max(gaps):.1f} mm of the kinematic equilibrium in every
+experiment, so the law works on robots with rollers, contacts and friction. Where the CasADi
+sampled-data loop disagrees by centimetres (paper-2-designed, full build), it is the kinematic
+loop that has not settled: its linearisation allows at most 2 / max|lambda| = {1e3 * limit:.1f} ms
+(`formation stability paper-2-designed`), below the {1e3 * loop["control_period"]:g} ms period,
+so it keeps oscillating inside the saturation; MuJoCo's servos and inertia damp that oscillation.
+""")

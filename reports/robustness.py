@@ -44,6 +44,7 @@ from IPython.display import Image, Markdown, display
 
 from formation import simulate
 from formation.analysis import equilibrium
+from formation.metrics import classify
 from formation.plots.faults import plot_fault_sweeps, plot_stopped_robot
 from formation.scenarios import get_scenario
 from formation.studies import Study, run_study
@@ -208,11 +209,10 @@ reference = equilibrium(SCENARIO.formation, SCENARIO.desired_shape)
 fig = plot_stopped_robot(stopped, healthy, reference, t_max=5.0)
 fig.savefig(OUT / "stopped_robot.png", dpi=110)
 display(Image(filename=str(OUT / "stopped_robot.png")))
-single = Study(SCENARIO, starts=start[None], spec=failing, engine="zoh", t_final=HORIZON)
-one = run_study(single, workers=1).columns
+error = abs(stopped.edge_lengths[0, -1] - reference.edge_lengths).max()  # to the equilibrium
 print(
-    f"stopped run from the scenario's start: outcome {one['outcome'][0]}, settling "
-    f"{one['settling_time'][0]:.2f} s, final max edge error {one['equilibrium_error'][0]:.2e} m"
+    f"stopped run from the scenario's start: outcome {classify(stopped, reference)[0]}, "
+    f"settling {stopped.settling_time[0]:.2f} s, final max edge error {error:.2e} m"
 )
 
 # %% [markdown]

@@ -118,10 +118,9 @@ for col, (label, (field, values, paper, ticks)) in enumerate(SWEEPS.items()):
             ax.set_xscale("log")
             ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
             ax.xaxis.set_minor_formatter(NullFormatter())
-axes[0, 0].set_ylabel("slowest rate [1/s]")
-axes[1, 0].set_ylabel("max control period [ms]")
-axes[0, 0].legend(fontsize=8)
-axes[1, 0].legend(fontsize=8)
+for ax, ylabel in zip(axes[:, 0], ("slowest rate [1/s]", "max control period [ms]")):
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=8)
 fig.suptitle("paper-1, printed law: one parameter varied at a time")
 fig.savefig(OUT / "gain_maps.png", dpi=120)
 display(Image(filename=str(OUT / "gain_maps.png")))

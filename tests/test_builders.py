@@ -234,3 +234,5 @@ def test_perturbed_lattice_converges_to_designed_shape(n, law, rng):
 def test_unknown_design_option_is_named():
     with pytest.raises(OptionError, match=r"unknown design options \['orientaton'\]"):
         builders.triangular_lattice(7, orientaton="cw")
+    with pytest.raises(OptionError, match=r"unknown design options \['potental'\]"):
+        builders.regular_polygon(5, potental="linear")  # every builder takes **design

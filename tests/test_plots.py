@@ -114,3 +114,25 @@ def test_the_package_re_exports_every_public_name_of_its_modules():
             assert getattr(plots, name) is getattr(module, name), name
             assert name in plots.__all__
     assert plots.plot_stopped_robot is faults.plot_stopped_robot
+
+
+def test_rigid_fit_undoes_a_rigid_motion_but_never_reflects():
+    shape = np.array([[0.0, 0.0], [2.0, 0.0], [0.5, 1.0]])
+    angle = 0.7
+    rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    target = shape @ rotation.T + [3.0, -1.0]
+    np.testing.assert_allclose(trajectories.rigid_fit(shape, target), target, atol=1e-12)
+    np.testing.assert_allclose(trajectories.rigid_fit(shape, None).mean(axis=0), 0.0, atol=1e-15)
+    mirrored = shape * [1.0, -1.0]  # no rotation maps a triangle onto its mirror image
+    fit = trajectories.rigid_fit(shape, mirrored)
+    assert np.abs(fit - mirrored).max() > 0.1
+    np.testing.assert_allclose(np.linalg.norm(fit[0] - fit[1]), 2.0)  # still rigid
+
+
+def test_draw_edges_one_segment_per_pair_and_one_legend_entry():
+    ax = Figure().subplots()
+    p = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]])
+    lines = trajectories.draw_edges(ax, [(0, 1), (1, 2)], p, color="k", label="edges")
+    assert [line.get_label() for line in lines][0] == "edges"
+    np.testing.assert_array_equal(lines[1].get_xydata(), p[[1, 2]])
+    assert ax.get_legend_handles_labels()[1] == ["edges"]

@@ -92,10 +92,8 @@ def choose_engine(spec: LoopSpec, n_runs: int) -> str:
     str
     """
     preferred = ("cvodes", "zoh") if n_runs == 1 else ("batch", "zoh", "cvodes")
-    for engine in preferred:
-        if set(spec.parts()) <= SUPPORT[engine]:
-            return engine
-    return "cvodes"  # check_support then says what is missing
+    able = (engine for engine in preferred if set(spec.parts()) <= SUPPORT[engine])
+    return next(able, "cvodes")  # none: check_support then says what is missing
 
 
 def starting_poses(formation: Formation, initial) -> np.ndarray:
@@ -116,10 +114,8 @@ def starting_poses(formation: Formation, initial) -> np.ndarray:
     StateError, SafetyDistanceError
         Wrong shape, non-finite values, or neighbours inside delta.
     """
-    p = np.asarray(initial, dtype=float)
+    p = np.array(initial, dtype=float, ndmin=3)  # one run: a batch of one
     n = formation.n_robots
-    if p.ndim == 2:
-        p = p[None]
     if p.ndim != 3 or p.shape[1] != n or p.shape[2] not in (2, 3):
         raise StateError(
             f"initial states must have shape ({n}, 2) or ({n}, 3) (x m, y m[, theta rad] per "
@@ -128,9 +124,7 @@ def starting_poses(formation: Formation, initial) -> np.ndarray:
     if not np.all(np.isfinite(p)):
         raise StateError("initial states contain NaN or inf; pass finite x, y and theta")
     check_positions(formation, p[..., :2])
-    if p.shape[2] == 2:
-        p = np.concatenate([p, np.zeros(p.shape[:2] + (1,))], axis=-1)
-    return p
+    return np.pad(p, ((0, 0), (0, 0), (0, 3 - p.shape[2])))  # headings default to 0
 
 
 def time_grid(t_final: float, spec: LoopSpec, dt: float | None) -> np.ndarray:
@@ -155,15 +149,13 @@ def time_grid(t_final: float, spec: LoopSpec, dt: float | None) -> np.ndarray:
         Non-positive horizon, or a horizon shorter than one step.
     """
     t_final = check_number("t_final", t_final, "s")
-    if spec.sampled:
-        if dt is not None:
-            raise OptionError(
-                "dt is the recording grid of continuous control; a zero-order hold records at "
-                "its control instants (drop dt)"
-            )
-        step, what = spec.control_period, "control_period"
-    else:
-        step, what = check_number("dt", SAMPLE_PERIOD if dt is None else dt, "s"), "dt"
+    if spec.sampled and dt is not None:
+        raise OptionError(
+            "dt is the recording grid of continuous control; a zero-order hold records at its "
+            "control instants (drop dt)"
+        )
+    step, what = (spec.control_period, "control_period") if spec.sampled else (dt, "dt")
+    step = check_number(what, SAMPLE_PERIOD if step is None else step, "s")
     steps = int(np.floor(t_final / step + 1e-9))
     if steps < 1:
         raise OptionError(
@@ -235,11 +227,9 @@ def simulate(
     law.barrier(formation)  # a radius inside delta is refused before anything runs
     spec.check_robots(formation.n_robots)
     poses = starting_poses(formation, initial)
-    if engine == "auto":
-        engine = choose_engine(spec, len(poses))
+    engine = choose_engine(spec, len(poses)) if engine == "auto" else engine
     check_support(engine, spec)
     time = time_grid(t_final, spec, dt)
-    for name, value in (("rtol", rtol), ("atol", atol)):
-        check_number(name, value, "")
+    rtol, atol = check_number("rtol", rtol, ""), check_number("atol", atol, "")
     module = importlib.import_module(f"formation.engines.{engine}")
     return module.run(formation, law, spec, poses, time, rtol=rtol, atol=atol, **engine_options)

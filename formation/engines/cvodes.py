@@ -15,8 +15,6 @@ or at every control period, held in between (zero-order hold):
 
 from __future__ import annotations
 
-from functools import cached_property
-
 import casadi as ca
 import numpy as np
 
@@ -46,7 +44,7 @@ class ClosedLoop:
     ----------
     n_states : int
         2N (integrator plant), 3N (poses) or 7N (poses and wheel speeds with a motor lag).
-        Layout: [x_1..x_N, y_1..y_N, theta_1..theta_N, (omega_1 of robots 1..N, ...)].
+        Layout: [x_1..x_N, y_1..y_N, theta_1..theta_N, (wheel speeds, robot-major)].
     n_inputs : int
         Size of the held command: 4N wheel speeds, or 2N velocities (integrator plant).
     command_fn : casadi.Function
@@ -67,47 +65,39 @@ class ClosedLoop:
         z = ca.SX.sym("z", self.n_states)
         command = self._command(z)
         self.command_fn = ca.Function("command", [z], [command])
-        self.rhs_continuous = ca.Function("rhs", [z], [self._rates(z, command)])
+        self.rhs_continuous = ca.Function("rhs", [z], [self.rates(z, command)])
         self._integrators: dict = {}
 
-    @property
-    def geometry(self) -> MecanumGeometry:
-        """The robots' platform."""
-        return self.spec.geometry
-
-    @cached_property
-    def rhs_held(self) -> ca.Function:
-        """State rates with the command as a held input (zero-order hold)."""
-        z, held = ca.SX.sym("z", self.n_states), ca.SX.sym("command", self.n_inputs)
-        return ca.Function("rhs_held", [z, held], [self._rates(z, held)])
-
-    @cached_property
-    def actual_fn(self) -> ca.Function:
-        """Wheel speeds the motors deliver: the commands, or the lagged motor states."""
-        z, held = ca.SX.sym("z", self.n_states), ca.SX.sym("command", self.n_inputs)
-        return ca.Function("wheel_actual", [z, held], [self._actual(z, held)])
-
     def _command(self, z):
-        n = self.n
+        n, geometry = self.n, self.spec.geometry
         u = self.law.control(self.formation, ca.horzcat(z[0:n], z[n : 2 * n]))
         if not self.wheels:
             return ca.vec(u)
         theta = z[2 * n : 3 * n]
         thetadot = -self.spec.heading_gain * (theta - ca.DM(self.heading_reference))
-        w = self.geometry.inverse_world(theta.T, ca.horzcat(u, thetadot).T)  # (4, N)
+        w = geometry.inverse_world(theta.T, ca.horzcat(u, thetadot).T)  # (4, N)
         if self.spec.max_wheel_speed is not None:
             w = saturate(w, self.spec.max_wheel_speed)
         return ca.reshape(w, 4 * n, 1)
 
-    def _actual(self, z, command):
-        return z[3 * self.n :] if self.lag else command
+    def rates(self, z, command):
+        """State rates (symbolic) with ``command`` applied; the motors track it with their lag.
 
-    def _rates(self, z, command):
+        Parameters
+        ----------
+        z : casadi.SX (n_states,)
+        command : casadi.SX (n_inputs,)
+            Wheel speeds (robot-major) or velocities, held or from :attr:`command_fn`.
+
+        Returns
+        -------
+        casadi.SX (n_states,)
+        """
         if not self.wheels:
             return command
         n = self.n
-        actual = self._actual(z, command)
-        twist = self.geometry.forward(ca.reshape(actual, 4, n))  # (3, N)
+        actual = z[3 * n :] if self.lag else command
+        twist = self.spec.geometry.forward(ca.reshape(actual, 4, n))  # (3, N)
         world = MecanumGeometry.body_to_world(z[2 * n : 3 * n].T, twist)  # (3, N)
         rates = [world[0, :].T, world[1, :].T, world[2, :].T]
         if self.lag:
@@ -136,55 +126,41 @@ class ClosedLoop:
 
         Parameters
         ----------
-        states : ndarray (T, n_states)
+        states : ndarray (..., n_states)
 
         Returns
         -------
-        ndarray (T, N, 2)
+        ndarray (..., N, 2)
             m.
         """
         n = self.n
-        return np.stack([states[:, :n], states[:, n : 2 * n]], axis=-1)
+        return np.stack([states[..., :n], states[..., n : 2 * n]], axis=-1)
 
-    def integrator(self, time: np.ndarray, cvodes: dict) -> tuple[ca.Function, dict]:
-        """CVODES over the grid ``time``, built once per grid and tolerances.
+    def integrator(self, time: np.ndarray, cvodes: dict, held: bool = False) -> ca.Function:
+        """CVODES from 0 to every ``time[1:]``, built once per grid and options.
 
         Parameters
         ----------
         time : ndarray (T,)
-            Output grid, s, starting at 0.
+            Output grid, s, starting at 0 (uniform: it is keyed by its end and length).
         cvodes : dict
             CVODES options.
+        held : bool
+            The command is a parameter ``p`` held over the grid (zero-order hold), not the law.
 
         Returns
         -------
-        integrator : casadi.Function
-        dae : dict
-            Its DAE (for re-running pieces of the grid when it fails).
+        casadi.Function
         """
-        key = (time[-1], len(time), tuple(sorted(cvodes.items())))
-        hit = self._integrators.get(key)
-        if hit is None:
-            dae = {"x": ca.SX.sym("z", self.n_states)}
-            dae["ode"] = self.rhs_continuous(dae["x"])
-            hit = ca.integrator("loop", "cvodes", dae, 0.0, time[1:], cvodes), dae
-            self._integrators[key] = hit
-        return hit
-
-    @cached_property
-    def held_step(self):
-        """(period, tolerances) -> CVODES over one held period, cached."""
-        cache: dict = {}
-
-        def get(period, cvodes):
-            key = (period, tuple(sorted(cvodes.items())))
-            if key not in cache:
-                z, held = ca.SX.sym("z", self.n_states), ca.SX.sym("u", self.n_inputs)
-                dae = {"x": z, "p": held, "ode": self.rhs_held(z, held)}
-                cache[key] = ca.integrator("zoh_step", "cvodes", dae, 0.0, period, cvodes)
-            return cache[key]
-
-        return get
+        key = (time[-1], len(time), held, tuple(sorted(cvodes.items())))
+        if key not in self._integrators:
+            z, u = ca.SX.sym("z", self.n_states), ca.SX.sym("u", self.n_inputs)
+            if held:
+                dae = {"x": z, "p": u, "ode": self.rates(z, u)}
+            else:
+                dae = {"x": z, "ode": self.rhs_continuous(z)}
+            self._integrators[key] = ca.integrator("loop", "cvodes", dae, 0.0, time[1:], cvodes)
+        return self._integrators[key]
 
 
 _LOOPS: dict = {}
@@ -236,10 +212,10 @@ def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
     """
     cvodes = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000, "show_eval_warnings": False}
     b, n, t_count = len(poses), formation.n_robots, len(time)
-    positions = np.empty((b, t_count, n, 2))
-    headings = np.empty((b, t_count, n))
-    commands = np.empty((b, t_count, 4 * n)) if spec.plant == "wheels" else None
-    actual = np.empty_like(commands) if commands is not None else None
+    wheels = spec.plant == "wheels"
+    positions, headings = np.empty((b, t_count, n, 2)), np.empty((b, t_count, n))
+    commands = np.empty((b, t_count, n, 4)) if wheels else None
+    speeds = np.empty((b, t_count, n, 4)) if wheels else None
     for r, pose in enumerate(poses):
         loop = closed_loop(formation, law, spec, pose[:, 2])
         z0 = loop.initial_state(pose)
@@ -247,65 +223,47 @@ def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
             states, cmd = _integrate_held(loop, z0, time, cvodes)
         else:
             states = _integrate(loop, z0, time, cvodes)
-            cmd = np.array(loop.command_fn.map(t_count)(states.T)).T if loop.wheels else None
+            cmd = np.array(loop.command_fn.map(t_count)(states.T)).T if wheels else None
         positions[r] = loop.positions_of(states)
-        headings[r] = states[:, 2 * n : 3 * n] if loop.wheels else pose[None, :, 2]
-        if loop.wheels:
-            commands[r] = cmd
-            actual[r] = (
-                np.array(loop.actual_fn.map(t_count)(states.T, cmd.T)).T if loop.lag else cmd
-            )
-
-    def wheels(a):
-        return None if a is None else a.reshape(b, t_count, n, 4)
-
+        headings[r] = states[:, 2 * n : 3 * n] if wheels else pose[None, :, 2]
+        if wheels:
+            commands[r] = cmd.reshape(t_count, n, 4)
+            speeds[r] = (states[:, 3 * n :] if loop.lag else cmd).reshape(t_count, n, 4)
+    diverged = np.zeros(b, bool)
     return Trajectory(
-        formation,
-        law,
-        spec,
-        "cvodes",
-        time,
-        positions,
-        headings,
-        wheels(commands),
-        wheels(actual),
-        np.zeros(b, bool),
+        formation, law, spec, "cvodes", time, positions, headings, commands, speeds, diverged
     )
 
 
 def _integrate(loop: ClosedLoop, z0, time, cvodes) -> np.ndarray:
-    integrator, dae = loop.integrator(time, cvodes)
     try:
-        xf = np.array(integrator(x0=z0)["xf"]).T
+        xf = np.array(loop.integrator(time, cvodes)(x0=z0)["xf"]).T
     except RuntimeError as err:
-        raise _diagnose(loop, dae, z0, time, cvodes, err) from None
+        raise _diagnose(loop, z0, time, cvodes, err) from None
     return np.vstack([z0, xf])
 
 
 def _integrate_held(loop: ClosedLoop, z0, time, cvodes):
-    period = float(time[1] - time[0])
-    step = loop.held_step(period, cvodes)
-    limit = metrics.divergence_limit(loop.formation, loop.positions_of(z0[None])[0])
+    step = loop.integrator(time[:2], cvodes, held=True)
+    limit = metrics.divergence_limit(loop.formation, loop.positions_of(z0))
     states, commands = [z0], []
     for k in range(len(time)):
-        if metrics.diverging(loop.formation, loop.positions_of(states[-1][None])[0], limit):
+        if metrics.diverging(loop.formation, loop.positions_of(states[-1]), limit):
             raise _failure(loop, time[k], states[-1], "edges grew 100-fold", diverged=True)
-        command = np.array(loop.command_fn(states[-1])).ravel()
-        commands.append(command)
+        commands.append(np.array(loop.command_fn(states[-1])).ravel())
         if k == len(time) - 1:
             break
         try:
-            states.append(np.array(step(x0=states[-1], p=command)["xf"]).ravel())
+            states.append(np.array(step(x0=states[-1], p=commands[-1])["xf"]).ravel())
         except RuntimeError as err:
             raise _failure(loop, time[k], states[-1], err) from None
     return np.array(states), np.array(commands)
 
 
-def _diagnose(loop, dae, z0, time, cvodes, err):
-    """Re-run interval by interval to find when and where the integration broke down."""
-    z = z0
-    for t0, t1 in zip(time[:-1], time[1:]):
-        step = ca.integrator("probe", "cvodes", dae, t0, t1, cvodes)
+def _diagnose(loop, z0, time, cvodes, err):
+    """Re-run interval by interval (the loop is autonomous) to find when and where it broke."""
+    step, z = loop.integrator(time[:2], cvodes), z0
+    for t0 in time[:-1]:
         try:
             z = np.array(step(x0=z)["xf"]).ravel()
         except RuntimeError:
@@ -315,7 +273,7 @@ def _diagnose(loop, dae, z0, time, cvodes, err):
 
 def _failure(loop, t, z, err, diverged: bool = False) -> SimulationError:
     f = loop.formation
-    lengths = geometry.edge_lengths(f, loop.positions_of(np.asarray(z)[None])[0])
+    lengths = geometry.edge_lengths(f, loop.positions_of(np.asarray(z)))
     cause = str(err).splitlines()[0][:120]
     if diverged or not np.all(np.isfinite(lengths)) or lengths.max() > 1e3 * max(f.delta, 1.0):
         return SimulationError(

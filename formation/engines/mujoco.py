@@ -42,37 +42,23 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None, params=None)
     """
     from formation.physics import MujocoFleet, run_closed_loop
 
-    b, n, t_count = len(poses), formation.n_robots, len(time)
-    out = {
-        k: np.empty((b, t_count, n, w))
-        for k, w in (("pose", 3), ("cmd", 4), ("meas", 4), ("tw", 3))
-    }
-    for r, pose in enumerate(poses):
+    logs = []
+    for pose in poses:
         loop = closed_loop(formation, law, spec, pose[:, 2])
-        fleet = MujocoFleet(spec.geometry, n, pose, params=params)
+        fleet = MujocoFleet(spec.geometry, formation.n_robots, pose, params=params)
 
         def command(_, current, loop=loop):
             z = current.T.ravel()  # x_1..x_N, y_1..y_N, theta_1..theta_N
             return np.array(loop.command_fn(z)).reshape(-1, 4)
 
-        log = run_closed_loop(fleet, command, float(time[-1]), spec.control_period)
-        for key, values in (
-            ("pose", log.poses),
-            ("cmd", log.wheels_commanded),
-            ("meas", log.wheels_measured),
-            ("tw", log.body_twists),
-        ):
-            out[key][r] = values[:t_count]
+        logs.append(run_closed_loop(fleet, command, float(time[-1]), spec.control_period))
+
+    def stack(name):  # (B, T, N, ...) from every run's log
+        return np.array([getattr(log, name)[: len(time)] for log in logs])
+
+    pose, twists = stack("poses"), stack("body_twists")
+    wheels = stack("wheels_commanded"), stack("wheels_measured")
+    diverged = np.zeros(len(poses), bool)
     return Trajectory(
-        formation,
-        law,
-        spec,
-        "mujoco",
-        time,
-        out["pose"][..., :2],
-        out["pose"][..., 2],
-        out["cmd"],
-        out["meas"],
-        np.zeros(b, bool),
-        out["tw"],
+        formation, law, spec, "mujoco", time, pose[..., :2], pose[..., 2], *wheels, diverged, twists
     )

@@ -86,8 +86,8 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
     velocity = law.function(formation)
 
     positions = np.full((b, steps + 1, n, 2), np.nan)
-    wheel_commands = np.full((b, steps + 1, n, 4), np.nan) if wheels else None
-    wheel_speeds = np.full((b, steps + 1, n, 4), np.nan) if wheels else None
+    commands = np.full((b, steps + 1, n, 4), np.nan) if wheels else None
+    speeds = np.full((b, steps + 1, n, 4), np.nan) if wheels else None
     diverged = np.zeros(b, bool)
     history = deque([p.copy() for _ in range(delay + 1)], maxlen=delay + 1)
     omega = None
@@ -121,8 +121,8 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
             if stopped:
                 omega[:, spec.stopped_robot] = 0.0
             live = ~diverged
-            wheel_commands[live, k] = w_cmd[live]
-            wheel_speeds[live, k] = (omega if tau is not None else w_cmd)[live]
+            commands[live, k] = w_cmd[live]
+            speeds[live, k] = (omega if tau is not None else w_cmd)[live]
         elif stopped:
             u[:, spec.stopped_robot] = 0.0
         if k == steps:
@@ -145,14 +145,5 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
 
     headings = np.broadcast_to(theta[:, None], (b, steps + 1, n))
     return Trajectory(
-        formation,
-        law,
-        spec,
-        "zoh",
-        time,
-        positions,
-        headings,
-        wheel_commands,
-        wheel_speeds,
-        diverged,
+        formation, law, spec, "zoh", time, positions, headings, commands, speeds, diverged
     )

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,10 +49,7 @@ class ClosedLoopLog:
 
 
 def run_closed_loop(
-    fleet: MujocoFleet,
-    control_fn: Callable[[float, np.ndarray], np.ndarray],
-    t_final: float,
-    control_period: float = 0.05,
+    fleet: MujocoFleet, control_fn, t_final: float, control_period: float = 0.05
 ) -> ClosedLoopLog:
     """Run a sampled controller on the fleet: measure poses, command wheels, hold, repeat.
 

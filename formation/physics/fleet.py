@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,13 +40,7 @@ class MujocoFleet:
     """
 
     def __init__(
-        self,
-        geometry: MecanumGeometry,
-        n_robots: int = 1,
-        initial_poses: np.ndarray | Sequence[Sequence[float]] | None = None,
-        *,
-        params: PhysicsParams | None = None,
-        settle: float = 0.2,
+        self, geometry: MecanumGeometry, n_robots=1, initial_poses=None, *, params=None, settle=0.2
     ) -> None:
         try:
             import mujoco
@@ -94,10 +87,8 @@ class MujocoFleet:
         numpy.ndarray, shape (N, 3)
             ``x, y`` of each chassis origin (m) and its heading (rad).
         """
-        q = self.data.xquat[self._body]  # w, x, y, z
-        theta = np.arctan2(
-            2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2)
-        )
+        w, x, y, z = self.data.xquat[self._body].T  # unit quaternions: the yaw angle
+        theta = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y**2 + z**2))
         return np.column_stack([self.data.xpos[self._body, :2], theta])
 
     def body_twists(self) -> np.ndarray:
@@ -186,19 +177,12 @@ class TwistTracking:
     def relative_error(self) -> float:
         """``|achieved - commanded| / |commanded|``, ``wz`` weighted by ``lever`` (rim speeds)."""
         w = np.array([1.0, 1.0, self.lever])
-        return float(
-            np.linalg.norm((self.achieved - self.commanded) * w)
-            / np.linalg.norm(self.commanded * w)
-        )
+        error = np.linalg.norm((self.achieved - self.commanded) * w)
+        return float(error / np.linalg.norm(self.commanded * w))
 
 
 def track_twist(
-    geometry: MecanumGeometry,
-    twist: Sequence[float] | np.ndarray,
-    duration: float = 1.5,
-    *,
-    measure_from: float = 0.5,
-    params: PhysicsParams | None = None,
+    geometry: MecanumGeometry, twist, duration=1.5, *, measure_from=0.5, params=None
 ) -> TwistTracking:
     """Drive one robot with the Eq. 4 wheel speeds of a constant body twist and measure it.
 

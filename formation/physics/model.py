@@ -25,7 +25,6 @@ Model choices (checked by ``tests/test_physics.py``, measured in ``reports/physi
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -175,9 +174,7 @@ def _roller_frames(wheel_radius: float, axis_sign: int, params: PhysicsParams):
     return centres, axes
 
 
-def wheel_envelope(
-    geometry: MecanumGeometry, params: PhysicsParams | None = None
-) -> tuple[np.ndarray, np.ndarray]:
+def wheel_envelope(geometry: MecanumGeometry, params=None) -> tuple[np.ndarray, np.ndarray]:
     """Height of the wheel axle above flat ground as the wheel turns (roller geometry only).
 
     Parameters
@@ -204,16 +201,14 @@ def wheel_envelope(
     return angles, np.max(down @ centres.T + support, axis=1)
 
 
-def _vec(v: Sequence[float]) -> str:
+def _vec(v) -> str:
     """MJCF text of a vector, 12 significant digits."""
     return " ".join(f"{float(x):.12g}" for x in v)
 
 
 def _overlap(a: np.ndarray, b: np.ndarray, half: tuple[float, float]) -> bool:
     """Whether two chassis rectangles (poses ``x, y, theta``; half sizes, m) overlap."""
-    axes = [
-        np.array([[math.cos(t), math.sin(t)], [-math.sin(t), math.cos(t)]]) for t in (a[2], b[2])
-    ]
+    axes = [np.array([[np.cos(t), np.sin(t)], [-np.sin(t), np.cos(t)]]) for t in (a[2], b[2])]
     for u in np.vstack(axes):  # separating-axis test
         reach = sum(half[0] * abs(u @ ax[0]) + half[1] * abs(u @ ax[1]) for ax in axes)
         if abs(u @ (b[:2] - a[:2])) > reach:
@@ -243,13 +238,7 @@ def _poses(initial_poses, n_robots: int, half: tuple[float, float]) -> np.ndarra
     return poses
 
 
-def mecanum_mjcf(
-    geometry: MecanumGeometry,
-    n_robots: int = 1,
-    initial_poses: np.ndarray | Sequence[Sequence[float]] | None = None,
-    *,
-    params: PhysicsParams | None = None,
-) -> str:
+def mecanum_mjcf(geometry: MecanumGeometry, n_robots=1, initial_poses=None, *, params=None) -> str:
     """MJCF text for ``n_robots`` mecanum robots with passive rollers on a ground plane.
 
     Robot ``n`` (0-based) has chassis body ``r{n}``, wheel hinges and velocity actuators

@@ -27,15 +27,20 @@ from matplotlib.patches import Circle
 from matplotlib.ticker import NullFormatter
 
 from formation.errors import OptionError
-from formation.plots.trajectories import robot_colors
+from formation.plots.trajectories import draw_edges, robot_colors
 
 __all__ = ["ERROR_FLOOR", "plot_fault_sweep", "plot_fault_sweeps", "plot_stopped_robot"]
 
 #: Smallest final edge error drawn, m: the exact loops reach the equilibrium to ~1e-16 m, and
 #: errors below this are drawn at it so the axis shows the range that matters.
 ERROR_FLOOR = 1e-7
-#: y labels of the four panels of a sweep column.
-YLABELS = ("runs [%]", "settling time [s]", "final edge error [m]", "smallest distance [m]")
+#: Axes settings of the four panels of a sweep column (applied after drawing).
+PANELS = (
+    {"ylabel": "runs [%]", "ylim": (-3, 103)},
+    {"ylabel": "settling time [s]", "ylim": (0.0, None)},
+    {"ylabel": "final edge error [m]", "yscale": "log", "ylim": (0.5 * ERROR_FLOOR, 1.0)},
+    {"ylabel": "smallest distance [m]", "ylim": (0.0, None)},
+)
 #: Lines of a sweep column: panel, statistic, format, colour, legend ({cm}: shape tolerance).
 LINES = (
     (0, "desired", "o-", "C0", "desired (converged, {cm:g} cm)"),
@@ -56,48 +61,29 @@ def _draw_sweep(axes, table, key, label, baseline, none_level, log_x, legend):
     levels, stats = table.statistics_by(key)
     x = np.array([none_level if v is None else v for v in levels], dtype=float)
     if log_x and not np.all(x > 0):
-        raise OptionError(
-            f"a logarithmic level axis needs positive levels; {label!r} has {levels} "
-            f"(a level None is drawn at none_level = {none_level:g})"
-        )
+        message = f"a logarithmic level axis needs positive levels; {label!r} has {levels}"
+        raise OptionError(f"{message} (a level None is drawn at none_level = {none_level:g})")
+    column = {name: np.array([s[name] for s in stats]) for name in stats[0]}
     tol, delta = table.study.tol, table.study.formation.delta
-    references = (  # value, colour, line style, legend
-        (None if baseline is None else baseline["desired"], "0.5", ":", "baseline desired"),
-        (None, None, None, None),
-        (tol, "k", "--", f"shape tolerance {100 * tol:g} cm"),
-        (delta, "C3", "--", f"safety distance delta = {delta:g} m"),
-    )
     for panel, stat, fmt, color, what in LINES:
-        y = np.array([s[stat] for s in stats])
-        y = np.maximum(y, ERROR_FLOOR) if stat == "error_median" else y
+        y = np.maximum(column[stat], ERROR_FLOOR) if stat == "error_median" else column[stat]
         axes[panel].plot(x, y, fmt, color=color, label=what.format(cm=100 * tol))
-    for ax, ylabel, (value, color, ls, name) in zip(axes, YLABELS, references):
-        if value is not None:
-            ax.axhline(value, color=color, ls=ls, lw=1, label=name)
-        ax.set_ylabel(ylabel)
-        ax.grid(alpha=0.3)
-    q25, q75 = (np.array([s[q] for s in stats]) for q in ("settle_q25", "settle_q75"))
+    q25, q75 = column["settle_q25"], column["settle_q75"]
     axes[1].fill_between(x, q25, q75, color="C1", alpha=0.25, label="25-75 %")
-    axes[0].set_ylim(-3, 103)
-    axes[1].set_ylim(bottom=0.0)
-    axes[2].set(yscale="log", ylim=(0.5 * ERROR_FLOOR, 1.0))
-    axes[3].set(ylim=(0.0, None), xlabel=label)
-    for a in axes:
+    if baseline is not None:
+        axes[0].axhline(baseline["desired"], color="0.5", ls=":", lw=1, label="baseline desired")
+    axes[2].axhline(tol, color="k", ls="--", lw=1, label=f"shape tolerance {100 * tol:g} cm")
+    axes[3].axhline(delta, color="C3", ls="--", lw=1, label=f"safety distance delta = {delta:g} m")
+    axes[3].set_xlabel(label)
+    for ax, settings in zip(axes, PANELS):
+        ax.set(**settings)
+        ax.grid(alpha=0.3)
         if legend:
-            a.legend(fontsize=7)
+            ax.legend(fontsize=7)
         if log_x:
-            a.set_xscale("log")
-            a.set_xticks(x, [f"{v:g}" for v in x])
-            a.xaxis.set_minor_formatter(NullFormatter())
-
-
-def _sweep_title(table, key: str | None = None) -> str:
-    s = table.study
-    varied = f"; {key} varied" if key else ""
-    return (
-        f"{s.name}, {s.law.label()},\n{s.spec.label()}{varied}:\n"
-        f"{table.rows // len(s.settings())} starts per level, horizon {s.t_final:g} s"
-    )
+            ax.set_xscale("log")
+            ax.set_xticks(x, [f"{v:g}" for v in x])
+            ax.xaxis.set_minor_formatter(NullFormatter())
 
 
 def plot_fault_sweep(
@@ -131,13 +117,8 @@ def plot_fault_sweep(
     matplotlib.figure.Figure
     """
     label = label or key
-    return plot_fault_sweeps(
-        {label: (table, key)},
-        baseline,
-        none_level=none_level,
-        log_x={label} if log_x else (),
-        title=_sweep_title(table, key),
-    )
+    log = {label} if log_x else ()
+    return plot_fault_sweeps({label: (table, key)}, baseline, none_level=none_level, log_x=log)
 
 
 def plot_fault_sweeps(
@@ -170,7 +151,8 @@ def plot_fault_sweeps(
     log_x : collection of str
         Labels of the columns with a logarithmic level axis (every level must be positive).
     title : str, optional
-        Figure title (default: the first study's scenario, law, loop and run count).
+        Figure title (default: the first study's scenario, law, loop and run count, and the
+        grid keys varied).
 
     Returns
     -------
@@ -189,7 +171,10 @@ def plot_fault_sweeps(
     axes = fig.subplots(4, len(sweeps), sharex="col", squeeze=False)
     for j, (label, (table, key)) in enumerate(sweeps.items()):
         _draw_sweep(axes[:, j], table, key, label, baseline, none_level, label in log_x, j == 0)
-    fig.suptitle(title or _sweep_title(next(iter(sweeps.values()))[0]))
+    tables, keys = zip(*sweeps.values())
+    s, runs = tables[0].study, tables[0].rows // len(tables[0].study.settings())
+    head = f"{s.name}, {s.law.label()},\n{s.spec.label()}; {', '.join(keys)} varied:\n"
+    fig.suptitle(title or f"{head}{runs} starts per level, horizon {s.t_final:g} s")
     return fig
 
 
@@ -225,66 +210,52 @@ def plot_stopped_robot(
     OptionError
         ``stopped`` has no stopped robot.
     """
-    f, (robot, t_stop) = stopped.formation, (stopped.spec.stopped_robot, stopped.spec.stop_time)
+    f, robot, t_stop = stopped.formation, stopped.spec.stopped_robot, stopped.spec.stop_time
     if robot is None:
-        raise OptionError(
-            "plot_stopped_robot needs a trajectory with a stopped robot "
-            "(LoopSpec(stopped_robot=..., stop_time=...))"
-        )
-    k_stop = int(np.searchsorted(stopped.time, t_stop - 1e-12))
+        raise OptionError("needs a trajectory with a stopped robot (LoopSpec.stopped_robot)")
     name, colors = f"robot {f.labels[robot]}", robot_colors(f.n_robots)
     fig = Figure(figsize=(13.5, 6.8), layout="constrained")
     ax, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.15, 1]})
-    runs = [(stopped, "-", f"{name} stops at {t_stop:g} s")]
-    runs += [] if healthy is None else [(healthy, ":", "no fault")]
+    runs = [(healthy, ":", "no fault"), (stopped, "-", f"{name} stops at {t_stop:g} s")]
     handles = []
-    for traj, style, what in runs:
-        p = traj.positions[run]
-        for r in range(f.n_robots):
-            ax.plot(p[:, r, 0], p[:, r, 1], style, color=colors[r], lw=1.5 if style == "-" else 1)
-        for i, j in f.edges:
-            ax.plot(p[-1, [i, j], 0], p[-1, [i, j], 1], style, color="k", lw=1.2)
-        handles.append(Line2D([], [], ls=style, color="0.4", label=f"trajectory, {what}"))
-        handles.append(Line2D([], [], ls=style, color="k", label=f"final graph, {what}"))
-    p = stopped.positions[run]
-    for r in range(f.n_robots):
-        ax.plot(*p[0, r], "o", color=colors[r], ms=7, mfc="white")
-        ax.plot(*p[-1, r], "o", color=colors[r], ms=8)
+    for traj, style, what in runs[1 if healthy is None else 0 :]:
+        p, lengths = traj.positions[run], traj.edge_lengths[run]
+        for r, color in enumerate(colors):
+            ax.plot(p[:, r, 0], p[:, r, 1], style, color=color, lw=1.5 if style == "-" else 1)
+        draw_edges(ax, f.edges, p[-1], ls=style, color="k", lw=1.2)
+        for e, edge in enumerate(f.edge_names()):
+            label = f"edge {edge}" if traj is stopped else None
+            ax2.plot(traj.time, lengths[:, e], style, color=f"C{e}", label=label)
+        handles += [Line2D([], [], ls=style, color="0.4", label=f"trajectory, {what}")]
+        handles += [Line2D([], [], ls=style, color="k", label=f"final graph, {what}")]
+    box = {"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8}
+    for r, (color, label) in enumerate(zip(colors, f.labels)):
+        ax.plot(*p[0, r], "o", color=color, ms=7, mfc="white")
+        ax.plot(*p[-1, r], "o", color=color, ms=8)
         offset = (8, -14 if r == robot else 6)
-        ax.annotate(
-            f"robot {f.labels[r]}",
-            p[-1, r],
-            xytext=offset,
-            textcoords="offset points",
-            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
-        )
-    ax.plot(*p[k_stop, robot], "x", color="k", ms=10, mew=2)
-    ax.add_patch(Circle(p[k_stop, robot], f.delta, color="C3", fill=False, ls="--", lw=0.8))
+        ax.annotate(f"robot {label}", p[-1, r], xytext=offset, textcoords="offset points", bbox=box)
+    where = p[np.searchsorted(stopped.time, t_stop - 1e-12), robot]
+    ax.plot(*where, "x", color="k", ms=10, mew=2)
+    ax.add_patch(Circle(where, f.delta, color="C3", fill=False, ls="--", lw=0.8))
     handles += [
         Line2D([], [], ls="", marker="o", color="0.4", mfc="white", label="start"),
-        Line2D([], [], ls="", marker="o", color="0.4", label=f"end, {runs[0][2]}"),
+        Line2D([], [], ls="", marker="o", color="0.4", label=f"end, {runs[1][2]}"),
         Line2D([], [], ls="", marker="x", color="k", mew=2, ms=9, label=f"{name} stopped here"),
         Line2D([], [], ls="--", color="C3", lw=0.8, label=f"safety distance delta = {f.delta:g} m"),
     ]
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set(xlabel="x [m]", ylabel="y [m]", title="trajectories (colour: robot)")
+    ax.set(aspect="equal", adjustable="datalim", xlabel="x [m]", ylabel="y [m]")
+    ax.set_title("trajectories (colour: robot)")
     ax.legend(handles=handles, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
-
-    for e, edge in enumerate(f.edge_names()):
-        ax2.plot(stopped.time, stopped.edge_lengths[run][:, e], color=f"C{e}", label=f"edge {edge}")
-        if healthy is not None:
-            ax2.plot(healthy.time, healthy.edge_lengths[run][:, e], ":", color=f"C{e}")
     if healthy is not None:
         ax2.plot([], [], ":", color="0.3", label="no fault (same colours)")
-    if reference is not None:
-        for length in np.unique(np.round(np.asarray(reference.edge_lengths, float), 9)):
-            ax2.axhline(length, color="k", ls="--", lw=0.8)
-        ax2.plot([], [], "k--", lw=0.8, label="equilibrium length")
+    lengths = [] if reference is None else np.unique(np.round(reference.edge_lengths, 9))
+    for n, length in enumerate(lengths):
+        ax2.axhline(length, color="k", ls="--", lw=0.8, label=None if n else "equilibrium length")
     ax2.axvline(t_stop, color="k", ls="-.", lw=1, label=f"{name} stops")
     end = stopped.time[-1] if t_max is None else min(t_max, stopped.time[-1])
     ax2.set(xlim=(0.0, end), xlabel="time [s]", ylabel="edge length [m]")
     ax2.set_title("edge lengths (solid: with the stopped robot)")
     ax2.legend(fontsize=8, ncol=2)
-    for a in (ax, ax2):
-        a.grid(alpha=0.3)
+    ax.grid(alpha=0.3)
+    ax2.grid(alpha=0.3)
     return fig

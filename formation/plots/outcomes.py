@@ -14,13 +14,13 @@ from collections.abc import Mapping
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
-from scipy.spatial.distance import squareform
 
 from formation.errors import OptionError
-from formation.geometry import non_neighbour_pairs, pair_distances
+from formation.geometry import non_neighbour_pairs
 from formation.law import Law
 from formation.metrics import OUTCOMES
-from formation.plots.trajectories import robot_colors
+from formation.plots.trajectories import draw_edges, rigid_fit, robot_colors
+from formation.rigidity import robot_list
 
 __all__ = [
     "plot_closest_approach",
@@ -35,9 +35,9 @@ _SYMBOLS = {"k_t": ("K_T", ""), "avoid_radius": ("R_s", " m")}
 _SAME_PLACE = 0.02  # m: robots closer than this share one label ("2, 4")
 
 
-def _label(setting: Mapping) -> str:
-    """A grid setting as text: {"avoid_radius": 1.0, "k_t": 5.0} -> "R_s = 1 m, K_T = 5"."""
-    parts = []
+def _label(setting: Mapping, *names: str) -> str:
+    """``names`` and a grid setting as text: "R_s = 1 m, K_T = 5" for avoid_radius=1, k_t=5."""
+    parts = list(names)
     for key, value in setting.items():
         symbol, unit = _SYMBOLS.get(key, (key, ""))
         parts.append(f"{symbol} = none" if value is None else f"{symbol} = {value:g}{unit}")
@@ -60,14 +60,11 @@ def plot_outcome_shares(tables: Mapping) -> Figure:
     """
     groups = []  # (legend label, table, mask)
     for name, table in tables.items():
-        for setting in table.study.settings():
-            text = _label(setting)
-            groups.append((f"{name}, {text}" if text else name, table, table.where(**setting)))
+        groups += [(_label(s, name), table, table.where(**s)) for s in table.study.settings()]
     counts = [t.counts(m) | {"closer": t.statistics(m)["closer"]} for _, t, m in groups]
     shown = [o for o in OUTCOMES if o in _SHAPES or any(c[o] for c in counts)] + ["closer"]
     size = (max(7.0, 1.6 * len(shown) + 0.5 * len(groups)), 4.2)
-    fig = Figure(figsize=size, layout="constrained")
-    ax = fig.subplots()
+    ax = Figure(figsize=size, layout="constrained").subplots()
     width, x = 0.8 / len(groups), np.arange(len(shown))
     for b, ((label, _, mask), c) in enumerate(zip(groups, counts)):
         share = [100.0 * c[o] / mask.sum() for o in shown]
@@ -77,7 +74,7 @@ def plot_outcome_shares(tables: Mapping) -> Figure:
     ax.set(xticks=x, xticklabels=ticks, xlabel="outcome", ylabel="share of runs [%]", ylim=(0, 105))
     ax.set_title(f"{groups[0][1].study.name}: {int(groups[0][2].sum())} runs per setting")
     ax.legend(fontsize=8)
-    return fig
+    return ax.figure
 
 
 def plot_outcome_pairs(pairs: Mapping) -> Figure:
@@ -95,29 +92,19 @@ def plot_outcome_pairs(pairs: Mapping) -> Figure:
         and "other").
     """
     fig = Figure(figsize=(5.0 * len(pairs), 4.4), layout="constrained")
-    k, axes = len(_SHAPES), np.atleast_1d(fig.subplots(1, len(pairs)))
+    ticks, axes = range(len(_SHAPES)), fig.subplots(1, len(pairs), squeeze=False)[0]
     for ax, (title, (first, second)) in zip(axes, pairs.items()):
         a, b = np.asarray(first), np.asarray(second)
         if a.shape != b.shape:
             raise OptionError(f"pair {title!r}: {a.shape} first runs but {b.shape} partners")
         tab = np.array([[np.sum((a == r) & (b == c)) for c in _SHAPES] for r in _SHAPES])
         ax.imshow(tab, cmap="Blues", vmin=0, vmax=max(int(tab.max()), 1))
-        for r, c in np.ndindex(k, k):
-            dark = tab[r, c] > tab.max() / 2
-            ax.text(c, r, str(tab[r, c]), ha="center", va="center", color="w" if dark else "k")
-        ax.set(xticks=range(k), xticklabels=_SHAPES, yticks=range(k), yticklabels=_SHAPES)
+        for (r, c), n in np.ndenumerate(tab):
+            ax.text(c, r, n, ha="center", va="center", color="w" if n > tab.max() / 2 else "k")
+        ax.set(xticks=ticks, xticklabels=_SHAPES, yticks=ticks, yticklabels=_SHAPES)
         ax.set(xlabel="outcome of the reflected start (y -> -y)", ylabel="outcome of the start")
         ax.set_title(f"{title}: {len(a)} pairs", fontsize=10)
     return fig
-
-
-def _fit(p: np.ndarray, reference: np.ndarray | None) -> np.ndarray:
-    """``p`` centred and, with a reference, rotated (no reflection) to best match it."""
-    q = p - p.mean(axis=0)
-    if reference is None:
-        return q
-    u, _, vt = np.linalg.svd(q.T @ (reference - reference.mean(axis=0)))
-    return q @ (u @ np.diag([1.0, np.sign(np.linalg.det(u @ vt)) or 1.0]) @ vt)
 
 
 def plot_equilibria(panels: Mapping, reference=None, count_label="runs", cols=4) -> Figure:
@@ -144,47 +131,36 @@ def plot_equilibria(panels: Mapping, reference=None, count_label="runs", cols=4)
     """
     items = []  # (setting name, entry drawn, share, number of entries it stands for)
     for name, entries in panels.items():
-        kinds: dict = {}
-        for e in entries:
-            kinds.setdefault((e.symmetry_class, e.outcome), []).append(e)
-        items += [(name, g[0], sum(e.share for e in g), len(g)) for g in kinds.values()]
+        kinds = dict.fromkeys((e.symmetry_class, e.outcome) for e in entries)
+        groups = [[e for e in entries if (e.symmetry_class, e.outcome) == k] for k in kinds]
+        items += [(name, g[0], sum(e.share for e in g), len(g)) for g in groups]
     if not items:
         raise OptionError("plot_equilibria needs at least one census entry")
-    ref = None if reference is None else np.asarray(reference, dtype=float)
-    shapes = [_fit(item[1].positions, ref) for item in items]
+    ref = None if reference is None else rigid_fit(np.asarray(reference, dtype=float), None)
+    shapes = [rigid_fit(item[1].positions, ref) for item in items]
     cols = max(1, min(cols, len(items)))
     rows = -(-len(items) // cols)
-    half = float(np.abs(np.concatenate(shapes)).max()) + items[0][1].formation.delta / 2
+    lim = float(np.abs(np.concatenate(shapes)).max()) + items[0][1].formation.delta / 2
     fig = Figure(figsize=(3.2 * cols, 3.3 * rows + 0.4), layout="constrained")
-    axes = fig.subplots(rows, cols, squeeze=False).ravel()
-    for n, (ax, (name, e, share, members), p) in enumerate(zip(axes, items, shapes)):
+    for n, ((name, e, share, members), p) in enumerate(zip(items, shapes)):
+        ax = fig.add_subplot(rows, cols, n + 1, aspect="equal", xlim=(-lim, lim), ylim=(-lim, lim))
         f = e.formation
-        for i, j in f.edges:
-            ax.plot(p[[i, j], 0], p[[i, j], 1], "-", color="0.15", lw=1.5)
-        for i, j in zip(*non_neighbour_pairs(f)):
-            ax.plot(p[[i, j], 0], p[[i, j], 1], ":", color="tab:red", lw=1.0)
-        labelled, together = set(), squareform(pair_distances(p)) < _SAME_PLACE
-        for i, (color, xy) in enumerate(zip(robot_colors(f.n_robots), p)):
+        draw_edges(ax, f.edges, p, color="0.15", lw=1.5)
+        draw_edges(ax, zip(*non_neighbour_pairs(f)), p, ls=":", color="tab:red", lw=1.0)
+        for color, xy in zip(robot_colors(f.n_robots), p):
             ax.add_patch(Circle(xy, f.delta / 2, color=color, alpha=0.18, lw=0))
             ax.plot(*xy, "o", color=color, ms=5)
-            here = np.flatnonzero(together[i])
-            if i not in labelled:
-                labelled.update(here)
-                text = ", ".join(f.labels[k] for k in here)
-                ax.annotate(text, xy, xytext=(4, 4), textcoords="offset points")
+        together = np.linalg.norm(p[:, None] - p[None], axis=-1) < _SAME_PLACE
+        for spot in dict.fromkeys(tuple(np.flatnonzero(row)) for row in together):
+            ax.annotate(robot_list(f.labels, spot), p[spot[0]], (4, 4), textcoords="offset points")
         word = e.verdict + (f" ({e.unstable_modes} unstable)" if e.unstable_modes else "")
         kind = f"class {e.class_label}" + (f" ({members} equilibria)" if members > 1 else "")
         title = f"{name}: {kind}\n{e.outcome}, {100 * share:.1f} % of {count_label}, {word}"
         ax.set_title(title, fontsize=8)
-        ax.set(aspect="equal", xlim=(-half, half), ylim=(-half, half))
         ax.set(ylabel="y [m]" * (n % cols == 0), xlabel="x [m]" * (n >= len(items) - cols))
-    for ax in axes[len(items) :]:
-        ax.axis("off")
-    fig.suptitle(
-        "Equilibria, one per symmetry class and outcome (its most frequent member): edges solid, "
-        "non-neighbours dotted, discs of diameter delta overlap when robots are closer than delta",
-        fontsize=9,
-    )
+    drawn = "one per symmetry class and outcome (its most frequent member): edges solid"
+    discs = "discs of diameter delta overlap when robots are closer than delta"
+    fig.suptitle(f"Equilibria, {drawn}, non-neighbours dotted, {discs}", fontsize=9)
     return fig
 
 
@@ -208,18 +184,16 @@ def plot_closest_approach(tables: Mapping, floor: float = 1e-4) -> Figure:
     largest = max(float(np.nanmax(t.columns["min_pair_distance"])) for t in tables.values())
     bins = np.geomspace(floor, max(largest, delta) * 1.2, 50)
     fig = Figure(figsize=(5.6 * len(settings), 4.2), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(settings), sharey=True))
+    axes = fig.subplots(1, len(settings), sharey=True, squeeze=False)[0]
     for ax, setting in zip(axes, settings):
-        for c, (name, table) in enumerate(tables.items()):
-            d = np.asarray(table.columns["min_pair_distance"])[table.where(**setting)]
+        for name, table in tables.items():
+            d = table.columns["min_pair_distance"][table.where(**setting)]
             text = f"{name}: {np.sum(d < delta)} of {len(d)} runs < delta, min {np.nanmin(d):.2g} m"
-            ax.hist(np.clip(d, floor, None), bins=bins, alpha=0.6, color=f"C{c}", label=text)
+            ax.hist(np.clip(d, floor, None), bins=bins, alpha=0.6, label=text)
         ax.axvline(delta, color="k", ls="--", label=f"delta = {delta:g} m")
-        ax.set_xscale("log")
-        ax.set_xlabel(f"smallest distance over all pairs and times [m] (clipped at {floor:g})")
-        ax.set_title(_label(setting) or study.name)
+        xlabel = f"smallest distance over all pairs and times [m] (clipped at {floor:g})"
+        ax.set(xscale="log", xlabel=xlabel, ylabel="runs", title=_label(setting) or study.name)
         ax.legend(fontsize=7, loc="upper left")
-    axes[0].set_ylabel("runs")
     return fig
 
 
@@ -255,20 +229,18 @@ def plot_proximity_barrier(formation, law: Law) -> Figure:
     on, off = law.replace(backend="numpy"), law.replace(avoid_radius=None, backend="numpy")
     term = on.potential(formation, p) - off.potential(formation, p)
     push = on.control(formation, p)[:, b, 0] - off.control(formation, p)[:, b, 0]
+    names = formation.labels[a], formation.labels[b]
     fig = Figure(figsize=(10.5, 3.9), layout="constrained")
     axes = fig.subplots(1, 2)
-    names = formation.labels[a], formation.labels[b]
-    label = f"barrier term, R_s = {radius:g} m, k_p = {width:.3f} m"
-    axes[0].plot(r, term, color="C0", label=label)
-    axes[1].plot(r, push, color="C1", label=f"push on robot {names[1]} away from robot {names[0]}")
+    axes[0].plot(r, term, "C0", label=f"barrier term, R_s = {radius:g} m, k_p = {width:.3f} m")
+    axes[1].plot(r, push, "C1", label=f"push on robot {names[1]} away from robot {names[0]}")
     top = np.searchsorted(r, delta + 0.15 * (radius - delta))  # it grows without bound at delta
     units = ("barrier term of the potential [m^2/s]", "speed the barrier adds [m/s]")
+    xlabel = f"distance r between robots {names[0]} and {names[1]} (not neighbours) [m]"
     for ax, ylabel, curve in zip(axes, units, (term, push)):
         ax.axvline(delta, color="k", ls="--", lw=1, label=f"delta = {delta:g} m (barrier -> inf)")
         ax.axvline(radius, color="C2", ls=":", lw=1.5, label=f"sensing radius R_s = {radius:g} m")
-        ax.set_xlabel(f"distance r between robots {names[0]} and {names[1]} (not neighbours) [m]")
-        ax.set(ylabel=ylabel, ylim=(-0.033 * curve[top], 1.1 * curve[top]))
+        ax.set(xlabel=xlabel, ylabel=ylabel, ylim=(-0.033 * curve[top], 1.1 * curve[top]))
         ax.legend(fontsize=8)
-    title = f"Proximity barrier (R_s = {radius:g} m) added to the {off.label()}"
-    fig.suptitle(f"{title}: zero, with zero slope, beyond R_s", fontsize=10)
+    fig.suptitle(f"Proximity barrier added to the {off.label()}: flat zero beyond R_s", fontsize=10)
     return fig
