@@ -166,7 +166,7 @@ for ax, e, (want, source) in zip(axes, errata.EXPERIMENTS, intended):
     ax.axvline(want, color="k", ls="--", lw=1, label=f"intended {want:.4f} m ({source})")
     ax.axvspan(0.0, e.delta, color="0.85", label=f"|l| ≤ δ = {e.delta:g} m")
     ax.set(xlim=(0.0, r[-1]), ylim=(-0.2, 3.0), title=f"{e.name}: k = {e.k}, δ = {e.delta:g} m")
-    ax.set(xlabel="edge length |l_ij| (m)", ylabel="φ(|l_ij|) − V_min (paper units, α = 1)")
+    ax.set(xlabel="edge length |l_ij| [m]", ylabel="φ(|l_ij|) − V_min (paper units, α = 1)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper right")
 fig.suptitle("Single-edge tension at the paper's parameters")

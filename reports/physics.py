@@ -65,7 +65,7 @@ for n in (8, 10, 12):
     angles, heights = physics.wheel_envelope(GEOM, replace(PARAMS, rollers_per_wheel=n))
     pitch = 2 * np.pi / n
     ax.plot(angles / pitch, 1e3 * (heights - GEOM.wheel_radius), label=f"{n} rollers")
-ax.set(ylabel="axle height - R (mm)", title="Wheel roundness with ellipsoid rollers")
+ax.set(ylabel="axle height - R [mm]", title="Wheel roundness with ellipsoid rollers")
 ax.set_xlabel("wheel angle / roller pitch (one pitch = 360 deg / rollers)")
 ax.legend()
 show(fig, "roundness")
@@ -130,7 +130,7 @@ ax.plot(counts, simulated, "o-", label="simulated, 45 deg rollers")
 ax.plot(counts, corrected, "s-", label="simulated, calibrated tilt (default)")
 ax.axhline(0, color="grey", lw=0.8)
 ax.set(xticks=counts, xlabel="rollers per wheel", title="Lateral gain of the roller wheel")
-ax.set_ylabel("sideways speed / Eq. 5 value - 1 (%)")
+ax.set_ylabel("sideways speed / Eq. 5 value - 1 [%]")
 ax.legend()
 show(fig, "lateral_gain")
 
@@ -158,7 +158,7 @@ for label, params in (
         vy.append(fleet.body_twists()[0, 1])
     ax.plot(t, vy, label=label)
 ax.axhline(step_twist[1], color="k", ls="--", lw=0.8, label="commanded")
-ax.set(xlabel="time (s)", ylabel="body vy (m/s)", title="Sideways step response")
+ax.set(xlabel="time [s]", ylabel="body vy [m/s]", title="Sideways step response")
 ax.legend()
 show(fig, "step_response")
 
@@ -198,7 +198,7 @@ fig, axes = plt.subplots(1, 2, figsize=(10, 4))
 for i in range(log.poses.shape[1]):
     (line,) = axes[0].plot(log.poses[:, i, 0], log.poses[:, i, 1], label=f"robot {i + 1}")
     axes[0].plot(*goal[i], "x", color=line.get_color())
-axes[0].set(aspect="equal", xlabel="x (m)", ylabel="y (m)", title="4 robots to goals (x)")
+axes[0].set(aspect="equal", xlabel="x [m]", ylabel="y [m]", title="4 robots to goals (x)")
 axes[0].legend(fontsize=8)
 axes[1].plot(log.t, log.wheels_commanded[:, 0, :], "--", lw=1)
 axes[1].set_prop_cycle(None)
@@ -206,7 +206,7 @@ axes[1].plot(log.t, log.wheels_measured[:, 0, :], lw=1, label=[f"wheel {i}" for 
 axes[1].plot([], [], "k-", lw=1, label="solid: measured")
 axes[1].plot([], [], "k--", lw=1, label="dashed: commanded")
 axes[1].legend(fontsize=8, title="wheels 1/4 and 2/3 coincide", title_fontsize=8)
-axes[1].set(xlabel="time (s)", ylabel="robot 1 wheel speed (rad/s)", title="robot 1: wheel speeds")
+axes[1].set(xlabel="time [s]", ylabel="robot 1 wheel speed [rad/s]", title="robot 1: wheel speeds")
 show(fig, "closed_loop")
 
 # %% [markdown]
@@ -237,7 +237,7 @@ for ax, name in zip(axes[0], names):
         (line,) = ax.plot(phys.time, phys.edge_lengths[0, :, e], lw=1.2, label=f"edge {label}")
         ax.plot(kin.time, kin.edge_lengths[0, :, e], "--", lw=1, color=line.get_color())
     ax.axhline(s.desired_lengths[0], color="k", lw=0.8, ls=":", label="desired")
-    ax.set(title=name, xlabel="time (s)", ylabel="edge length (m)")
+    ax.set(title=name, xlabel="time [s]", ylabel="edge length [m]")
     to_kinematic, to_equilibrium = (
         1e3 * np.abs(phys.edge_lengths[0, -1] - e).max()
         for e in (kin.edge_lengths[0, -1], eq.edge_lengths)
