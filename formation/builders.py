@@ -26,7 +26,6 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from formation import geometry, rigidity
 from formation.design import design_from_shape
@@ -276,6 +275,8 @@ def from_positions(
     bad = np.nonzero(~np.all(np.isfinite(p), axis=1))[0]
     if bad.size:
         raise GraphError(f"positions of robots {rigidity.robot_list(names, bad)} are NaN or inf")
+    from scipy.spatial import Delaunay, QhullError, cKDTree  # lazily: scipy costs cold start
+
     centred = p - p.mean(axis=0)
     scale = float(np.abs(centred).max())
     close = sorted(cKDTree(p).query_pairs(1e-9 * max(scale, 1.0)))

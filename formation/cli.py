@@ -1,37 +1,96 @@
 """The ``formation`` command line: scenarios, simulate, equilibrium, stability, sweep, design.
 
-Every command prints a readable table, or JSON with ``--json``. A user error (unknown name, bad
-value, a run that cannot be done) prints one line ``formation: error: ...`` and exits 2. The
-law options (``--law``, ``--potential``, ``--avoid-radius`` ...) are the same on every command
-that runs the law, and build one :class:`formation.Law`; the loop options build one
+Every command prints a readable table, or strict JSON with ``--json`` (NaN and infinity print as
+null). A user error (unknown name, bad value, a run that cannot be done) prints one line
+``formation: error: ...`` and exits 2. A scenario argument is a built-in name or the path of a
+``.toml`` scenario file (:func:`formation.scenarios.get_scenario`). The law options (``--law``,
+``--potential``, ``--avoid-radius`` ...) are the same on every command that runs the law and
+change the scenario's :class:`formation.Law`; the loop options change its
 :class:`formation.LoopSpec`.
+
+Start-up is kept short: at import this module loads only the standard library; only the
+sub-command asked for gets its law and loop options, whose help reads the defaults of
+:class:`~formation.law.Law` and :class:`~formation.loop.LoopSpec` (numpy, CasADi); each command
+imports what it runs.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib
+import importlib.util
 import json
 import math
 import os
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from formation import design
-from formation.analysis import equilibrium, stability
-from formation.engines import simulate
-from formation.errors import FormationError, OptionError, SimulationError
-from formation.law import ATTRACTIONS, BACKENDS, LAWS, Law
-from formation.loop import PLANTS, LoopSpec
-from formation.scenarios import SCENARIOS, get_scenario
-from formation.studies import TABLE_SUFFIXES, Study, run_study
-
 __all__ = ["build_parser", "main"]
 
 ENGINE_CHOICES = ("auto", "cvodes", "batch", "zoh", "mujoco", "kinematic")  # kinematic = cvodes
 MUJOCO_PERIOD = 0.05  # s: the control period of the mujoco engine unless given (CoppeliaSim's)
+CLUSTER_EXTRA = "pip install 'formation[cluster]'"
+
+DESCRIPTION = """\
+Formation control with area constraints for four-wheel mecanum robots: run the paper's
+experiments or your own scenario files, solve for the equilibrium, linearise it, sweep random
+starts, and design edge parameters. Lengths are in m, times in s, angles in rad."""
+
+EPILOG = """\
+examples:
+  formation scenarios                          list the built-in scenarios
+  formation scenarios --show paper-1 > my.toml write one as a scenario file to edit
+  formation simulate my.toml                   run a scenario file
+  formation simulate paper-1 --law gradient --t-final 10 --json
+  formation simulate paper-1 --engine zoh --control-period 0.05 --max-wheel-speed 10
+  formation equilibrium paper-2
+  formation stability paper-1 --potential linear
+  formation sweep paper-1 --runs 1000 --out runs.csv
+  formation sweep paper-1 --runs 200 --grid k_t=0,5
+  formation design --distance 1 --delta 0.2
+
+Each command has its own options and examples: formation COMMAND --help.
+A user error prints one line "formation: error: ..." and exits with status 2."""
+
+SCENARIO_HELP = (
+    "scenario name (see 'formation scenarios') or path to a .toml scenario file "
+    "(see 'formation scenarios --show NAME')"
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (the usage is in ``--help``)."""
+
+    def error(self, message: str):
+        """Print one line and exit 2.
+
+        Parameters
+        ----------
+        message : str
+
+        Returns
+        -------
+        NoReturn
+        """
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+class _Version(argparse.Action):
+    """``--version``: the installed distribution's version, looked up only when asked."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest, default=argparse.SUPPRESS, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            text = version("formation")
+        except PackageNotFoundError:  # run from a checkout that was never installed
+            text = importlib.import_module("formation").__version__
+        print(f"formation {text}")
+        parser.exit()
 
 
 def _number(strict: bool):
@@ -50,6 +109,23 @@ def _number(strict: bool):
     return parse
 
 
+def _integer(minimum: int, note: str = ""):
+    """An argparse type: an integer >= ``minimum``; ``note`` says what the bound means."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < minimum:
+            raise argparse.ArgumentTypeError(
+                f"must be an integer >= {minimum}{note}, got {text!r}"
+            ) from None
+        return value
+
+    return parse
+
+
 _positive, _non_negative = _number(True), _number(False)
 
 
@@ -58,43 +134,118 @@ def _engine(name: str) -> str:
     return "cvodes" if name == "kinematic" else name
 
 
-#: The Law and LoopSpec fields the CLI sets: field -> (choices or type, help, *flags); the
-#: flag is ``--`` + the field name with dashes unless given.
-_LAW_OPTIONS = {
-    "name": (LAWS, "Eq. 14-16 as printed, or the exact gradient of Eq. 12", "--law"),
-    "attraction": (ATTRACTIONS, "attraction term of Eq. 8", "--potential", "--attraction"),
-    "avoid_radius": (_positive, "radius of the barrier between non-neighbours, m (default off)"),
-    "avoid_gain": (_positive, "gain of that barrier"),
-    "avoid_width": (_positive, "width k_p of that barrier, m (default the median k)"),
-    "backend": (BACKENDS, "kernels for numpy input"),
-}
-_LOOP_OPTIONS = {
-    "plant": (PLANTS, "mecanum wheels, or P_dot = U"),
-    "heading_gain": (_non_negative, "heading hold, 1/s"),
-    "control_period": (_positive, "zero-order-hold period, s (default: continuous control)"),
-    "delay_steps": (int, "age of the positions the law sees, control periods"),
-    "max_wheel_speed": (_positive, "wheel-speed saturation, rad/s (default none)"),
-    "motor_time_constant": (_positive, "first-order motor lag, s (default none)"),
-    "sensor_noise": (_non_negative, "std of the neighbour positions a robot sees, m"),
-    "seed": (int, "seed of the sensor noise", "--noise-seed"),
-}
-#: Option groups by the prefix of their ``args`` names: title, the defaults, the options.
-_GROUPS = {
-    "law_": ("control law", Law(), _LAW_OPTIONS),
-    "loop_": ("closed loop", LoopSpec(), _LOOP_OPTIONS),
-}
+def _law_options() -> dict:
+    """The Law fields the CLI sets: field -> (choices or (type, metavar), help, *flags); the
+    flag is ``--`` + the field name with dashes unless given."""
+    from formation.law import ATTRACTIONS, BACKENDS, LAWS
+
+    return {
+        "name": (LAWS, "Eq. 14-16 as printed, or the exact gradient of Eq. 12", "--law"),
+        "attraction": (ATTRACTIONS, "attraction term of Eq. 8", "--potential", "--attraction"),
+        "avoid_radius": (
+            (_positive, "M"),
+            "sensing radius of a barrier between robots that are not neighbours, m, above "
+            "delta (default off: the paper's law)",
+        ),
+        "avoid_gain": ((_positive, "GAIN"), "gain of that barrier, dimensionless"),
+        "avoid_width": ((_positive, "M"), "width k_p of that barrier, m (default the median k)"),
+        "backend": (BACKENDS, "kernels for numpy input: compiled or numpy, same values"),
+    }
+
+
+def _loop_options() -> dict:
+    """The LoopSpec fields the CLI sets, as :func:`_law_options`."""
+    from formation.loop import PLANTS
+
+    return {
+        "plant": (PLANTS, "mecanum wheels (Eq. 5-7), or the paper's integrator P_dot = U"),
+        "heading_gain": ((_non_negative, "PER_S"), "heading hold of the wheel plant, 1/s"),
+        "control_period": (
+            (_positive, "S"),
+            "zero-order-hold period, s (default continuous control; 0.05 with --engine mujoco)",
+        ),
+        "delay_steps": (
+            (_integer(0), "N"),
+            "age of the positions the law sees, in control periods; needs --control-period",
+        ),
+        "max_wheel_speed": ((_positive, "RAD_S"), "wheel-speed limit, rad/s (default no limit)"),
+        "motor_time_constant": (
+            (_positive, "S"),
+            "first-order motor lag, s (default ideal motors)",
+        ),
+        "sensor_noise": (
+            (_non_negative, "M"),
+            "standard deviation of the neighbour positions a robot sees, m per axis; needs "
+            "--control-period",
+        ),
+        "seed": ((_integer(0), "N"), "seed of the sensor noise, an integer >= 0", "--noise-seed"),
+        "stopped_robot": (
+            (_integer(1), "ROBOT"),
+            "robot (numbered from 1) that stops responding at --stop-time (default none)",
+        ),
+        "stop_time": ((_non_negative, "S"), "when that robot stops, s"),
+    }
+
+
+def _add_options(p: argparse.ArgumentParser, prefix: str) -> None:
+    """Add the Law (``prefix`` "law_") or LoopSpec ("loop_") fields as ``prefix + field``.
+
+    An option that is not given is absent from the parsed arguments, so the scenario's own
+    ``[law]`` or ``[loop]`` setting stands; the help shows the library default.
+    """
+    if prefix == "law_":
+        from formation.law import Law
+
+        title, defaults, options = "control law", Law(), _law_options()
+    else:
+        from formation.loop import LoopSpec
+
+        title, defaults, options = "closed loop", LoopSpec(), _loop_options()
+    table = f"[{prefix.removesuffix('_')}]"
+    group = p.add_argument_group(
+        title,
+        f"An option given overrides the scenario file's {table} table;\n"
+        "the defaults shown apply where neither sets it.",
+    )
+    for field, (kind, help_, *flags) in options.items():
+        default = getattr(defaults, field)
+        if "default" not in help_:
+            shown = default if isinstance(default, str | None) else format(default, "g")
+            help_ += f" (default {shown or 'none'})"
+        flags = flags or ["--" + field.replace("_", "-")]
+        if isinstance(kind[0], str):  # a tuple of names
+            how = {"choices": kind}
+        else:
+            how = {"type": kind[0], "metavar": kind[1]}
+        group.add_argument(
+            *flags, dest=prefix + field, default=argparse.SUPPRESS, help=help_, **how
+        )
 
 
 def _fields(args, prefix: str) -> dict:
-    """The options of one group of :data:`_GROUPS`, by field name."""
+    """The options of one group that were given, by field name."""
     return {k.removeprefix(prefix): v for k, v in vars(args).items() if k.startswith(prefix)}
 
 
-def _law_and_spec(args, scenario) -> tuple[Law, LoopSpec]:
+def _law(args, scenario):
+    """The scenario's law with the law options given."""
+    return scenario.law.replace(**_fields(args, "law_"))
+
+
+def _law_and_spec(args, scenario):
     loop = _fields(args, "loop_")
-    if args.engine == "mujoco" and loop["control_period"] is None:
+    if "stopped_robot" in loop:
+        loop["stopped_robot"] -= 1  # the command line numbers robots from 1, LoopSpec from 0
+    period_set = "control_period" in loop or scenario.loop.get("control_period") is not None
+    if args.engine == "mujoco" and not period_set:
         loop["control_period"] = MUJOCO_PERIOD
-    return Law(**_fields(args, "law_")), scenario.spec(**loop)
+    return _law(args, scenario), scenario.spec(**loop)
+
+
+def _scenario(name: str):
+    from formation.scenarios import get_scenario
+
+    return get_scenario(name)
 
 
 def _shape(formation, lengths, areas, digits: int) -> tuple[dict, dict, list]:
@@ -106,19 +257,59 @@ def _shape(formation, lengths, areas, digits: int) -> tuple[dict, dict, list]:
 
 
 def _table(title: str, rows: list[tuple[str, str]]) -> str:
+    """A title and aligned ``name  value`` rows."""
     width = max(len(k) for k, _ in rows)
     return "\n".join([title] + [f"  {k:<{width}}  {v}" for k, v in rows])
 
 
-# Every command returns its JSON dict and its table text.
+def _grid(header: list[str], rows: list[list[str]]) -> str:
+    """An aligned table: the first column left-aligned, the others (numbers) right-aligned."""
+    widths = [max(len(r[c]) for r in [header, *rows]) for c in range(len(header))]
+
+    def line(cells):
+        first = f"  {cells[0]:<{widths[0]}}"
+        return first + "".join(f"  {c:>{w}}" for c, w in zip(cells[1:], widths[1:]))
+
+    return "\n".join([line(header), *map(line, rows)])
+
+
+def _strict(value):
+    """``value`` with every non-finite float as None, numpy scalars as Python ones: strict JSON."""
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_strict(v) for v in value]
+    if hasattr(value, "dtype"):  # numpy: a scalar, or an array as nested lists
+        value = value.tolist()
+        if isinstance(value, list):
+            return _strict(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+# Every command returns its JSON dict and its text.
 def cmd_scenarios(args) -> tuple[dict, str]:
-    out = {name: s.description for name, s in SCENARIOS.items()}
+    """List the built-in scenarios, or print one as a scenario file (``--show``)."""
+    if args.show is not None:
+        s = _scenario(args.show)
+        text = s.to_toml()
+        return {"scenario": s.name, "toml": text}, text
+    from formation.scenarios import SCENARIOS
+
+    out = {name: SCENARIOS[name].description for name in SCENARIOS}
     width = max(map(len, out))
     return out, "\n".join(f"{n:<{width}}  {d}" for n, d in out.items())
 
 
 def cmd_simulate(args) -> tuple[dict, str]:
-    s = get_scenario(args.name)
+    """Run a scenario's closed loop once."""
+    import numpy as np
+
+    from formation.engines import simulate
+    from formation.errors import SimulationError
+
+    s = _scenario(args.name)
     law, spec = _law_and_spec(args, s)
     t_final = args.t_final or s.t_final
     traj = simulate(s.formation, s.initial_poses, t_final, law=law, spec=spec, engine=args.engine)
@@ -138,7 +329,7 @@ def cmd_simulate(args) -> tuple[dict, str]:
         "final_edge_lengths": edges,
         "final_signed_areas": areas,
         "min_pair_distance": float(np.nanmin(traj.min_pair_distance[0])),
-        "settling_time": settle if math.isfinite(settle) else None,
+        "settling_time": settle,
         "converged": bool(traj.converged[0]),
     }
     rows += [
@@ -151,8 +342,11 @@ def cmd_simulate(args) -> tuple[dict, str]:
 
 
 def cmd_equilibrium(args) -> tuple[dict, str]:
-    s = get_scenario(args.name)
-    law = Law(**_fields(args, "law_"))
+    """Solve for a scenario's steady state near its desired shape."""
+    from formation.analysis import equilibrium
+
+    s = _scenario(args.name)
+    law = _law(args, s)
     e = equilibrium(s.formation, s.desired_shape, law)
     edges, areas, rows = _shape(s.formation, e.edge_lengths, e.signed_areas, 9)
     out = {
@@ -167,8 +361,11 @@ def cmd_equilibrium(args) -> tuple[dict, str]:
 
 
 def cmd_stability(args) -> tuple[dict, str]:
-    s = get_scenario(args.name)
-    law = Law(**_fields(args, "law_"))
+    """Linearise a scenario at its equilibrium."""
+    from formation.analysis import stability
+
+    s = _scenario(args.name)
+    law = _law(args, s)
     st = stability(s.formation, s.desired_shape, law, s.spec())
     out = {
         "scenario": s.name,
@@ -189,16 +386,135 @@ def cmd_stability(args) -> tuple[dict, str]:
     return out, _table(f"{s.name}, {law.label()}: linearisation at the equilibrium", rows)
 
 
-def cmd_sweep(args) -> tuple[dict, str]:
-    s = get_scenario(args.name)
-    if args.out and Path(args.out).suffix not in TABLE_SUFFIXES:
+def _check_out(out: str) -> None:
+    """Refuse a table path the sweep could not write, before the sweep runs."""
+    from formation.errors import OptionError
+    from formation.studies import TABLE_SUFFIXES
+
+    path = Path(out)
+    if path.suffix not in TABLE_SUFFIXES:
         raise OptionError(
-            f"--out {args.out!r}: the table format is chosen by the suffix, use .csv or .parquet"
+            f"--out {out!r}: the suffix chooses the table format; use {' or '.join(TABLE_SUFFIXES)}"
         )
+    folder = path.parent
+    if not folder.is_dir():
+        raise OptionError(f"--out {out!r}: the folder {str(folder)!r} does not exist; create it")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OptionError(f"--out {out!r}: the folder {str(folder)!r} is not writable")
+    if path.is_dir() or (path.exists() and not os.access(path, os.W_OK)):
+        raise OptionError(f"--out {out!r}: a directory or a read-only file is in the way")
+    if path.suffix == ".parquet" and importlib.util.find_spec("pyarrow") is None:
+        raise OptionError(
+            f"--out {out!r}: writing Parquet needs pyarrow, of the cluster extra: "
+            f"{CLUSTER_EXTRA}; or write a .csv file"
+        )
+
+
+def _grid_option(text: str) -> tuple[str, list]:
+    """An argparse type: ``KEY=V1,V2,...``, numbers as int or float, ``none`` as None."""
+    key, sep, values = text.partition("=")
+    if not (sep and key.strip() and values.strip()):
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE,VALUE,... got {text!r}")
+
+    def value(word: str):
+        for kind in (int, float):
+            with contextlib.suppress(ValueError):
+                return kind(word)
+        return None if word.lower() in ("none", "off") else word
+
+    return key.strip().replace("-", "_"), [value(v.strip()) for v in values.split(",")]
+
+
+def _text(value) -> str:
+    return format(value, "g") if isinstance(value, float) else str(value)
+
+
+def _sweep_settings(table) -> list[dict]:
+    """Per grid setting: runs, outcome counts, median settling time, closest approach."""
+    import numpy as np
+
+    study, c = table.study, table.columns
+    out = []
+    for setting in study.settings():
+        mask = table.where(**setting)
+        settle = c["settling_time"][mask]
+        settle = settle[np.isfinite(settle)]
+        gap = c["min_pair_distance"][mask]
+        delta = study.setup(setting)[0].delta
+        out.append(
+            {
+                "setting": {k: v.item() if hasattr(v, "item") else v for k, v in setting.items()},
+                "runs": int(mask.sum()),
+                "outcomes": table.counts(mask),
+                "median_settling_time": float(np.median(settle)) if settle.size else None,
+                "min_pair_distance": float(np.nanmin(gap)) if np.isfinite(gap).any() else None,
+                "delta": delta,
+                "runs_closer_than_delta": int(np.sum(gap < delta)),
+            }
+        )
+    return out
+
+
+def _sweep_text(table, settings: list[dict]) -> str:
+    """The sweep's title and a row per grid setting: outcome counts, settling, closest approach."""
+    from formation.metrics import OUTCOMES
+
+    s = table.study
+    header = ["setting", "runs", *OUTCOMES, "settling [s]", "min gap [m]", "< delta"]
+    rows = [
+        [
+            ", ".join(f"{k}={_text(v)}" for k, v in row["setting"].items()) or "all runs",
+            str(row["runs"]),
+            *(str(row["outcomes"][o]) for o in OUTCOMES),
+            "-" if row["median_settling_time"] is None else f"{row['median_settling_time']:.3f}",
+            "-" if row["min_pair_distance"] is None else f"{row['min_pair_distance']:.4f}",
+            str(row["runs_closer_than_delta"]),
+        ]
+        for row in settings
+    ]
+    title = (
+        f"{s.name}, {s.law.label()}, {s.spec.label()}: {table.rows} runs of {s.t_final:g} s "
+        f"(seed {s.seed}, engine {s.engine})"
+    )
+    deltas = sorted({row["delta"] for row in settings})
+    legend = [
+        "settling: median settling time (2 % band) of the runs that settled;",
+        "min gap: smallest distance between two robots; < delta: runs that came closer than "
+        f"delta = {' or '.join(map(_text, deltas))} m",
+    ]
+    return "\n".join([title, _grid(header, rows), *legend])
+
+
+def cmd_sweep(args) -> tuple[dict, str]:
+    """Many random starts of one scenario: an outcome table."""
+    import numpy as np
+
+    from formation.errors import OptionError
+    from formation.studies import Study, run_study
+
+    if args.scheduler and None in map(importlib.util.find_spec, ("dask", "distributed")):
+        raise OptionError(
+            f"--scheduler needs dask.distributed, of the cluster extra: {CLUSTER_EXTRA}"
+        )
+    if args.out:
+        _check_out(args.out)
+    params = {}
+    for key, values in args.grid or ():
+        if key in params:
+            raise OptionError(f"--grid {key}=... is given twice; list all its values once")
+        params[key] = values
+    s = _scenario(args.name)
     law, spec = _law_and_spec(args, s)
-    t_final = args.t_final or 30.0
+    t_final = args.t_final or s.t_final
     study = Study(
-        s, args.runs, seed=args.seed, law=law, spec=spec, engine=args.engine, t_final=t_final
+        s,
+        args.runs,
+        seed=args.seed,
+        law=law,
+        spec=spec,
+        engine=args.engine,
+        t_final=t_final,
+        params=params,
     )
     client = None
     if args.scheduler:
@@ -206,93 +522,188 @@ def cmd_sweep(args) -> tuple[dict, str]:
 
         client = Client(args.scheduler)
     with contextlib.nullcontext() if client is None else client:  # closes the client
-        progress = sys.stderr.isatty() and not args.json
-        table = run_study(study, client=client, workers=args.workers, progress=progress)
-    columns = table.columns
-    settled = columns["settling_time"][np.isfinite(columns["settling_time"])]
+        table = run_study(study, client=client, workers=args.workers, progress=_progress())
+    settings = _sweep_settings(table)
+    settled = table.columns["settling_time"][np.isfinite(table.columns["settling_time"])]
     out = {
         "scenario": s.name,
         "runs": table.rows,
         "seed": study.seed,
         "law": study.law.name,
         "outcomes": table.counts(),
-        "runs_closer_than_delta": int(np.sum(columns["min_pair_distance"] < s.formation.delta)),
+        "runs_closer_than_delta": sum(row["runs_closer_than_delta"] for row in settings),
         "median_settling_time": float(np.median(settled)) if settled.size else None,
+        "settings": settings,
     }
-    text = table.summary()
+    text = _sweep_text(table, settings)
     if args.out:
         out["table"] = str(table.write(args.out))
         text += f"\ntable written to {out['table']}"
     return out, text
 
 
+def _progress() -> bool:
+    """Show the sweep's progress (runs done) when someone watches stderr."""
+    return sys.stderr.isatty()
+
+
 def cmd_design(args) -> tuple[dict, str]:
+    """The edge parameter k for a wanted edge length."""
+    from formation import design
+
     k = design.k_for_length(args.distance, args.delta, args.potential)
     out = {"distance": args.distance, "delta": args.delta, "potential": args.potential, "k": k}
     rows = [
         ("distance [m]", f"{args.distance:g}"),
         ("delta [m]", f"{args.delta:g}"),
         ("potential", args.potential),
-        ("k", f"{k:.10g}"),
+        ("k [m]", f"{k:.10g}"),
     ]
-    return out, _table("edge parameter design", rows)
+    return out, _table("edge parameter design (Eq. 13, or the root of Eq. 8)", rows)
 
 
-def _add_options(p: argparse.ArgumentParser, prefix: str) -> None:
-    """Add the fields of one group of :data:`_GROUPS` as ``prefix + field``."""
-    title, defaults, options = _GROUPS[prefix]
-    group = p.add_argument_group(title)
-    for field, (kind, help_, *flags) in options.items():
-        default = getattr(defaults, field)
-        if default is not None and "(default" not in help_:
-            help_ += f" (default {default if isinstance(default, str) else format(default, 'g')})"
-        flags = flags or ["--" + field.replace("_", "-")]
-        metavar = flags[0][2:].upper().replace("-", "_")
-        how = {"choices": kind} if isinstance(kind, tuple) else {"type": kind, "metavar": metavar}
-        group.add_argument(*flags, dest=prefix + field, default=default, help=help_, **how)
+#: Sub-commands: function, one-line help, option groups, examples.
+_COMMANDS = (
+    (cmd_scenarios, "list the built-in scenarios, or print one as a scenario file", (), [
+        "formation scenarios",
+        "formation scenarios --show paper-1 > my.toml",
+        "formation simulate my.toml",
+    ]),
+    (cmd_simulate, "run a scenario's closed loop once", ("law_", "loop_"), [
+        "formation simulate paper-1",
+        "formation simulate my.toml --law gradient --t-final 10 --json",
+        "formation simulate paper-1 --engine zoh --control-period 0.05 --max-wheel-speed 10",
+        "formation simulate paper-1-designed --engine mujoco",
+    ]),
+    (cmd_equilibrium, "solve for a scenario's steady state near its desired shape", ("law_",), [
+        "formation equilibrium paper-2",
+        "formation equilibrium paper-1 --law gradient --avoid-radius 1",
+    ]),
+    (cmd_stability, "linearise at the equilibrium: modes, largest safe period", ("law_",), [
+        "formation stability paper-1",
+        "formation stability paper-1 --potential linear --json",
+    ]),
+    (cmd_sweep, "many random starts: outcome counts per setting", ("law_", "loop_"), [
+        "formation sweep paper-1 --runs 1000",
+        "formation sweep paper-1 --runs 1000 --out runs.csv --workers 4",
+        "formation sweep paper-1 --runs 200 --grid k_t=0,1,5 --grid delta=0.3,0.5",
+        "formation sweep my.toml --engine zoh --control-period 0.05 --sensor-noise 0.01",
+        "formation sweep paper-1 --runs 100000 --scheduler tcp://10.0.0.5:8786 --out runs.parquet",
+    ]),
+    (cmd_design, "the edge parameter k for a wanted edge length", (), [
+        "formation design --distance 1 --delta 0.2",
+        "formation design --distance 3.1623 --delta 1 --potential linear --json",
+    ]),
+)  # fmt: skip
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The argument parser of the ``formation`` command.
+
+    Parameters
+    ----------
+    command : str, optional
+        Give only this sub-command its law and loop options (they read the defaults of
+        :class:`~formation.law.Law`, which loads numpy and CasADi); the others parse only their
+        own. Default: every sub-command has all its options.
 
     Returns
     -------
     argparse.ArgumentParser
     """
-    parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-
-    def add(func, help_, *groups):
-        """A sub-command; one that runs the law (has option ``groups``) runs a named scenario."""
-        p = sub.add_parser(func.__name__.removeprefix("cmd_"), help=help_)
-        p.add_argument("--json", action="store_true", help="print JSON for scripting")
+    raw = argparse.RawDescriptionHelpFormatter
+    parser = _Parser(prog="formation", description=DESCRIPTION, epilog=EPILOG, formatter_class=raw)
+    parser.add_argument("--version", action=_Version, help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parsers = {}
+    for func, help_, groups, examples in _COMMANDS:
+        name = func.__name__.removeprefix("cmd_")
+        epilog = "examples:\n" + "\n".join(f"  {e}" for e in examples)
+        p = sub.add_parser(name, help=help_, description=help_, epilog=epilog, formatter_class=raw)
+        p.add_argument(
+            "--json", action="store_true", help="print JSON (strict: NaN prints as null)"
+        )
         p.set_defaults(func=func)
         if groups:
-            p.add_argument("name", help="scenario name (see `formation scenarios`)")
-        for prefix in groups:
+            p.add_argument("name", metavar="SCENARIO", help=SCENARIO_HELP)
+        for prefix in groups if command in (None, name) else ():
             _add_options(p, prefix)
-        return p
+        parsers[name] = p
 
-    engine_help = "backend (default auto; kinematic = cvodes)"
-    engine = dict(type=_engine, choices=ENGINE_CHOICES, default="auto", help=engine_help)
-    add(cmd_scenarios, "list the named scenarios")
-    p = add(cmd_simulate, "run a scenario's closed loop", "law_", "loop_")
-    p.add_argument("--t-final", type=_positive, default=None, help="horizon, s")
+    p = parsers["scenarios"]
+    p.add_argument(
+        "--show",
+        metavar="SCENARIO",
+        default=None,
+        help="print this scenario (name or .toml path) as a scenario file (default: list them)",
+    )
+    engine = dict(
+        type=_engine,
+        choices=ENGINE_CHOICES,
+        default="auto",
+        help="backend: cvodes (CasADi), batch (SciPy, many runs), zoh (sampled-data), mujoco "
+        "(physics, needs the physics extra); auto picks one that runs the loop options, "
+        "kinematic is the old name of cvodes (default auto)",
+    )
+    p = parsers["simulate"]
+    p.add_argument(
+        "--t-final", type=_positive, metavar="S", help="horizon, s (default the scenario's)"
+    )
     p.add_argument("--engine", **engine)
-    add(cmd_equilibrium, "solve for a scenario's steady state", "law_")
-    add(cmd_stability, "linearise at the equilibrium: modes, safe period", "law_")
-    p = add(cmd_sweep, "many random starts: outcome table and summary", "law_", "loop_")
-    p.add_argument("--runs", type=int, default=100, help="number of random starts")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--t-final", type=_positive, default=None, help="horizon, s (default 30)")
+
+    p = parsers["sweep"]
+    p.add_argument(
+        "--runs", type=_integer(1), default=100, metavar="N", help="random starts (default 100)"
+    )
+    p.add_argument(
+        "--seed", type=_integer(0), default=0, metavar="N", help="seed of the starts (default 0)"
+    )
+    p.add_argument(
+        "--t-final", type=_positive, metavar="S", help="horizon, s (default the scenario's)"
+    )
     p.add_argument("--engine", **engine)
-    p.add_argument("--out", default=None, help="table file: .csv or .parquet")
-    p.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
-    p.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
-    p = add(cmd_design, "the edge parameter k for a wanted edge length")
-    p.add_argument("--distance", type=_positive, required=True, help="wanted edge length, m")
-    p.add_argument("--delta", type=_non_negative, required=True, help="safety distance, m")
-    p.add_argument("--potential", choices=("quadratic", "linear"), default="quadratic")
+    p.add_argument(
+        "--out",
+        metavar="PATH",
+        help="write the table of every run: .csv, or .parquet (needs the cluster extra); "
+        "checked before the sweep runs (default: no file)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_integer(1, " (1 runs in this process)"),
+        metavar="N",
+        help="local processes; 1 runs in this process (default: one per core)",
+    )
+    p.add_argument(
+        "--grid",
+        metavar="KEY=V1,V2",
+        type=_grid_option,
+        action="append",
+        help="run every combination of these values on the same starts and count each; KEY "
+        "is a field of the formation (k, s_star, delta, alpha, k_t), law or loop, e.g. "
+        "k_t=0,5 or control_period=0.02,0.05; repeatable (default: no grid)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on this dask.distributed scheduler, e.g. tcp://host:8786 (needs the cluster "
+        "extra; default: local processes)",
+    )
+
+    p = parsers["design"]
+    p.add_argument(
+        "--distance", type=_positive, required=True, help="wanted edge length, m (required)"
+    )
+    p.add_argument(
+        "--delta", type=_non_negative, required=True, help="safety distance, m (required)"
+    )
+    p.add_argument(
+        "--potential",
+        choices=("quadratic", "linear"),
+        default="quadratic",
+        help="attraction term of Eq. 8: as printed, or the linear one of Eq. 13 "
+        "(default quadratic)",
+    )
     return parser
 
 
@@ -307,21 +718,38 @@ def main(argv=None) -> int:
     Returns
     -------
     int
-        Exit status: 0, or 2 for a user error.
+        Exit status: 0, 2 for a user error, 130 when interrupted.
     """
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # the top level has no option taking a value: its first other word is the sub-command
+    command = next((a for a in argv if not a.startswith("-")), "")
     try:
-        out, text = args.func(args)
-        print(json.dumps(out, indent=2, allow_nan=False) if args.json else text)
+        try:
+            args = build_parser(command).parse_args(argv)
+        except SystemExit as stop:  # --help or --version (printed), or a usage error (too)
+            sys.stdout.flush()
+            return 0 if stop.code is None else stop.code
+        from formation.errors import FormationError
+
+        try:
+            out, text = args.func(args)
+        except (FormationError, ImportError, OSError) as err:
+            # ImportError: an optional extra is missing (mujoco), the message says which;
+            # OSError: cannot write --out, or reach --scheduler
+            print(f"formation: error: {err}", file=sys.stderr)
+            return 2
+        except MemoryError as err:  # the library refuses sizes it knows are too large
+            print(f"formation: error: out of memory ({err}); ask for less", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print("formation: interrupted", file=sys.stderr)
+            return 130
+        if args.json:
+            text = json.dumps(_strict(out), indent=2, allow_nan=False)
+        print(text, end="" if text.endswith("\n") else "\n")
         sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
     except BrokenPipeError:  # `formation scenarios | head -1`: the reader has what it wanted
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
-    except (FormationError, ImportError, OSError) as err:
-        # ImportError: an optional extra is missing (mujoco, dask, pyarrow), the message says
-        # which; OSError: cannot write --out, or reach --scheduler
-        print(f"formation: error: {err}", file=sys.stderr)
-        return 2
     return 0
 
 

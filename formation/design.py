@@ -18,7 +18,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.optimize import brentq
 
 from formation import geometry
 from formation._generated import potentials as gen
@@ -26,6 +25,8 @@ from formation._mathns import NUMPY
 from formation.errors import GraphError, OptionError, check_choice, check_number
 
 __all__ = [
+    "MAX_K",
+    "MAX_LENGTH",
     "POTENTIALS",
     "design_from_shape",
     "equilateral_area",
@@ -38,14 +39,34 @@ __all__ = [
 
 POTENTIALS = ("quadratic", "linear")
 _STATIONARITY = {"quadratic": gen.stationarity_quadratic, "linear": gen.stationarity_linear}
+#: Longest edge length the design functions take, m (1000 km). k of the quadratic
+#: attraction grows like length^3 (1e18 m here) and leaves the range where its stationarity
+#: condition is computed in double precision a few decades beyond.
+MAX_LENGTH = 1e6
+#: Largest edge parameter k the design functions take, m: the k of a MAX_LENGTH edge.
+MAX_K = 1e18
 _XTOL = 1e-15  # root tolerance in m: lengths are reported to ~1e-12 relative
 _RTOL = 4 * np.finfo(float).eps
 
 
-def _check_positive(name: str, value) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+def _check_positive(name: str, value, unit: str = "m", largest: float | None = None) -> np.ndarray:
+    """``value`` (a number or an array of numbers) as floats, each finite, > 0 and at most
+    ``largest``; strings and booleans are refused (numpy would read "0.5" as 0.5)."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":
+        raise OptionError(
+            f"{name} must be a number in {unit} or an array of numbers, got {value!r}"
+        )
+    arr = arr.astype(float)
     if not np.all(np.isfinite(arr) & (arr > 0)):
-        raise OptionError(f"{name} must be finite and > 0, got {value!r}")
+        raise OptionError(f"{name} must be finite and > 0 {unit}, got {value!r}")
+    if largest is not None and np.any(arr > largest):
+        limit = "MAX_LENGTH" if name == "length" else "MAX_K"
+        raise OptionError(
+            f"{name} must be at most {largest:g} {unit} (formation.design.{limit}: beyond it "
+            f"the barrier's equilibrium is not computed reliably in double precision), got "
+            f"{value!r}"
+        )
     return arr
 
 
@@ -66,9 +87,21 @@ def _scalar_length(k: float, delta: float, potential: str) -> float:
     def f(gap):
         return _dphi(delta + gap, k, delta, potential)
 
-    lo, hi = 1e-9 * k, max(k, 1.0)  # csch^2 is ~1e18 / k^2 at lo, so f(lo) < 0
-    while f(hi) <= 0:  # grow hi geometrically to bracket the root
+    floor = 4.0 * np.spacing(delta) if delta > 0 else 0.0  # smallest gap delta + gap resolves
+    lo = max(1e-9 * k, floor)  # csch^2 is ~1e18 / k^2 here, so usually f(lo) < 0
+    while not f(lo) < 0:  # a large k: the root lies closer to delta
+        if lo <= floor or lo < 1e-300:
+            raise OptionError(
+                f"k = {k:g} m is too small for delta = {delta:g} m: the edge would rest within "
+                f"{floor:.3g} m of delta, below the resolution of double precision; use a "
+                "larger k"
+            )
+        lo = max(1e-3 * lo, floor)
+    hi = max(k, 1.0, 2.0 * lo)
+    while not f(hi) > 0:  # grow hi geometrically to bracket the root
         hi = lo + 2.0 * (hi - lo)
+    from scipy.optimize import brentq  # lazily: scipy.optimize costs 0.3 s of cold start
+
     return delta + brentq(f, lo, hi, xtol=_XTOL, rtol=_RTOL)
 
 
@@ -92,10 +125,11 @@ def equilibrium_length(k, delta, potential: str = "quadratic"):
     Raises
     ------
     OptionError
-        k not finite and > 0, or delta not finite and >= 0.
+        k not finite, > 0 and at most :data:`MAX_K`; delta not finite and >= 0; or k so small
+        that the edge would rest within rounding of delta.
     """
     check_choice("potential", potential, POTENTIALS)
-    k = _check_positive("k", k)
+    k = _check_positive("k", k, largest=MAX_K)
     delta = check_number("delta", delta, "m", minimum=0.0, strict=False)
     return _each(_scalar_length, k, delta, potential)
 
@@ -109,6 +143,8 @@ def _scalar_k(length: float, delta: float, potential: str) -> float:
         lo -= 2.0
     while g(hi) <= 0:
         hi = lo + 2.0 * (hi - lo)
+    from scipy.optimize import brentq
+
     return float(np.exp(brentq(g, lo, hi, xtol=_XTOL, rtol=_RTOL)))
 
 
@@ -132,10 +168,11 @@ def k_for_length(length, delta, potential: str = "quadratic"):
     Raises
     ------
     OptionError
-        A length not finite and > delta, or delta not finite and >= 0.
+        A length not finite, > delta and at most :data:`MAX_LENGTH`, or delta not finite
+        and >= 0.
     """
     check_choice("potential", potential, POTENTIALS)
-    length = _check_positive("length", length)
+    length = _check_positive("length", length, largest=MAX_LENGTH)
     delta = check_number("delta", delta, "m", minimum=0.0, strict=False)
     if np.any(length <= delta):
         raise OptionError(

@@ -48,9 +48,11 @@ RIGID_MODES = 3
 
 
 def _invariants(formation: Formation, positions) -> np.ndarray:
-    """(..., E + Tr): edge lengths, then signed areas; unchanged by rigid motions."""
-    lengths = geometry.edge_lengths(formation, positions)
-    return np.concatenate([lengths, geometry.signed_areas(formation, positions)], axis=-1)
+    """(..., E + Tr): edge lengths, then signed areas; unchanged by rigid motions (NaN for the
+    ends of diverged runs)."""
+    lengths = geometry.edge_lengths(formation, positions, check=False)
+    areas = geometry.signed_areas(formation, positions, check=False)
+    return np.concatenate([lengths, areas], axis=-1)
 
 
 # --- symmetries ------------------------------------------------------------------------------

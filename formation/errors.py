@@ -20,12 +20,14 @@ __all__ = [
     "OptionError",
     "PhysicsUnavailableError",
     "SafetyDistanceError",
+    "ScenarioFileError",
     "SimulationError",
     "StateError",
     "UnknownNameError",
     "UnsupportedError",
     "check_choice",
     "check_number",
+    "check_seed",
     "replace_fields",
 ]
 
@@ -52,6 +54,10 @@ class OptionError(FormationError, ValueError):
 
 class UnsupportedError(OptionError):
     """An engine cannot honour part of a loop specification; the message names one that can."""
+
+
+class ScenarioFileError(FormationError, ValueError):
+    """A scenario file (TOML) is unreadable or invalid; the message names the key."""
 
 
 class UnknownNameError(FormationError, KeyError):
@@ -115,6 +121,7 @@ def check_number(
     strict: bool = True,
     optional: bool = False,
     integer: bool = False,
+    error: type = None,
 ):
     """Return ``value`` as a float (or int) after checking it is a finite number in range.
 
@@ -134,6 +141,9 @@ def check_number(
         None is allowed and returned as None (the option is off).
     integer : bool
         The value must be an integer.
+    error : type, optional
+        Exception class raised (default :class:`OptionError`; a Formation field raises
+        :class:`GraphError`).
 
     Returns
     -------
@@ -144,6 +154,7 @@ def check_number(
     OptionError
         Not a number, not finite, or out of range.
     """
+    error = OptionError if error is None else error
     if value is None and optional:
         return None
     unit_text = f" in {unit}" if unit else ""
@@ -151,13 +162,48 @@ def check_number(
     ok_type = isinstance(value, numbers.Integral if integer else numbers.Real) and not isinstance(
         value, bool | np.bool_
     )
-    if not ok_type or not np.isfinite(value):
+    if not ok_type or not _finite(value, integer):
         off = " or None (off)" if optional else ""
-        raise OptionError(f"{name} must be {kind}{unit_text}{off}, got {value!r}")
+        raise error(f"{name} must be {kind}{unit_text}{off}, got {value!r}")
     if minimum is not None and (value <= minimum if strict else value < minimum):
         bound = ">" if strict else ">="
-        raise OptionError(f"{name} must be {bound} {minimum:g}{unit_text}, got {value!r}")
+        raise error(f"{name} must be {bound} {minimum:g}{unit_text}, got {value!r}")
     return int(value) if integer else float(value)
+
+
+def _finite(value, integer: bool) -> bool:
+    """A finite number; an integer beyond the float range (10**400) counts as finite only where
+    an integer is wanted."""
+    if isinstance(value, numbers.Integral):
+        return integer or abs(value) < 2.0**1023
+    return bool(np.isfinite(value))
+
+
+def check_seed(value, name: str = "seed") -> int:
+    """Return ``value`` as an int if it is a seed ``numpy.random.default_rng`` accepts.
+
+    Parameters
+    ----------
+    value : int
+        The seed given: a non-negative integer (numpy integers too, not booleans).
+    name : str
+        Option name, for the message.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    OptionError
+        Not an integer, or negative.
+    """
+    if not isinstance(value, numbers.Integral) or isinstance(value, bool | np.bool_) or value < 0:
+        raise OptionError(
+            f"{name} must be a non-negative integer (numpy's rule for random seeds: 0, 1, 2, "
+            f"...), got {value!r}"
+        )
+    return int(value)
 
 
 def replace_fields(value, changes: dict, error: type = OptionError):

@@ -8,11 +8,10 @@ the engines use.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from formation._generated import potentials as gen
 from formation._mathns import NUMPY
-from formation.errors import GraphError
+from formation.errors import GraphError, StateError
 from formation.graph import Formation
 
 __all__ = [
@@ -32,7 +31,7 @@ DENSE_PAIRS_UP_TO = 64  # robots; beyond this the all-pairs minimum uses a k-d t
 _ROBOT_MAJOR_FROM = 1 << 16  # coordinates; larger batches are gathered robot-major
 
 
-def edge_lengths(formation: Formation, positions) -> np.ndarray:
+def edge_lengths(formation: Formation, positions, *, check: bool = True) -> np.ndarray:
     """|P_i - P_j| of every edge of ``formation``.
 
     Parameters
@@ -40,6 +39,9 @@ def edge_lengths(formation: Formation, positions) -> np.ndarray:
     formation : Formation
     positions : array_like (..., N, 2)
         Robot positions, m.
+    check : bool
+        Refuse NaN or inf positions (as :func:`formation.control` does). False lets them
+        through as NaN lengths: the samples of a diverged run (:mod:`formation.metrics`).
 
     Returns
     -------
@@ -52,8 +54,61 @@ def edge_lengths(formation: Formation, positions) -> np.ndarray:
     >>> s = get_scenario("paper-1-designed")
     >>> edge_lengths(s.formation, s.desired_shape).round(6).tolist()
     [1.0, 1.0, 1.0, 1.0, 1.0]
+
+    Raises
+    ------
+    StateError
+        ``positions`` is not (..., N, 2) for the N robots of ``formation``, or (with
+        ``check``) holds NaN or inf.
     """
-    return _distances(positions, *formation.edge_index)
+    return _distances(_positions(formation, positions, check), *formation.edge_index)
+
+
+def _numbers(positions, what: str = "positions") -> np.ndarray:
+    """``positions`` as a float array, or a StateError for text or other non-numbers."""
+    try:
+        return np.asarray(positions, dtype=float)
+    except (TypeError, ValueError):
+        raise StateError(f"{what} must be numbers (x, y in m), got {positions!r}") from None
+
+
+def _finite(p: np.ndarray, labels) -> None:
+    """Raise StateError naming the robots whose positions are NaN or inf."""
+    bad = ~np.isfinite(p)
+    if bad.any():
+        robots = sorted({int(v) for v in np.nonzero(bad)[-2]})
+        names = ", ".join(labels[v] if labels else str(v) for v in robots)
+        raise StateError(
+            f"positions of robots {names} are NaN or inf; pass finite positions (the metrics "
+            "of a diverged run pass check=False and get NaN)"
+        )
+
+
+def _positions(formation: Formation, positions, check: bool) -> np.ndarray:
+    """Positions (..., N, 2) of the robots of ``formation``, finite unless ``check`` is off."""
+    p = _numbers(positions)
+    n = formation.n_robots
+    if p.ndim < 2 or p.shape[-2:] != (n, 2):
+        raise StateError(
+            f"positions must have shape ({n}, 2), x and y in m for each of the formation's {n} "
+            f"robots, or (..., {n}, 2) for a batch; got shape {p.shape}"
+        )
+    if check:
+        _finite(p, formation.labels)
+    return p
+
+
+def _any_positions(positions, check: bool) -> np.ndarray:
+    """Positions (..., N, 2) of any number of robots (N >= 2), finite unless ``check`` is off."""
+    p = _numbers(positions)
+    if p.ndim < 2 or p.shape[-1] != 2 or p.shape[-2] < 2:
+        raise StateError(
+            f"positions must have shape (N, 2) or (..., N, 2), x and y in m of N >= 2 robots; "
+            f"got shape {p.shape}"
+        )
+    if check:
+        _finite(p, None)
+    return p
 
 
 def _distances(positions, i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -77,20 +132,22 @@ def _distances(positions, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     return np.moveaxis(out, 0, -1)
 
 
-def pair_distances(positions) -> np.ndarray:
+def pair_distances(positions, *, check: bool = True) -> np.ndarray:
     """Distances of all pairs of robots, neighbours or not.
 
     Parameters
     ----------
     positions : array_like (..., N, 2)
         Robot positions, m.
+    check : bool
+        Refuse NaN or inf positions (False: NaN distances, as for a diverged run).
 
     Returns
     -------
     ndarray (..., N (N - 1) / 2)
         m, pairs in the order of ``numpy.triu_indices(N, 1)``.
     """
-    p = np.asarray(positions, dtype=float)
+    p = _any_positions(positions, check)
     return _distances(p, *np.triu_indices(p.shape[-2], 1))
 
 
@@ -132,7 +189,7 @@ def closest_pair(distances: np.ndarray, n_robots: int) -> tuple[np.ndarray, np.n
     return np.take_along_axis(distances, k[..., None], axis=-1)[..., 0], pair
 
 
-def signed_areas(formation: Formation, positions) -> np.ndarray:
+def signed_areas(formation: Formation, positions, *, check: bool = True) -> np.ndarray:
     """Eq. 17: the signed area of every triplet, > 0 counter-clockwise.
 
     Parameters
@@ -141,13 +198,20 @@ def signed_areas(formation: Formation, positions) -> np.ndarray:
         Its triplets are the triangles.
     positions : array_like (..., N, 2)
         Where the robots are, m.
+    check : bool
+        As in :func:`edge_lengths`.
 
     Returns
     -------
     ndarray (..., Tr)
         Signed areas, m^2, in the order of ``formation.triplets``.
+
+    Raises
+    ------
+    StateError
+        As :func:`edge_lengths`.
     """
-    return _areas(np.asarray(positions, dtype=float), *formation.triplet_index)
+    return _areas(_positions(formation, positions, check), *formation.triplet_index)
 
 
 def _areas(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -176,9 +240,12 @@ def _index_array(name: str, value, width: int, n_points: int) -> np.ndarray:
 
 
 def _points(points) -> np.ndarray:
-    p = np.asarray(points, dtype=float)
+    p = _numbers(points, "points")
     if p.ndim < 2 or p.shape[-1] != 2:
         raise GraphError(f"points must have shape (..., N, 2) (x, y in m), got {p.shape}")
+    bad = np.nonzero(~np.all(np.isfinite(p), axis=-1))[-1]
+    if bad.size:
+        raise StateError(f"points {sorted(set(bad.tolist()))} (0-based) are NaN or inf")
     return p
 
 
@@ -240,13 +307,15 @@ def non_neighbour_pairs(formation: Formation) -> tuple[np.ndarray, np.ndarray]:
     return np.delete(i, edges), np.delete(j, edges)
 
 
-def min_pair_distance(positions):
+def min_pair_distance(positions, *, check: bool = True):
     """The smallest distance over *all* pairs of robots (neighbours or not), and that pair.
 
     Parameters
     ----------
     positions : array_like (N, 2) or (..., N, 2)
         Robot positions, m.
+    check : bool
+        Refuse NaN or inf positions (False: NaN where a diverged run has them).
 
     Returns
     -------
@@ -255,9 +324,11 @@ def min_pair_distance(positions):
     pair : (i, j), or ndarray (..., 2) for a batch
         0-based indices with i < j.
     """
-    p = np.asarray(positions, dtype=float)
+    p = _any_positions(positions, check)
     n = p.shape[-2]
     if n > DENSE_PAIRS_UP_TO:  # N^2/2 pairs would not fit: nearest neighbours by k-d tree
+        from scipy.spatial import cKDTree  # lazily: scipy costs cold start
+
         flat = p.reshape(-1, n, 2)
         best, pair = np.empty(len(flat)), np.empty((len(flat), 2), dtype=int)
         for b, q in enumerate(flat):
@@ -266,7 +337,7 @@ def min_pair_distance(positions):
             best[b], pair[b] = dist[i, 1], sorted((i, int(nearest[i, 1])))
         best, pair = best.reshape(p.shape[:-2]), pair.reshape(*p.shape[:-2], 2)
     else:
-        best, pair = closest_pair(pair_distances(p), n)
+        best, pair = closest_pair(pair_distances(p, check=False), n)
     if p.ndim == 2:
         return float(best), (int(pair[0]), int(pair[1]))
     return best, pair

@@ -6,33 +6,94 @@ used in every message, table and figure a person reads.
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
-from formation.errors import GraphError, replace_fields
+from formation.errors import GraphError, check_number, replace_fields
 
 __all__ = ["Formation"]
 
 
-def _per_item(name: str, value, count: int, bound: str | None = ">"):
-    """``value`` (one number or one per item) as a read-only (count,) array, ``bound`` 0."""
-    arr = np.asarray(value, dtype=float)
+def _per_item(name: str, value, count: int, what: str, unit: str, bound: str | None = ">"):
+    """``value`` (one number or one per item) as a read-only (count,) array, ``bound`` 0.
+
+    Numbers only: numpy scalars and arrays of numbers are accepted, strings and booleans are
+    not (numpy would read ``"0.85"`` as 0.85).
+    """
+    try:
+        arr = np.asarray(value)
+    except ValueError:  # a ragged nested sequence
+        arr = np.asarray(None)
+    if arr.dtype.kind == "O" and all(_is_number(v) for v in arr.ravel().tolist()):
+        arr = arr.astype(float)  # e.g. a list of Fractions or mixed numpy scalars
+    if arr.dtype.kind not in "iuf":
+        raise GraphError(
+            f"{name} must be a number{f' in {unit}' if unit else ''} or a list of {count} "
+            f"numbers (one per {what}), got {value!r}"
+        )
+    arr = arr.astype(float)
     if arr.ndim > 1 or (arr.ndim == 1 and arr.size != count):
         raise GraphError(
-            f"{name} has {arr.size} values for {count} items; give one number or one per item"
+            f"{name} has {arr.size} values for {count} {what}s; give one number or one per {what}"
         )
     arr = np.broadcast_to(arr, (count,)).copy()
     if not np.all(np.isfinite(arr)):
         raise GraphError(f"{name} must be finite, got {value!r}")
     if bound is not None and np.any(arr <= 0 if bound == ">" else arr < 0):
-        raise GraphError(f"{name} must be {bound} 0, got {value!r}")
+        raise GraphError(f"{name} must be {bound} 0{f' {unit}' if unit else ''}, got {value!r}")
     arr.setflags(write=False)
     return arr
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+
+
+def _robot_index(value, item, kind: str, n_robots: int) -> int:
+    """``value`` of the ``kind`` ``item`` as a robot index: an integer in 0..n_robots-1.
+
+    Floats and booleans are refused, not truncated (``int(2.7)`` would silently be robot 2).
+    """
+    if not isinstance(value, numbers.Integral) or isinstance(value, bool | np.bool_):
+        shown = tuple(_plain(v) for v in item)
+        raise GraphError(
+            f"{kind} {shown!r} holds {_plain(value)!r}, not a robot index: use integers "
+            f"0..{n_robots - 1} (0-based)"
+        )
+    return int(value)
+
+
+def _plain(value):
+    """numpy scalars as Python values, for messages (``3.0``, not ``np.float64(3.0)``)."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def _members(item, width: int, kind: str) -> tuple:
+    """``item`` as a tuple of ``width`` entries, or a GraphError saying what a ``kind`` is."""
+    try:
+        members = tuple(item)
+    except TypeError:
+        members = ()
+    if len(members) != width:
+        what = "a pair (i, j)" if width == 2 else "a triple (i, j, k)"
+        raise GraphError(f"{kind} {item!r} must be {what} of robot indices")
+    return members
+
+
+def _items(value, kind: str) -> list:
+    """The edges or triplets given, as a list (a numpy array gives its rows)."""
+    try:
+        if isinstance(value, str | bytes):
+            raise TypeError
+        return list(value)
+    except TypeError:
+        raise GraphError(
+            f"{kind} must be a sequence of robot index tuples, e.g. [(0, 1), (1, 2)], got {value!r}"
+        ) from None
 
 
 def _index_arrays(items) -> tuple[np.ndarray, ...]:
@@ -81,7 +142,7 @@ class Formation:
 
     def __post_init__(self):
         n = self.n_robots
-        if not isinstance(n, int | np.integer) or n < 3:
+        if not isinstance(n, numbers.Integral) or isinstance(n, bool | np.bool_) or n < 3:
             raise GraphError(
                 f"n_robots must be an integer >= 3 (a triplet needs three robots), got {n!r}"
             )
@@ -91,22 +152,20 @@ class Formation:
             raise GraphError(f"labels has {len(self.labels)} names for {n} robots")
         set_(self, "edges", self._check_edges(self.edges))
         set_(self, "triplets", self._check_triplets(self.triplets))
-        set_(self, "k", _per_item("k", self.k, len(self.edges)))
-        set_(self, "alpha", _per_item("alpha", self.alpha, len(self.edges)))
-        set_(self, "k_t", _per_item("k_t", self.k_t, len(self.triplets), ">="))
-        set_(self, "s_star", _per_item("s_star", self.s_star, len(self.triplets), None))
-        if not (np.isfinite(self.delta) and self.delta >= 0):
-            raise GraphError(f"delta must be a finite safety distance >= 0 m, got {self.delta!r}")
-        set_(self, "delta", float(self.delta))
+        n_edges, n_triplets = len(self.edges), len(self.triplets)
+        set_(self, "k", _per_item("k", self.k, n_edges, "edge", "m"))
+        set_(self, "alpha", _per_item("alpha", self.alpha, n_edges, "edge", ""))
+        set_(self, "k_t", _per_item("k_t", self.k_t, n_triplets, "triplet", "", ">="))
+        set_(self, "s_star", _per_item("s_star", self.s_star, n_triplets, "triplet", "m^2", None))
+        delta = check_number("delta", self.delta, "m", strict=False, error=GraphError)
+        set_(self, "delta", delta)
         self._check_coverage_and_connectivity()
 
     # --- validation ---------------------------------------------------------------------------
     def _check_edges(self, edges) -> tuple[tuple[int, int], ...]:
         seen: dict[frozenset, tuple[int, int]] = {}
-        for edge in edges:
-            if len(edge) != 2:
-                raise GraphError(f"edge {edge!r} must be a pair (i, j) of robot indices")
-            i, j = (int(v) for v in edge)
+        for edge in _items(edges, "edges"):
+            i, j = (_robot_index(v, edge, "edge", self.n_robots) for v in _members(edge, 2, "edge"))
             outside = [v for v in (i, j) if not 0 <= v < self.n_robots]
             if outside:
                 raise GraphError(
@@ -125,14 +184,15 @@ class Formation:
         return tuple(seen.values())
 
     def _check_triplets(self, triplets) -> tuple[tuple[int, int, int], ...]:
+        triplets = _items(triplets, "triplets")
         if len(triplets) == 0:
             raise GraphError("a formation needs at least one triplet (i, j, k)")
         edges = {frozenset(e) for e in self.edges}
         seen: dict[frozenset, tuple[int, int, int]] = {}
         for tri in triplets:
-            if len(tri) != 3:
-                raise GraphError(f"triplet {tri!r} must have three robot indices")
-            t = tuple(int(v) for v in tri)
+            t = tuple(
+                _robot_index(v, tri, "triplet", self.n_robots) for v in _members(tri, 3, "triplet")
+            )
             if len(set(t)) != 3 or not all(0 <= v < self.n_robots for v in t):
                 raise GraphError(
                     f"triplet {tri!r} needs three distinct robot indices in 0..{self.n_robots - 1}"
@@ -162,10 +222,18 @@ class Formation:
                 f"robots {', '.join(missing)} are in no triplet; every robot "
                 "must belong to at least one triangle (paper, Sec. 3)"
             )
-        i, j = self.edge_index
-        adjacency = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
-        _, component = connected_components(adjacency, directed=False)
-        cut = [self.labels[v] for v in np.nonzero(component != component[0])[0]]
+        # union-find over the edges: scipy.sparse.csgraph would add 0.1 s to every start-up
+        parent = list(range(n))
+
+        def root(v: int) -> int:
+            while parent[v] != v:
+                parent[v] = parent[parent[v]]  # path halving
+                v = parent[v]
+            return v
+
+        for a, b in self.edges:
+            parent[root(a)] = root(b)
+        cut = [self.labels[v] for v in range(n) if root(v) != root(0)]
         if cut:
             raise GraphError(
                 f"the graph is not connected: robots {', '.join(cut)} cannot "

@@ -18,7 +18,7 @@ import numpy as np
 
 from formation._generated import kinematics as gen
 from formation._mathns import CASADI, NUMPY, is_casadi
-from formation.errors import OptionError, StateError
+from formation.errors import StateError, check_number
 
 __all__ = ["DEFAULT_GEOMETRY", "MecanumGeometry", "saturate"]
 
@@ -48,9 +48,23 @@ def _rotated(kernel, theta, rates, what: str, *geometry):
     (3, n) rates (and the geometry)."""
     m, parts = _components(rates, 3, what)
     if m is NUMPY:
-        theta = np.asarray(theta, dtype=float)
+        try:
+            theta = np.asarray(theta, dtype=float)
+        except (TypeError, ValueError):
+            raise StateError(f"theta must be numbers (headings in rad), got {theta!r}") from None
+        batch = np.shape(rates)[:-1]
+        if theta.ndim and theta.shape != batch:
+            raise StateError(
+                f"theta has shape {theta.shape} but {what} of shape {np.shape(rates)} need one "
+                f"heading per row: theta of shape {batch} (or one number for all)"
+            )
         if not np.all(np.isfinite(theta)):
             raise StateError("theta contains NaN or inf; pass finite headings in rad")
+    elif getattr(theta, "shape", ()) not in ((), (1, 1), (1, rates.shape[1])):
+        raise StateError(
+            f"theta has shape {theta.shape} but CasADi {what} of shape {rates.shape} need "
+            f"theta of shape (1, {rates.shape[1]}), one heading per column"
+        )
     return _stack(m, kernel(m, theta, *parts, *geometry))
 
 
@@ -74,11 +88,8 @@ class MecanumGeometry:
 
     def __post_init__(self):
         for name in ("wheel_radius", "l1", "l2"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
-                raise OptionError(
-                    f"MecanumGeometry.{name} must be a positive number in m, got {value!r}"
-                )
+            value = check_number(f"MecanumGeometry.{name}", getattr(self, name), "m")
+            object.__setattr__(self, name, value)  # frozen: store the checked float
 
     @property
     def _geometry(self):

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from formation.errors import OptionError, check_choice, check_number, replace_fields
+from formation.errors import OptionError, check_choice, check_number, check_seed, replace_fields
 from formation.kinematics import DEFAULT_GEOMETRY, MecanumGeometry
 
 __all__ = ["PARTS", "PLANTS", "LoopSpec"]
@@ -75,7 +75,7 @@ class LoopSpec:
     stop_time : float
         When it stops, s (effective at the first control instant >= stop_time).
     seed : int
-        Seed of the sensor-noise stream.
+        Seed of the sensor-noise stream (a non-negative integer, numpy's rule).
 
     Examples
     --------
@@ -108,10 +108,10 @@ class LoopSpec:
             ("sensor_noise", "m", {"strict": False}),
             ("stopped_robot", "", {"strict": False, "optional": True, "integer": True}),
             ("stop_time", "s", {"strict": False}),
-            ("seed", "", {"minimum": None, "integer": True}),
         ):
             value = check_number(name, getattr(self, name), unit, **bounds)
             object.__setattr__(self, name, value)  # frozen: store the checked number
+        object.__setattr__(self, "seed", check_seed(self.seed))
         if self.control_period is None and (self.delay_steps or self.sensor_noise):
             raise OptionError(
                 "delay_steps and sensor_noise act on the sampled positions: set control_period "

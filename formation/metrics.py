@@ -26,6 +26,7 @@ __all__ = [
     "DIVERGENCE_FACTOR",
     "OUTCOMES",
     "SETTLING_BAND",
+    "SATURATION_RTOL",
     "SHAPE_TOL",
     "classify",
     "classify_shapes",
@@ -37,6 +38,7 @@ __all__ = [
     "min_pair_distance",
     "pair_distances",
     "potential",
+    "saturated",
     "settling_index",
     "settling_time",
     "signed_areas",
@@ -54,6 +56,9 @@ SHAPE_TOL = 1e-2
 AREA_TOL = 1e-9
 #: Diverged: an edge grew beyond this factor times max(largest initial edge, 1 m).
 DIVERGENCE_FACTOR = 100.0
+#: A wheel command within this relative distance of the wheel limit is at the limit
+#: (saturation scales a robot's commands so that the largest equals the limit to rounding).
+SATURATION_RTOL = 1e-9
 #: The classes of :func:`classify`, in the order tables list them.
 OUTCOMES = ("desired", "mirrored", "other", "not converged", "diverged")
 
@@ -75,7 +80,7 @@ def edge_lengths(trajectory: Trajectory) -> np.ndarray:
     if trajectory.pair_distances is not None:  # gather whole rows of the pairs-first layout
         rows = np.moveaxis(trajectory.pair_distances, -1, 0)
         return np.moveaxis(rows[geometry.edge_pairs(trajectory.formation)], 0, -1)
-    return geometry.edge_lengths(trajectory.formation, trajectory.positions)
+    return geometry.edge_lengths(trajectory.formation, trajectory.positions, check=False)
 
 
 def pair_distances(trajectory: Trajectory) -> np.ndarray | None:
@@ -93,7 +98,7 @@ def pair_distances(trajectory: Trajectory) -> np.ndarray | None:
     """
     if trajectory.formation.n_robots > geometry.DENSE_PAIRS_UP_TO:
         return None
-    return geometry.pair_distances(trajectory.positions)
+    return geometry.pair_distances(trajectory.positions, check=False)
 
 
 def signed_areas(trajectory: Trajectory) -> np.ndarray:
@@ -109,7 +114,7 @@ def signed_areas(trajectory: Trajectory) -> np.ndarray:
     ndarray (B, T, Tr)
         m^2.
     """
-    return geometry.signed_areas(trajectory.formation, trajectory.positions)
+    return geometry.signed_areas(trajectory.formation, trajectory.positions, check=False)
 
 
 def potential(trajectory: Trajectory) -> np.ndarray:
@@ -144,7 +149,7 @@ def min_pair_distance(trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
     """
     if trajectory.pair_distances is not None:
         return geometry.closest_pair(trajectory.pair_distances, trajectory.formation.n_robots)
-    return geometry.min_pair_distance(trajectory.positions)
+    return geometry.min_pair_distance(trajectory.positions, check=False)
 
 
 def closest_approach(trajectory: Trajectory, neighbours_only: bool = False) -> np.ndarray:
@@ -201,6 +206,31 @@ def settling_index(lengths: np.ndarray, band: float = SETTLING_BAND, rows: int =
     return np.minimum(last + 1, t_count - 1)
 
 
+def saturated(trajectory: Trajectory) -> np.ndarray:
+    """Whether each run ends with a wheel command at the wheel limit ``spec.max_wheel_speed``.
+
+    The law then asks for more than the wheels may give: the robots are still driven, not
+    at rest, however little they moved (a limit so small that nothing moves would otherwise
+    look settled from the start).
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+
+    Returns
+    -------
+    ndarray (B,) of bool
+        False without a wheel limit, and where the engine records no wheel commands.
+    """
+    limit = trajectory.spec.max_wheel_speed
+    commands = trajectory.wheel_commands
+    if limit is None or commands is None:
+        return np.zeros(trajectory.n_runs, bool)
+    with np.errstate(invalid="ignore"):  # NaN commands of a diverged run compare False
+        peak = np.abs(commands[:, -1]).max(axis=(1, 2))
+        return peak >= limit * (1.0 - SATURATION_RTOL)
+
+
 def converged(trajectory: Trajectory, band: float = SETTLING_BAND) -> np.ndarray:
     """Whether each run settled (:func:`settling_time`) before the last tenth of its horizon.
 
@@ -213,14 +243,15 @@ def converged(trajectory: Trajectory, band: float = SETTLING_BAND) -> np.ndarray
     Returns
     -------
     ndarray (B,) of bool
-        False for diverged runs, and for runs still outside the band in the final
-        :data:`CONVERGED_TAIL` of the horizon.
+        False for diverged runs, for runs still outside the band in the final
+        :data:`CONVERGED_TAIL` of the horizon, and for runs whose last wheel command is at
+        the wheel limit (:func:`saturated`: still driven, not at rest).
     """
     t = trajectory.time
     index = settling_index(trajectory.edge_lengths, band)
     limit = t[-1] - CONVERGED_TAIL * (t[-1] - t[0])
     finite = np.all(np.isfinite(trajectory.positions[:, -1]), axis=(1, 2))
-    return (t[index] <= limit + 1e-12) & ~trajectory.diverged & finite
+    return (t[index] <= limit + 1e-12) & ~trajectory.diverged & finite & ~saturated(trajectory)
 
 
 def settling_time(trajectory: Trajectory, band: float = SETTLING_BAND) -> np.ndarray:
@@ -275,7 +306,7 @@ def diverging(formation: Formation, positions, limit) -> np.ndarray:
     ndarray (...) of bool
     """
     with np.errstate(invalid="ignore"):
-        longest = geometry.edge_lengths(formation, positions).max(axis=-1)
+        longest = geometry.edge_lengths(formation, positions, check=False).max(axis=-1)
         return ~(longest <= limit)  # NaN compares False: non-finite positions diverge
 
 
@@ -334,7 +365,7 @@ def classify(trajectory: Trajectory, reference, tol: float = SHAPE_TOL) -> np.nd
         "diverged", else "not converged" (:func:`converged`), else the final shape's class
         from :func:`classify_shapes`.
     """
-    areas = geometry.signed_areas(trajectory.formation, trajectory.positions[:, -1])
+    areas = geometry.signed_areas(trajectory.formation, trajectory.positions[:, -1], check=False)
     shape = classify_shapes(trajectory.edge_lengths[:, -1], areas, reference, tol)
     out = np.where(converged(trajectory), shape, "not converged")
     return np.where(trajectory.diverged, "diverged", out).astype(object).astype(str)

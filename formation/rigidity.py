@@ -18,8 +18,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from formation import geometry
 from formation.errors import GraphError, check_choice
@@ -125,6 +123,9 @@ def triangle_components(n_robots: int, triplets) -> tuple[int, np.ndarray]:
         Piece 0..count-1 of every triangle; pieces are numbered in order of their first
         triangle, so piece 0 holds the first triangle.
     """
+    from scipy.sparse import coo_matrix  # lazily: scipy costs cold start
+    from scipy.sparse.csgraph import connected_components
+
     sides, side_of = triangle_sides(n_robots, triplets)
     m, size = len(side_of), len(side_of) + len(sides)  # bipartite graph: triangles, then sides
     rows = np.repeat(np.arange(m), 3)

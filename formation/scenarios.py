@@ -1,28 +1,96 @@
-"""Named experiments as data: the paper's two rhombus experiments and their designed variants.
+"""Experiments as data: scenario files (TOML), and the built-in ones shipped with the package.
 
-The paper gives no initial positions; the ones below are fixed and documented. Robots are
-labelled 1-4 as in the paper's figures. The desired rhombus is two equilateral triangles sharing
-the 1-3 diagonal, with robot 2 above and robot 4 below it, so both triplets (1, 2, 3) and
-(1, 3, 4) are clockwise: S* < 0, as the paper's S* = -0.43301.
+A scenario is one complete experiment: the robots (platform, start, place in the desired shape),
+the graph (edges, oriented triangles), its parameters (or the shape to design them from), the
+horizon, and optional law and loop settings. :func:`get_scenario` takes a built-in name (see
+:data:`SCENARIOS`) or the path of a ``.toml`` file; :meth:`Scenario.to_toml` prints a scenario
+as such a file, and loading the printed text gives the identical scenario (floats are written
+with full precision). The built-in scenarios are such files, in ``formation/scenarios_data``.
 
-Mecanum geometry (the paper does not state it): wheel radius 0.05 m, lateral half-track
-l1 = 0.15 m, longitudinal half-wheelbase l2 = 0.20 m, the size of CoppeliaSim's default
-omnidirectional platform (a KUKA youBot-like base).
+The file format (every length in m, angle in rad, time in s)::
+
+    name = "my-square"              # optional: default the file name without .toml
+    description = "..."             # optional
+    t_final = 30.0                  # optional: default horizon, s (default 30)
+
+    [[robots]]                      # one table per robot; robot 1 first
+    initial_pose = [0.0, 0.0, 0.0]  # x, y, theta at t = 0 (or [x, y]: theta = 0)
+    desired_position = [0.0, 0.0]   # its place in the desired shape (any placement)
+    geometry = { platform = "mecanum", wheel_radius = 0.05, l1 = 0.15, l2 = 0.2 }
+                                    # optional: default that platform (the paper's scenarios)
+    label = "A"                     # optional: its name in messages (default its number)
+    # ... one [[robots]] table per further robot
+
+    [graph]
+    edges = [[1, 2], [2, 3], [3, 1]]   # robot numbers, counted from 1
+    triangles = [[1, 2, 3]]            # oriented: counter-clockwise gives S > 0
+
+    [parameters]
+    k = 0.85            # per edge: one number, or a list in the order of graph.edges
+    s_star = 0.43       # per triangle: one number, or a list in the order of graph.triangles
+    # or, instead of k and s_star: design = "quadratic" (or "linear"), k and S* designed so the
+    # desired positions are an exact equilibrium (formation.design.design_from_shape)
+    delta = 0.5         # safety distance, m
+    alpha = 1.0         # per edge (default 1)
+    k_t = 5.0           # per triangle (default 1)
+
+    [law]               # optional: fields of formation.Law, e.g. name = "gradient"
+    [loop]              # optional: fields of formation.LoopSpec except geometry
+
+Robots are numbered 1..N in the order of their ``[[robots]]`` tables, in the graph and in
+``loop.stopped_robot`` alike (code uses 0-based indices: the file's robot 1 is index 0). Error
+messages name list entries the same way, from 1: ``graph.triangles[2]`` is the second triangle,
+``robots[3]`` robot 3. Today every robot of a scenario must have the same geometry, since a
+:class:`~formation.loop.LoopSpec` has one; ``platform = "mecanum"`` is the only platform.
+
+The built-in scenarios are the paper's two rhombus experiments, as printed (``paper-1``,
+``paper-2``) and with k and S* designed for their rhombus (``paper-1-designed``,
+``paper-2-designed``). The paper gives no initial positions; theirs are fixed: a skewed
+quadrilateral with robot 2 above and 4 below the 1-3 line, every pair well outside delta
+(experiment 2: the same start scaled by sqrt(10), like its target). The desired rhombus is two
+equilateral triangles sharing the 1-3 diagonal (:func:`rhombus_shape`), so both triangles (1, 2,
+3) and (1, 3, 4) are clockwise: S* < 0, as the paper's S* = -0.43301. Mecanum geometry (the
+paper does not state it): wheel radius 0.05 m, lateral half-track l1 = 0.15 m, longitudinal
+half-wheelbase l2 = 0.20 m, the size of CoppeliaSim's default omnidirectional platform (a KUKA
+youBot-like base).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+import difflib
+import functools
+import json
+import os
+import tomllib
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from formation import design, geometry
-from formation.errors import check_choice
+from formation import geometry
+from formation.errors import (
+    FormationError,
+    OptionError,
+    ScenarioFileError,
+    StateError,
+    UnknownNameError,
+    check_choice,
+    check_number,
+)
 from formation.graph import Formation
 from formation.kinematics import DEFAULT_GEOMETRY, MecanumGeometry
 from formation.loop import LoopSpec
 
+if TYPE_CHECKING:
+    from formation.law import Law
+
 __all__ = [
+    "PLATFORMS",
     "RHOMBUS_EDGES",
     "RHOMBUS_TRIPLETS",
     "SCENARIOS",
@@ -30,6 +98,10 @@ __all__ = [
     "get_scenario",
     "rhombus_shape",
 ]
+
+#: The robot platforms a scenario file can name (``robots[i].geometry.platform``).
+PLATFORMS = ("mecanum",)
+#: The paper's rhombus graph, 0-based: four sides and the 1-3 diagonal; two clockwise triplets.
 RHOMBUS_EDGES = ((0, 1), (1, 2), (2, 3), (3, 0), (0, 2))
 RHOMBUS_TRIPLETS = ((0, 1, 2), (0, 2, 3))
 
@@ -51,21 +123,57 @@ def rhombus_shape(side: float) -> np.ndarray:
     return np.array([[0.0, 0.0], [side / 2, h], [side, 0.0], [side / 2, -h]])
 
 
-@dataclass(frozen=True)
+class _ReadOnly(Mapping):
+    """A read-only copy of a dict that pickles (a scenario goes to worker processes)."""
+
+    def __init__(self, items: Mapping):
+        self._items = dict(items)
+
+    def __getitem__(self, key):
+        return self._items[key]
+
+    def __iter__(self) -> Iterator:
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __repr__(self) -> str:
+        return repr(self._items)
+
+
+def _law_type():
+    """:class:`formation.Law`, imported on first use (it loads CasADi)."""
+    from formation.law import Law
+
+    return Law
+
+
+@dataclass(frozen=True, eq=False)
 class Scenario:
-    """One experiment: a formation, where the robots start, and how long to run.
+    """One experiment: a formation, where the robots start, how long to run, law and loop.
 
     Attributes
     ----------
     name, description : str
     formation : Formation
     initial_poses : ndarray (N, 3)
-        x (m), y (m), theta (rad) at t = 0.
+        x (m), y (m), theta (rad) at t = 0 (read-only; (N, 2) is taken as theta = 0).
     desired_shape : ndarray (N, 2)
-        The shape the experiment aims at (m), any placement.
+        The shape the experiment aims at (m), any placement (read-only).
     geometry : MecanumGeometry
+        The platform of every robot.
     t_final : float
         Default horizon, s.
+    law : Law
+        The law the experiment runs unless told otherwise (default ``Law()``).
+    loop : Mapping
+        :class:`~formation.loop.LoopSpec` fields (except geometry) the experiment sets;
+        :meth:`spec` merges them. Empty: the default loop.
+    design : {"quadratic", "linear"} or None
+        The attraction k and S* were designed for from ``desired_shape``
+        (:func:`formation.design.design_from_shape`), so a file states the design rather than
+        the numbers; None: k and S* are given.
     """
 
     name: str
@@ -75,20 +183,50 @@ class Scenario:
     desired_shape: np.ndarray
     geometry: MecanumGeometry = DEFAULT_GEOMETRY
     t_final: float = 30.0
+    law: Law | None = None
+    loop: Mapping = field(default_factory=dict)
+    design: str | None = None
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        if not isinstance(self.formation, Formation):
+            raise OptionError(f"formation must be a formation.Formation, got {self.formation!r}")
+        n = self.formation.n_robots
+        poses = np.array(self.initial_poses, dtype=float)
+        if poses.shape == (n, 2):
+            poses = np.column_stack([poses, np.zeros(n)])
+        shape = np.array(self.desired_shape, dtype=float)
+        for what, arr, want in (("initial_poses", poses, 3), ("desired_shape", shape, 2)):
+            if arr.shape != (n, want):
+                raise StateError(f"{what} must have shape ({n}, {want}), got {arr.shape}")
+            arr.setflags(write=False)
+        set_(self, "initial_poses", poses)
+        set_(self, "desired_shape", shape)
+        set_(self, "t_final", check_number("t_final", self.t_final, "s"))
+        set_(self, "law", _law_type().coerce(self.law))
+        set_(self, "loop", _ReadOnly(self.loop))
+        if "geometry" in self.loop:
+            raise OptionError("loop must not set geometry: it is the scenario's geometry field")
+        self.spec().check_robots(n)  # every loop field valid, stopped_robot a robot
+        if self.design is not None:
+            from formation.design import POTENTIALS
+
+            check_choice("design attraction", self.design, POTENTIALS)
 
     def spec(self, **changes) -> LoopSpec:
-        """The loop spec of this scenario's robots (its geometry), with ``changes``.
+        """The loop of this scenario (its geometry and loop table), with ``changes``.
 
         Parameters
         ----------
         **changes
-            Fields of :class:`formation.LoopSpec`, e.g. ``control_period=0.05``.
+            Fields of :class:`formation.LoopSpec`, e.g. ``control_period=0.05``; they override
+            the scenario's loop table.
 
         Returns
         -------
         LoopSpec
         """
-        return LoopSpec(geometry=self.geometry, **changes)
+        return LoopSpec(geometry=self.geometry).replace(**{**self.loop, **changes})
 
     @property
     def desired_lengths(self) -> np.ndarray:
@@ -100,56 +238,627 @@ class Scenario:
         """(Tr,) signed areas of the desired shape, m^2."""
         return geometry.signed_areas(self.formation, self.desired_shape)
 
+    # --- files ----------------------------------------------------------------------------
+    @classmethod
+    def from_toml(cls, text: str, source: str | os.PathLike | None = None) -> Scenario:
+        """Read a scenario file (see the module docstring for the format).
 
-# Starts: a skewed quadrilateral with robot 2 above and 4 below the 1-3 line, every pair well
-# outside delta. Experiment 2 uses the same start scaled by sqrt(10), like its target.
-_START = np.array([[-0.2, 0.1], [0.9, 1.3], [1.6, -0.1], [0.4, -1.2]])
+        Parameters
+        ----------
+        text : str
+            The file's content.
+        source : str or path, optional
+            Where it came from, for messages; its stem is the default ``name``.
+
+        Returns
+        -------
+        Scenario
+
+        Raises
+        ------
+        ScenarioFileError
+            Not TOML, or a key that is unknown, missing, of the wrong type or value; the message
+            names the key (and the robot, edge or triangle).
+        """
+        where = "<text>" if source is None else str(source)
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as err:
+            raise ScenarioFileError(f"{where}: not a valid TOML file: {err}") from None
+        default_name = None if source is None else Path(source).stem
+        return _Reader(where).scenario(data, default_name)
+
+    def to_toml(self) -> str:
+        """This scenario as a scenario file; :meth:`from_toml` reads it back identically.
+
+        Returns
+        -------
+        str
+            TOML text, floats with full precision, commented.
+        """
+        return _write(self)
 
 
-def _rhombus(name, text, k, s_star, delta, k_t, side) -> Scenario:
-    f = Formation(4, RHOMBUS_EDGES, RHOMBUS_TRIPLETS, k=k, s_star=s_star, delta=delta, k_t=k_t)
-    poses = np.column_stack([side * _START, np.zeros(4)])
-    return Scenario(name, text, f, poses, rhombus_shape(side))
+# --- writing ------------------------------------------------------------------------------------
+_HEADER = """\
+# formation scenario file: one experiment (formation.scenarios documents the format).
+# Lengths in m, angles in rad, times in s. Robots are numbered from 1 in the order of their
+# [[robots]] tables; the graph names them by these numbers.
+"""
 
 
-def _paper(number, k, s_star, delta, k_t, side, size, note) -> tuple[Scenario, Scenario]:
-    """Experiment ``number`` as printed, and with k and S* designed for its ``size`` m rhombus."""
-    name = f"paper-{number}"
-    printed = (
-        f"paper experiment {number} as printed: k={k}, S*={s_star}, delta={delta}, alpha=1, "
-        f"K_T={k_t:g} ({size} m rhombus {note})"
-    )
-    designed = f"{name} with k and S* designed so the {size} m rhombus is an exact equilibrium"
-    exact = design.design_from_shape(rhombus_shape(side), RHOMBUS_EDGES, RHOMBUS_TRIPLETS, delta)
-    return (
-        _rhombus(name, printed, k, s_star, delta, k_t, side),
-        _rhombus(f"{name}-designed", designed, *exact, delta, k_t, side),
-    )
+def _value(v) -> str:
+    """One TOML value: str, bool, int, float (repr: exact), or a list of them."""
+    if isinstance(v, str):  # a JSON string is a TOML basic string, DEL escaped
+        return json.dumps(v, ensure_ascii=False).replace("\x7f", "\\u007f")
+    if isinstance(v, bool | np.bool_):
+        return "true" if v else "false"
+    if isinstance(v, int | np.integer):
+        return str(int(v))
+    if isinstance(v, float | np.floating):
+        return repr(float(v))  # shortest text that reads back as the same float; inf, nan ok
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_value(x)}" for k, x in v.items()) + " }"
+    return "[" + ", ".join(_value(x) for x in v) + "]"
 
 
-_EXPERIMENTS = (  # the printed paper-1, paper-2, then their designed variants
-    _paper(1, 0.85175781, -0.43301, 0.5, 5.0, 1.0, "1", "intended"),
-    _paper(2, 8.5175781, -4.3301, 1.0, 1.5, np.sqrt(10.0), "sqrt(10)", "implied by S*"),
-)
-SCENARIOS: dict[str, Scenario] = {s.name: s for pair in zip(*_EXPERIMENTS) for s in pair}
+def _one_or_each(values: np.ndarray):
+    """One number if every value is the same float (bit for bit), else the list."""
+    values = [float(v) for v in values]
+    return values[0] if len({v.hex() for v in values}) == 1 else values
 
 
-def get_scenario(name: str) -> Scenario:
-    """The scenario called ``name``.
+def _designed_exactly(s: Scenario) -> bool:
+    """``s.design`` set, and designing again from ``s.desired_shape`` gives its k and S*."""
+    if s.design is None:
+        return False
+    from formation.design import design_from_shape
+
+    f = s.formation
+    k, s_star = design_from_shape(s.desired_shape, f.edges, f.triplets, f.delta, s.design)
+    same = [
+        np.array_equal(np.asarray(a).view(np.int64), np.asarray(b, float).view(np.int64))
+        for a, b in ((k, f.k), (s_star, f.s_star))
+    ]
+    return all(same)
+
+
+#: What the [law] and [loop] fields mean, for the comments of a printed file.
+_NOTES = {
+    "name": '"printed" (Eq. 14-16) or "gradient" (of Eq. 12)',
+    "attraction": '"quadratic" or "linear"',
+    "avoid_radius": "m; unset: no barrier between non-neighbours",
+    "avoid_gain": "barrier gain",
+    "avoid_width": "m; unset: the median k",
+    "backend": '"auto", "native" or "numpy"',
+    "plant": '"wheels" or "integrator"',
+    "heading_gain": "1/s",
+    "control_period": "s; unset: continuous control",
+    "delay_steps": "control periods",
+    "max_wheel_speed": "rad/s; unset: no limit",
+    "motor_time_constant": "s; unset: ideal motors",
+    "sensor_noise": "m",
+    "stopped_robot": "robot number, from 1; unset: none",
+    "stop_time": "s",
+    "seed": "of the sensor noise",
+}
+
+
+def _defaults_table(title: str, defaults, setting: Mapping, skip=()) -> list[str]:
+    """A [law] or [loop] table: the fields set, then the others as comments with defaults."""
+    lines = [f"\n[{title}]  # fields of formation.{type(defaults).__name__}; unset: the default"]
+    names = [f.name for f in dataclasses.fields(defaults) if f.name not in skip]
+    lines += [f"{k} = {_value(setting[k])}" for k in names if setting.get(k) is not None]
+    for k in names:
+        if setting.get(k) is None:
+            default = getattr(defaults, k)
+            text = f"# {k} = {_value(default)}" if default is not None else f"# {k} ="
+            lines.append(f"{text:<32}# {_NOTES[k]}")
+    return lines
+
+
+def _write(s: Scenario) -> str:
+    f = s.formation
+    lines = [_HEADER.rstrip("\n")]
+    lines += [f"name = {_value(s.name)}", f"description = {_value(s.description)}"]
+    lines.append(f"t_final = {_value(s.t_final)}")
+    g = s.geometry
+    platform = {"platform": "mecanum", **{k: float(v) for k, v in dataclasses.asdict(g).items()}}
+    for i in range(f.n_robots):
+        lines += ["", "[[robots]]"]
+        if f.labels[i] != str(i + 1):
+            lines.append(f"label = {_value(f.labels[i])}")
+        lines.append(f"initial_pose = {_value(s.initial_poses[i])}")
+        lines.append(f"desired_position = {_value(s.desired_shape[i])}")
+        lines.append(f"geometry = {_value(platform)}")
+    lines += ["", "[graph]"]
+    lines.append(f"edges = {_value([[i + 1, j + 1] for i, j in f.edges])}")
+    lines.append(f"triangles = {_value([[v + 1 for v in t] for t in f.triplets])}")
+    lines += ["", "[parameters]"]
+    if _designed_exactly(s):
+        lines.append(f"design = {_value(s.design)}  # k and S* designed from the desired positions")
+    else:
+        lines.append(f"k = {_value(_one_or_each(f.k))}")
+        lines.append(f"s_star = {_value(_one_or_each(f.s_star))}")
+    lines.append(f"delta = {_value(f.delta)}")
+    lines.append(f"alpha = {_value(_one_or_each(f.alpha))}")
+    lines.append(f"k_t = {_value(_one_or_each(f.k_t))}")
+    law = {k: getattr(s.law, k) for k in _LAW_KEYS}
+    law_type = _law_type()
+    law = {k: v for k, v in law.items() if v != getattr(law_type(), k)}
+    lines += _defaults_table("law", law_type(), law)
+    loop = dict(s.loop)
+    if loop.get("stopped_robot") is not None:
+        loop["stopped_robot"] += 1  # the file counts robots from 1
+    lines += _defaults_table("loop", LoopSpec(), loop, skip=("geometry",))
+    return "\n".join(lines) + "\n"
+
+
+# --- reading ------------------------------------------------------------------------------------
+_LAW_KEYS = ("name", "attraction", "avoid_radius", "avoid_gain", "avoid_width", "backend")
+_LOOP_KEYS = tuple(f.name for f in dataclasses.fields(LoopSpec) if f.name != "geometry")
+#: Every table of a file: key -> what it holds (for "missing" messages); None: optional.
+_TOP = {
+    "name": None,
+    "description": None,
+    "t_final": None,
+    "robots": "one [[robots]] table per robot (initial_pose, desired_position, geometry)",
+    "graph": "the [graph] table (edges, triangles)",
+    "parameters": "the [parameters] table (k and s_star, or design; delta, alpha, k_t)",
+    "law": None,
+    "loop": None,
+}
+_ROBOT = {
+    "label": None,
+    "initial_pose": "[x, y, theta]",
+    "desired_position": "[x, y]",
+    "geometry": None,
+}
+_GEOMETRY = {
+    "platform": None,
+    "wheel_radius": "the wheel radius R, m",
+    "l1": "the lateral half-track, m",
+    "l2": "the longitudinal half-wheelbase, m",
+}
+_GRAPH = {"edges": "a list of robot pairs [i, j]", "triangles": "a list of robot triples"}
+_PARAMETERS = {
+    "k": None,
+    "s_star": None,
+    "design": None,
+    "delta": "the safety distance, m",
+    "alpha": None,
+    "k_t": None,
+}
+
+
+def _kind(v) -> str:
+    """The TOML type of a parsed value, for messages."""
+    if isinstance(v, bool):
+        return "a boolean"
+    if isinstance(v, str):
+        return "a string"
+    if isinstance(v, int):
+        return "an integer"
+    if isinstance(v, float):
+        return "a float"
+    if isinstance(v, list):
+        return "an array"
+    if isinstance(v, dict):
+        return "a table"
+    return type(v).__name__  # dates and times
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+class _Reader:
+    """Reads the parsed TOML of one file; every error names ``where`` and the key path."""
+
+    def __init__(self, where: str):
+        self.where = where
+
+    def fail(self, key: str, message: str):
+        raise ScenarioFileError(f"{self.where}: {key}: {message}")
+
+    def table(self, key: str, data, allowed: Mapping) -> dict:
+        """``data`` as a table with only ``allowed`` keys and every required one."""
+        if not isinstance(data, dict):
+            self.fail(key, f"expected a table, got {_kind(data)} {data!r}")
+        for name in data:
+            if name not in allowed:
+                close = difflib.get_close_matches(name, list(allowed), n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                place = f"[{key}]" if key else "a scenario file"
+                self.fail(
+                    f"{key}.{name}" if key else name,
+                    f"unknown key; {hint}{place} takes {', '.join(allowed)}",
+                )
+        for name, what in allowed.items():
+            if what is not None and name not in data:
+                self.fail(f"{key}.{name}" if key else name, f"missing; give {what}")
+        return data
+
+    def number(self, key: str, v, unit: str) -> float:
+        if not _is_number(v):
+            self.fail(key, f"expected a number{f' ({unit})' if unit else ''}, got {_kind(v)} {v!r}")
+        if not np.isfinite(v):
+            self.fail(key, f"expected a finite number, got {v!r}")
+        return float(v)
+
+    def numbers(self, key: str, v, counts: tuple[int, ...], what: str) -> list[float]:
+        if not isinstance(v, list) or len(v) not in counts:
+            got = f"{len(v)} values" if isinstance(v, list) else f"{_kind(v)} {v!r}"
+            self.fail(key, f"expected {what}, got {got}")
+        return [self.number(f"{key}[{i + 1}]", x, "") for i, x in enumerate(v)]
+
+    def per_item(self, key: str, v, count: int, items: str):
+        """One number, or one per edge/triangle."""
+        if isinstance(v, list):
+            if len(v) != count:
+                self.fail(
+                    key,
+                    f"has {len(v)} values for the {count} {items}; give one number or one "
+                    f"per entry of {items}, in its order",
+                )
+            return [self.number(f"{key}[{i + 1}]", x, "") for i, x in enumerate(v)]
+        return self.number(key, v, "")
+
+    def robots_of(self, key: str, v, size: int, n: int) -> tuple[int, ...]:
+        """A list of ``size`` robot numbers 1..n, as 0-based indices."""
+        if not isinstance(v, list) or len(v) != size:
+            got = f"{len(v)} entries" if isinstance(v, list) else f"{_kind(v)} {v!r}"
+            self.fail(key, f"expected {size} robot numbers (1..{n}), got {got}")
+        for r in v:
+            if not isinstance(r, int) or isinstance(r, bool):
+                self.fail(key, f"robot numbers are integers 1..{n}, got {_kind(r)} {r!r}")
+            if not 1 <= r <= n:
+                self.fail(
+                    key,
+                    f"robot {r} does not exist: robots are numbered 1..{n} in the order of "
+                    "the [[robots]] tables",
+                )
+        return tuple(r - 1 for r in v)
+
+    # --- sections -------------------------------------------------------------------------
+    def scenario(self, data: dict, default_name: str | None) -> Scenario:
+        self.table("", data, _TOP)
+        name = data.get("name", default_name)
+        if name is None:
+            self.fail("name", "missing; give the scenario a name")
+        for key, v in (("name", name), ("description", data.get("description", ""))):
+            if not isinstance(v, str):
+                self.fail(key, f"expected a string, got {_kind(v)} {v!r}")
+        if not name.strip():
+            self.fail("name", "must not be empty")
+        t_final = self.number("t_final", data.get("t_final", 30.0), "s")
+        if t_final <= 0:
+            self.fail("t_final", f"the horizon must be > 0 s, got {t_final!r}")
+        labels, poses, shape, geom = self.robots(data["robots"])
+        edges, triangles = self.graph(data["graph"], labels)
+        formation, design = self.parameters(data["parameters"], edges, triangles, labels, shape)
+        law = self.law(data.get("law", {}))
+        loop = self.loop(data.get("loop", {}), geom, len(labels))
+        return Scenario(
+            name,
+            data.get("description", ""),
+            formation,
+            poses,
+            shape,
+            geom,
+            t_final,
+            law,
+            loop,
+            design,
+        )
+
+    def robots(self, robots) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, MecanumGeometry]:
+        if isinstance(robots, dict):  # [robots] instead of [[robots]]
+            self.fail("robots", "expected one [[robots]] table per robot, got a single [robots]")
+        if not isinstance(robots, list) or not all(isinstance(r, dict) for r in robots):
+            self.fail("robots", f"expected [[robots]] tables, got {_kind(robots)}")
+        if len(robots) < 3:
+            self.fail(
+                "robots", f"a formation needs at least 3 robots (a triangle), got {len(robots)}"
+            )
+        labels, poses, shape, geoms = [], [], [], []
+        for i, r in enumerate(robots):
+            key = f"robots[{i + 1}]"
+            self.table(key, r, _ROBOT)
+            label = r.get("label", str(i + 1))
+            if not isinstance(label, str) or not label:
+                self.fail(f"{key}.label", f"expected a non-empty string, got {label!r}")
+            if label in labels:
+                self.fail(
+                    f"{key}.label", f"{label!r} is robot {labels.index(label) + 1}'s label too"
+                )
+            labels.append(label)
+            pose = self.numbers(
+                f"{key}.initial_pose",
+                r["initial_pose"],
+                (3, 2),
+                "3 numbers [x (m), y (m), theta (rad)], or 2 [x, y] (theta = 0)",
+            )
+            poses.append(pose + [0.0] * (3 - len(pose)))
+            shape.append(
+                self.numbers(
+                    f"{key}.desired_position",
+                    r["desired_position"],
+                    (2,),
+                    "2 numbers [x (m), y (m)]",
+                )
+            )
+            geoms.append(self.geometry(f"{key}.geometry", r.get("geometry")))
+        for i, g in enumerate(geoms[1:], start=2):
+            if g != geoms[0]:
+                self.fail(
+                    f"robots[{i}].geometry",
+                    f"{_value(dataclasses.asdict(g))} differs from robot 1's "
+                    f"{_value(dataclasses.asdict(geoms[0]))}: all robots of a scenario share one "
+                    "MecanumGeometry today (a LoopSpec has one geometry); give every robot the "
+                    "same wheel_radius, l1 and l2",
+                )
+        return tuple(labels), np.array(poses), np.array(shape), geoms[0]
+
+    def geometry(self, key: str, g) -> MecanumGeometry:
+        if g is None:
+            return DEFAULT_GEOMETRY
+        self.table(key, g, _GEOMETRY)
+        platform = g.get("platform", "mecanum")
+        if platform not in PLATFORMS:
+            self.fail(
+                f"{key}.platform", f"unknown platform {platform!r}; choose one of {PLATFORMS}"
+            )
+        values = {}
+        for name in ("wheel_radius", "l1", "l2"):
+            values[name] = self.number(f"{key}.{name}", g[name], "m")
+            if values[name] <= 0:
+                self.fail(f"{key}.{name}", f"must be > 0 m, got {g[name]!r}")
+        return MecanumGeometry(**values)
+
+    def graph(self, g, labels) -> tuple[list, list]:
+        self.table("graph", g, _GRAPH)
+        n = len(labels)
+        for name in _GRAPH:
+            if not isinstance(g[name], list):
+                self.fail(f"graph.{name}", f"expected {_GRAPH[name]}, got {_kind(g[name])}")
+        edges, seen = [], {}
+        for i, e in enumerate(g["edges"]):
+            key = f"graph.edges[{i + 1}]"
+            a, b = self.robots_of(key, e, 2, n)
+            if a == b:
+                self.fail(key, f"{e} joins robot {labels[a]} to itself; remove it")
+            if frozenset((a, b)) in seen:
+                self.fail(
+                    key,
+                    f"{e} repeats graph.edges[{seen[frozenset((a, b))]}] (edges are "
+                    "undirected); list each pair once",
+                )
+            seen[frozenset((a, b))] = i + 1
+            edges.append((a, b))
+        triangles, seen_t = [], {}
+        for i, t in enumerate(g["triangles"]):
+            key = f"graph.triangles[{i + 1}]"
+            tri = self.robots_of(key, t, 3, n)
+            if len(set(tri)) != 3:
+                self.fail(key, f"{t} must name three different robots")
+            for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
+                if frozenset((a, b)) not in seen:
+                    self.fail(
+                        key,
+                        f"{t} is not a triangle of the graph: robots {labels[a]} and "
+                        f"{labels[b]} are not joined by an edge; add [{a + 1}, {b + 1}] to "
+                        "graph.edges or drop the triangle",
+                    )
+            if frozenset(tri) in seen_t:
+                self.fail(
+                    key,
+                    f"{t} is the same triangle as graph.triangles[{seen_t[frozenset(tri)]}]; "
+                    "list each triangle once (its orientation sets the sign of S)",
+                )
+            seen_t[frozenset(tri)] = i + 1
+            triangles.append(tri)
+        if not triangles:
+            self.fail("graph.triangles", "a formation needs at least one triangle")
+        covered = {v for t in triangles for v in t}
+        for v in range(n):
+            if v not in covered:
+                self.fail(
+                    "graph.triangles",
+                    f"robot {labels[v]} is in no triangle; every robot must "
+                    "belong to at least one (paper, Sec. 3)",
+                )
+        neighbours = [[] for _ in range(n)]
+        for a, b in edges:
+            neighbours[a].append(b)
+            neighbours[b].append(a)
+        reached, todo = {0}, [0]  # the robots connected to robot 1
+        while todo:
+            new = set(neighbours[todo.pop()]) - reached
+            reached |= new
+            todo += new
+        cut = [labels[v] for v in range(n) if v not in reached]
+        if cut:
+            self.fail(
+                "graph.edges",
+                f"the graph is not connected: robots {', '.join(cut)} cannot be "
+                f"reached from robot {labels[0]}; add edges",
+            )
+        return edges, triangles
+
+    def parameters(self, p, edges, triangles, labels, shape) -> tuple[Formation, str | None]:
+        self.table("parameters", p, _PARAMETERS)
+        given = [k for k in ("k", "s_star") if k in p]
+        design = p.get("design")
+        if design is not None:
+            from formation.design import POTENTIALS
+
+            if given:
+                self.fail(
+                    f"parameters.{given[0]}",
+                    "give either k and s_star, or design (k and S* "
+                    "designed from the desired positions), not both",
+                )
+            if design not in POTENTIALS:
+                self.fail(
+                    "parameters.design",
+                    f"expected one of {POTENTIALS} (the attraction "
+                    f"k is designed for), got {design!r}",
+                )
+        elif len(given) < 2:
+            missing = "k and s_star" if not given else ("s_star" if given == ["k"] else "k")
+            self.fail(
+                "parameters",
+                f"missing {missing}; give k (per edge) and s_star (per triangle), "
+                'or design = "quadratic" to design them from the desired positions',
+            )
+        values = {"delta": self.number("parameters.delta", p["delta"], "m")}
+        for key, count, items in (
+            ("k", len(edges), "graph.edges"),
+            ("s_star", len(triangles), "graph.triangles"),
+            ("alpha", len(edges), "graph.edges"),
+            ("k_t", len(triangles), "graph.triangles"),
+        ):
+            if key in p:
+                values[key] = self.per_item(f"parameters.{key}", p[key], count, items)
+        try:
+            if design is not None:
+                from formation.design import design_from_shape
+
+                values["k"], values["s_star"] = design_from_shape(
+                    shape, edges, triangles, values["delta"], design, labels=labels
+                )
+            formation = Formation(len(labels), edges, triangles, labels=labels, **values)
+        except FormationError as err:  # a bound; the message starts with the parameter
+            head = str(err).split(" ", 1)[0]
+            self.fail(f"parameters.{head}" if head in _PARAMETERS else "parameters", str(err))
+        return formation, design
+
+    def options(self, title: str, table, keys, build, base: Mapping = MappingProxyType({})):
+        """A [law] or [loop] table: each key checked alone (its message names it), then all.
+
+        ``base`` is added to a key checked alone, so that only its own value can fail (the
+        options that need a zero-order hold get one).
+        """
+        self.table(title, table, dict.fromkeys(keys))
+        for key, v in table.items():
+            try:
+                build(**{**base, key: v})
+            except FormationError as err:
+                self.fail(f"{title}.{key}", str(err))
+        try:
+            return build(**table)
+        except FormationError as err:
+            self.fail(title, str(err))
+
+    def law(self, table):
+        return self.options("law", table, _LAW_KEYS, _law_type())
+
+    def loop(self, table, geom: MecanumGeometry, n: int) -> dict:
+        if isinstance(table, dict) and "geometry" in table:
+            self.fail("loop.geometry", "the geometry is per robot: set robots[i].geometry")
+        table = dict(table) if isinstance(table, dict) else table
+        if isinstance(table, dict) and table.get("stopped_robot") is not None:
+            robot = table["stopped_robot"]
+            if not isinstance(robot, int) or isinstance(robot, bool) or not 1 <= robot <= n:
+                self.fail(
+                    "loop.stopped_robot",
+                    f"expected a robot number 1..{n} (counted from 1, "
+                    f"as in the graph), got {robot!r}",
+                )
+            table["stopped_robot"] = robot - 1  # LoopSpec counts from 0
+        build = functools.partial(LoopSpec, geometry=geom)
+        self.options("loop", table, _LOOP_KEYS, build, {"control_period": 1.0})
+        return table
+
+
+# --- the built-in scenarios ---------------------------------------------------------------------
+_DATA = "scenarios_data"
+
+
+@functools.cache
+def _builtin_files() -> dict[str, object]:
+    """The shipped scenario files by name (file stem), sorted."""
+    folder = resources.files("formation") / _DATA
+    files = [f for f in folder.iterdir() if f.name.endswith(".toml")]
+    names = {f.name.removesuffix(".toml"): f for f in files}
+    return {name: names[name] for name in sorted(names)}
+
+
+@functools.cache
+def _builtin(name: str) -> Scenario:
+    file = _builtin_files()[name]
+    return Scenario.from_toml(file.read_text(encoding="utf-8"), f"{_DATA}/{file.name}")
+
+
+class _Builtins(Mapping):
+    """The built-in scenarios by name, each file read on first use."""
+
+    def __getitem__(self, name: str) -> Scenario:
+        check_choice("scenario", name, tuple(_builtin_files()))
+        return _builtin(name)
+
+    def __contains__(self, name) -> bool:
+        return name in _builtin_files()
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(_builtin_files())
+
+    def __len__(self) -> int:
+        return len(_builtin_files())
+
+    def __repr__(self) -> str:
+        return f"SCENARIOS({', '.join(self)})"
+
+
+#: The built-in scenarios by name (the files of ``formation/scenarios_data``), read on first use.
+SCENARIOS: Mapping[str, Scenario] = _Builtins()
+
+
+def get_scenario(name_or_path: str | os.PathLike) -> Scenario:
+    """The built-in scenario called ``name_or_path``, or the scenario file at that path.
 
     Parameters
     ----------
-    name : str
-        One of :data:`SCENARIOS`.
+    name_or_path : str or path
+        One of :data:`SCENARIOS`, or the path of a ``.toml`` scenario file (a ``str`` is a path
+        when it ends in ``.toml`` or contains a directory separator).
 
     Returns
     -------
     Scenario
+        A built-in one is the same object on every call.
 
     Raises
     ------
     UnknownNameError
-        Listing the known names.
+        Neither a built-in name nor a path; the message lists the names.
+    ScenarioFileError
+        The file cannot be read, or is invalid (the message names the key).
     """
-    check_choice("scenario", name, tuple(SCENARIOS))
-    return SCENARIOS[name]
+    text = os.fspath(name_or_path) if isinstance(name_or_path, os.PathLike) else name_or_path
+    if not isinstance(text, str):
+        raise UnknownNameError(
+            f"a scenario is a built-in name or a .toml path, got {name_or_path!r}"
+        )
+    is_path = (
+        isinstance(name_or_path, os.PathLike)
+        or text.endswith(".toml")
+        or any(sep and sep in text for sep in (os.sep, os.altsep))
+    )
+    if not is_path:
+        if text in SCENARIOS:
+            return SCENARIOS[text]
+        names = ", ".join(map(repr, SCENARIOS))
+        raise UnknownNameError(
+            f"unknown scenario {text!r}; choose one of: {names}, or give the path of a .toml "
+            "scenario file (formation scenarios --show NAME prints one)"
+        )
+    path = Path(text)
+    try:
+        content = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioFileError(f"{text}: no such scenario file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ScenarioFileError(f"{text}: cannot read the scenario file: {err}") from None
+    return Scenario.from_toml(content, text)

@@ -20,6 +20,7 @@ import contextlib
 import csv
 import dataclasses
 import itertools
+import math
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -29,8 +30,8 @@ import numpy as np
 
 from formation import geometry, metrics
 from formation.analysis import equilibrium
-from formation.engines import ENGINES, simulate
-from formation.errors import GraphError, OptionError, check_choice, check_number
+from formation.engines import ENGINES, MAX_ARRAY_BYTES, check_array_size, simulate, time_grid
+from formation.errors import GraphError, OptionError, check_choice, check_number, check_seed
 from formation.graph import Formation
 from formation.law import Law
 from formation.loop import LoopSpec
@@ -70,6 +71,7 @@ STATISTICS = {
 _LAW_FIELDS = {f.name for f in dataclasses.fields(Law)}
 _SPEC_FIELDS = {f.name for f in dataclasses.fields(LoopSpec)}
 _FORMATION_FIELDS = {"k", "s_star", "delta", "alpha", "k_t"}
+_TRIAL_VALUES = 1 << 22  # pair distances of the random-start trials checked at a time
 
 
 def resolve_source(source, desired=None) -> tuple[str, Formation, np.ndarray, LoopSpec]:
@@ -100,10 +102,10 @@ def resolve_source(source, desired=None) -> tuple[str, Formation, np.ndarray, Lo
     if isinstance(source, str):
         source = get_scenario(source)
     if isinstance(source, Scenario):
-        shape = source.desired_shape if desired is None else desired
+        shape = source.desired_shape if desired is None else _desired(source.formation, desired)
         return source.name, source.formation, np.asarray(shape, float), source.spec()
     if isinstance(source, Blueprint):
-        shape = source.positions if desired is None else desired
+        shape = source.positions if desired is None else _desired(source.formation, desired)
         return f"{source.n_robots}-robot blueprint", source.formation, np.asarray(shape), LoopSpec()
     if isinstance(source, Formation):
         if desired is None:
@@ -111,12 +113,47 @@ def resolve_source(source, desired=None) -> tuple[str, Formation, np.ndarray, Lo
                 "a study of a bare Formation needs its desired shape: pass desired=(N, 2) "
                 "positions, or use a Blueprint or a Scenario"
             )
-        shape = np.asarray(desired, dtype=float)
-        if shape.shape != (source.n_robots, 2):
-            raise OptionError(f"desired must have shape ({source.n_robots}, 2), got {shape.shape}")
-        return f"{source.n_robots}-robot formation", source, shape, LoopSpec()
+        return f"{source.n_robots}-robot formation", source, _desired(source, desired), LoopSpec()
     raise OptionError(
         f"a study runs a scenario name, Scenario, Blueprint or Formation, got {type(source)!r}"
+    )
+
+
+def _desired(formation: Formation, desired) -> np.ndarray:
+    """The desired shape (N, 2) as floats, checked."""
+    try:
+        shape = np.asarray(desired, dtype=float)
+    except (TypeError, ValueError):
+        raise OptionError(f"desired must be (N, 2) positions in m, got {desired!r}") from None
+    if shape.shape != (formation.n_robots, 2):
+        raise OptionError(f"desired must have shape ({formation.n_robots}, 2), got {shape.shape}")
+    if not np.all(np.isfinite(shape)):
+        raise OptionError("desired holds NaN or inf; give finite positions in m")
+    return shape
+
+
+def _checked_starts(formation: Formation, starts) -> int:
+    """The number of explicit starts (B, N, 2|3), checked for shape and finiteness."""
+    n = formation.n_robots
+    try:
+        arr = np.asarray(starts, dtype=float)
+    except (TypeError, ValueError):
+        raise OptionError("starts must be numbers: x, y in m (and theta in rad)") from None
+    if arr.ndim != 3 or arr.shape[1:] not in ((n, 2), (n, 3)) or len(arr) == 0:
+        raise OptionError(
+            f"starts must have shape (B, {n}, 2) or (B, {n}, 3), B >= 1 runs of x, y (m) and "
+            f"optionally theta (rad) per robot; got {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise OptionError("starts hold NaN or inf; give finite positions and headings")
+    return len(arr)
+
+
+def _check_runs(runs: int, n: int) -> None:
+    """Refuse more random starts (runs, n, 2) than MAX_ARRAY_BYTES holds, naming the most."""
+    most = MAX_ARRAY_BYTES // (8 * n * 2)
+    check_array_size(
+        f"{runs} random starts of {n} robots", (runs, n, 2), f"use at most {most} runs"
     )
 
 
@@ -125,17 +162,21 @@ def random_starts(
 ) -> np.ndarray:
     """Uniform random starts with every pair of robots at least ``min_gap`` apart.
 
+    Trials are drawn from ``numpy.random.default_rng(seed)`` and the first ``runs`` that keep
+    the gap are returned (at most 2000 x ``runs`` trials); they are checked in blocks, so the
+    memory used stays small whatever ``runs`` is.
+
     Parameters
     ----------
     formation : Formation
     runs : int
-        Number of starts.
+        Number of starts (>= 1).
     seed : int
-        Seed of ``numpy.random.default_rng``.
+        Seed of ``numpy.random.default_rng`` (a non-negative integer).
     spread : float
-        Half-width of the square around the origin the robots are placed in, m.
+        Half-width of the square around the origin the robots are placed in, m (> 0).
     min_gap : float, optional
-        Smallest distance between any two robots, m (default 1.2 delta).
+        Smallest distance between any two robots, m (>= 0; default 1.2 delta).
 
     Returns
     -------
@@ -145,22 +186,30 @@ def random_starts(
     Raises
     ------
     OptionError
-        The robots do not fit.
+        A bad number, more starts than :data:`formation.engines.MAX_ARRAY_BYTES` holds, or
+        the robots do not fit.
     """
     n = formation.n_robots
+    runs = check_number("runs", runs, "", integer=True, minimum=1, strict=False)
+    seed = check_seed(seed)
+    spread = check_number("spread", spread, "m")
     min_gap = 1.2 * formation.delta if min_gap is None else min_gap
+    min_gap = check_number("min_gap", min_gap, "m", strict=False)
+    _check_runs(runs, n)
     rng = np.random.default_rng(seed)
+    block = max(1, min(2 * runs, _TRIAL_VALUES // (n * n)))  # trials checked at a time
     accepted: list[np.ndarray] = []
-    count = 0
-    for _ in range(1000):
-        trial = rng.uniform(-spread, spread, size=(2 * runs, n, 2))
+    count, left = 0, 2000 * runs  # as many trials as 1000 rounds of 2 x runs
+    while left > 0:
+        trial = rng.uniform(-spread, spread, size=(min(block, left), n, 2))
+        left -= len(trial)
         d = np.linalg.norm(trial[:, :, None] - trial[:, None], axis=-1)
         d[:, np.arange(n), np.arange(n)] = np.inf
         ok = trial[d.min(axis=(1, 2)) > min_gap]
-        accepted.append(ok)
-        count += len(ok)
+        accepted.append(ok[: runs - count])
+        count += len(accepted[-1])
         if count >= runs:
-            return np.concatenate(accepted)[:runs]
+            return np.concatenate(accepted)
     raise OptionError(
         f"could not place {n} robots {min_gap:g} m apart in a square of half-width "
         f"{spread:g} m; increase spread"
@@ -176,11 +225,14 @@ class Study:
     source : str, Scenario, Blueprint or Formation
         See :func:`resolve_source`.
     runs : int, optional
-        Number of random starts (:func:`random_starts`); not with ``starts``.
+        Number of random starts (:func:`random_starts`); not with ``starts``. The starts
+        (runs, N, 2), one chunk's positions (chunk_size, T, N, 2) and the table (runs x grid
+        settings rows) must each fit in :data:`formation.engines.MAX_ARRAY_BYTES` (2 GiB of
+        float64); a larger study is refused when it is made, naming the limit.
     starts : array_like (B, N, 2) or (B, N, 3), optional
         Explicit starts (positions, optionally headings), m and rad.
     seed : int
-        Seed of the random starts.
+        Seed of the random starts (a non-negative integer, numpy's rule).
     law : Law, str or None
         The control law (default :class:`formation.Law`).
     spec : LoopSpec, optional
@@ -239,10 +291,14 @@ class Study:
             raise OptionError("give either runs (random starts) or starts (an array), not both")
         if self.runs is not None:
             set_(self, "runs", check_number("runs", self.runs, "", integer=True))
-        set_(self, "seed", check_number("seed", self.seed, "", strict=False, integer=True))
+        set_(self, "seed", check_seed(self.seed))
         for name_, unit in (("t_final", "s"), ("tol", "m")):
             set_(self, name_, check_number(name_, getattr(self, name_), unit))
         set_(self, "chunk_size", check_number("chunk_size", self.chunk_size, "", integer=True))
+        set_(self, "spread", check_number("spread", self.spread, "m", optional=True))
+        set_(
+            self, "min_gap", check_number("min_gap", self.min_gap, "m", strict=False, optional=True)
+        )
         for key, values in self.params.items():
             if key not in _LAW_FIELDS | _SPEC_FIELDS | _FORMATION_FIELDS:
                 raise OptionError(
@@ -253,6 +309,36 @@ class Study:
             if len(np.atleast_1d(values)) == 0:
                 raise OptionError(f"grid parameter {key!r} has no values")
         set_(self, "_resolved", (name, formation, desired))
+        self._check_size()
+
+    def _check_size(self) -> None:
+        """Refuse a study whose starts, chunk positions or table exceed MAX_ARRAY_BYTES."""
+        f = self.formation
+        n, runs = f.n_robots, self.runs
+        if runs is None:
+            runs = _checked_starts(f, self.starts)
+        else:
+            _check_runs(runs, n)
+        settings = math.prod(len(np.atleast_1d(v)) for v in self.params.values())
+        columns = 10 + len(self.params) + len(f.edges) + len(f.triplets) + 2 * n
+        check_array_size(
+            f"the table of {runs} runs x {settings} grid settings ({columns} columns)",
+            (runs * settings, columns),
+            "use fewer runs or a smaller grid",
+        )
+        chunk = min(self.chunk_size, runs)
+        periods = self.params.get("control_period", [self.spec.control_period])
+        for period in np.atleast_1d(periods):
+            try:
+                spec = self.spec.replace(control_period=_plain(period))
+            except OptionError:
+                continue  # an invalid combination is reported by the run that meets it
+            samples = len(time_grid(self.t_final, spec, None if spec.sampled else self.dt))
+            check_array_size(
+                f"the positions of one chunk ({chunk} runs x {samples} samples)",
+                (chunk, samples, n, 2),
+                "use a smaller chunk_size, a shorter horizon or a coarser dt",
+            )
 
     @property
     def name(self) -> str:
@@ -326,7 +412,8 @@ def _run_chunk(study: Study, setting: dict, first: int, starts: np.ndarray, refe
     traj = simulate(f, starts, study.t_final, law=law, spec=spec, engine=study.engine, dt=dt,
                     rtol=study.rtol, atol=study.atol)  # fmt: skip
     final = traj.final_positions
-    lengths, areas = geometry.edge_lengths(f, final), geometry.signed_areas(f, final)
+    lengths = geometry.edge_lengths(f, final, check=False)  # NaN for diverged runs
+    areas = geometry.signed_areas(f, final, check=False)
     columns = {"run": first + np.arange(len(starts))}
     columns.update({f"param_{k}": np.full(len(starts), _plain(v)) for k, v in setting.items()})
     columns.update(
@@ -582,7 +669,8 @@ def run_study(
     client : dask.distributed.Client, optional
         Run the chunks on this Dask cluster instead of locally.
     workers : int, optional
-        Local processes (default: the machine's cores; 1 runs in this process).
+        Local processes (>= 1; None, the default: the machine's cores; 1 runs in this
+        process).
     progress : bool
         Show a progress bar (tqdm, counting runs) on stderr.
 
@@ -596,7 +684,16 @@ def run_study(
     >>> table.rows
     4
     """
-    workers = check_number("workers", workers or os.cpu_count() or 1, "", integer=True)
+    if workers is None:
+        workers = os.cpu_count() or 1
+    workers = check_number(
+        "workers (local processes; None: all cores)",
+        workers,
+        "",
+        integer=True,
+        minimum=1,
+        strict=False,
+    )
     starts = study.start_states()
     jobs = []
     for setting in study.settings():

@@ -102,8 +102,10 @@ class Trajectory:
         """
         if self.measured_twists is not None:
             return self.measured_twists
-        if self.wheel_speeds is not None:
-            return self.spec.geometry.forward(self.wheel_speeds)
+        if self.wheel_speeds is not None:  # NaN after a divergence stays NaN
+            finite = np.isfinite(self.wheel_speeds).all(axis=-1, keepdims=True)
+            twists = self.spec.geometry.forward(np.where(finite, self.wheel_speeds, 0.0))
+            return np.where(finite, twists, np.nan)
         u = self.law.function(self.formation)(self.positions)
         rates = np.concatenate([u, np.zeros(u.shape[:-1] + (1,))], axis=-1)
         return self.spec.geometry.world_to_body(self.headings, rates)

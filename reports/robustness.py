@@ -181,8 +181,10 @@ display(Image(filename=str(OUT / "fault_sweeps.png")))
 # * **Saturation** hardly changes how many runs reach the rhombus (68-73 % desired for every
 #   cap), only how fast: the median settling time falls from 13 s at 2 rad/s to 1.15 s at
 #   40 rad/s, roughly 1 / cap at low caps since the transient is spent at the cap. At 2 rad/s
-#   the held steps (5 mm) are small enough for the other runs to settle in the folded
-#   equilibrium (27 % other shape) instead of oscillating around it.
+#   the other runs do not settle either: their commands stay pinned at the cap near the folded
+#   equilibrium and they keep creeping (a few mm a step, edges swinging inside the 2 % band),
+#   so they count as "not converged" (`metrics.saturated`: a run that ends at the wheel limit
+#   is not at rest).
 # * **Motor lag** up to tau = 0.1 s is harmless (settling +0.15 s); at 0.2 s it is 3.5 s and at
 #   0.5 s 6.1 s, with the formation overshooting, but the desired share does not move.
 #

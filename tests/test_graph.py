@@ -32,7 +32,7 @@ def test_valid_rhombus():
         (dict(triplets=[(0, 1, 2), (1, 2, 0), (0, 2, 3)]), "same triangle"),
         (dict(triplets=[]), "at least one triplet"),
         (dict(triplets=[(0, 1, 1)]), "three distinct"),
-        (dict(k=[1.0, 1.0]), "k has 2 values for 5 items"),
+        (dict(k=[1.0, 1.0]), "k has 2 values for 5 edges"),
         (dict(k=-1.0), "k must be > 0"),
         (dict(delta=float("nan")), "delta must be"),
         (dict(k_t=-1.0), "k_t must be >= 0"),

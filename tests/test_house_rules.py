@@ -133,6 +133,7 @@ LAYERS = [
     "equilibria",
     "plots",
     "cli",
+    "__main__",
 ]
 
 

@@ -103,7 +103,7 @@ def test_forward_inverts_inverse(twist, theta):
 
 
 def test_bad_geometry_and_inputs_raise_clearly():
-    with pytest.raises(fm.OptionError, match="wheel_radius must be a positive number"):
+    with pytest.raises(fm.OptionError, match="wheel_radius must be > 0 in m"):
         fm.MecanumGeometry(-0.05, 0.15, 0.2)
     with pytest.raises(fm.StateError, match=r"shape \(\.\.\., 3\)"):
         GEOM.inverse([1.0, 2.0])

@@ -388,3 +388,16 @@ def test_engines_refuse_what_they_cannot_simulate_and_name_one_that_can(engine, 
 def test_auto_engine_picks_zoh_for_faults():
     run = simulate(FORMATION, SCENARIO.initial_poses, 0.5, spec=_spec(sensor_noise=0.001))
     assert run.engine == "zoh"
+
+
+def test_twists_of_a_diverged_run_are_nan_after_the_divergence():
+    import formation as fm
+    from formation.scenarios import get_scenario
+
+    s = get_scenario("paper-1")
+    traj = fm.simulate(
+        s.formation, s.initial_poses, 5.0, spec=s.spec(control_period=0.05), engine="zoh"
+    )
+    assert traj.diverged[0]
+    finite = np.isfinite(traj.wheel_speeds[0]).all(axis=(-1, -2))
+    assert np.isnan(traj.twists[0, ~finite]).all() and np.isfinite(traj.twists[0, finite]).all()

@@ -17,6 +17,7 @@ An engine asked for a part it does not implement raises
 from __future__ import annotations
 
 import importlib
+import math
 
 import numpy as np
 
@@ -29,9 +30,11 @@ from formation.trajectory import Trajectory
 __all__ = [
     "ATOL",
     "ENGINES",
+    "MAX_ARRAY_BYTES",
     "RTOL",
     "SAMPLE_PERIOD",
     "SUPPORT",
+    "check_array_size",
     "check_support",
     "choose_engine",
     "simulate",
@@ -51,6 +54,40 @@ SUPPORT = {
 SAMPLE_PERIOD = 0.01
 #: Integrator tolerances of the continuous engines (relative, absolute in m).
 RTOL, ATOL = 1e-10, 1e-12
+#: Largest array a simulation or study allocates, bytes (2 GiB): the positions (B, T, N, 2)
+#: float64 one call of :func:`simulate` (one study chunk) records, and a study's starts
+#: (runs, N, 2) and table. Larger requests are refused before anything is allocated.
+MAX_ARRAY_BYTES = 2**31
+
+
+def check_array_size(what: str, shape: tuple, advice: str) -> None:
+    """Raise before allocating a float64 array of ``shape`` larger than :data:`MAX_ARRAY_BYTES`.
+
+    Parameters
+    ----------
+    what : str
+        What the array holds, for the message ("positions of 250 runs x 3001 samples").
+    shape : tuple of int
+        Its shape.
+    advice : str
+        What to change, e.g. "use fewer runs".
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    OptionError
+        The array would exceed the limit.
+    """
+    size = 8 * math.prod(int(v) for v in shape)
+    if size > MAX_ARRAY_BYTES:
+        raise OptionError(
+            f"{what} would need a float64 array of shape {tuple(int(v) for v in shape)}, "
+            f"{size / 2**30:.3g} GiB; the limit is {MAX_ARRAY_BYTES / 2**30:g} GiB "
+            f"(formation.engines.MAX_ARRAY_BYTES): {advice}"
+        )
 
 
 def check_support(engine: str, spec: LoopSpec) -> None:
@@ -146,7 +183,8 @@ def time_grid(t_final: float, spec: LoopSpec, dt: float | None) -> np.ndarray:
     Raises
     ------
     OptionError
-        Non-positive horizon, or a horizon shorter than one step.
+        Non-positive horizon, a horizon shorter than one step, or a grid beyond
+        :data:`MAX_ARRAY_BYTES`.
     """
     t_final = check_number("t_final", t_final, "s")
     if spec.sampled and dt is not None:
@@ -156,7 +194,13 @@ def time_grid(t_final: float, spec: LoopSpec, dt: float | None) -> np.ndarray:
         )
     step, what = (spec.control_period, "control_period") if spec.sampled else (dt, "dt")
     step = check_number(what, SAMPLE_PERIOD if step is None else step, "s")
-    steps = int(np.floor(t_final / step + 1e-9))
+    steps = np.floor(t_final / step + 1e-9)
+    check_array_size(
+        f"a horizon of {t_final:g} s at {what} = {step:g} s",
+        (min(steps + 1, 2.0**62),),
+        f"use a shorter horizon or a longer {what}",
+    )
+    steps = int(steps)
     if steps < 1:
         raise OptionError(
             f"t_final = {t_final:g} s is shorter than one {what} = {step:g} s: nothing would "
@@ -230,6 +274,11 @@ def simulate(
     engine = choose_engine(spec, len(poses)) if engine == "auto" else engine
     check_support(engine, spec)
     time = time_grid(t_final, spec, dt)
+    check_array_size(
+        f"the positions of {len(poses)} runs x {len(time)} samples",
+        (len(poses), len(time), formation.n_robots, 2),
+        "simulate fewer runs at a time, a shorter horizon or a coarser dt",
+    )
     rtol, atol = check_number("rtol", rtol, ""), check_number("atol", atol, "")
     module = importlib.import_module(f"formation.engines.{engine}")
     return module.run(formation, law, spec, poses, time, rtol=rtol, atol=atol, **engine_options)

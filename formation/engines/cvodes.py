@@ -273,7 +273,7 @@ def _diagnose(loop, z0, time, cvodes, err):
 
 def _failure(loop, t, z, err, diverged: bool = False) -> SimulationError:
     f = loop.formation
-    lengths = geometry.edge_lengths(f, loop.positions_of(np.asarray(z)))
+    lengths = geometry.edge_lengths(f, loop.positions_of(np.asarray(z)), check=False)
     cause = str(err).splitlines()[0][:120]
     if diverged or not np.all(np.isfinite(lengths)) or lengths.max() > 1e3 * max(f.delta, 1.0):
         return SimulationError(
