@@ -234,7 +234,7 @@ class Study:
     seed : int
         Seed of the random starts (a non-negative integer, numpy's rule).
     law : Law, str or None
-        The control law (default :class:`formation.Law`).
+        The control law; default a scenario's own law, else :class:`formation.Law`.
     spec : LoopSpec, optional
         Plant, timing, actuators, faults; default the source's robots with continuous control.
     engine : str
@@ -281,6 +281,9 @@ class Study:
     def __post_init__(self):
         set_ = object.__setattr__
         name, formation, desired, spec = resolve_source(self.source, self.desired)
+        if self.law is None:  # a scenario's own law (its file's [law] table), else the default
+            source = get_scenario(self.source) if isinstance(self.source, str) else self.source
+            set_(self, "law", source.law if isinstance(source, Scenario) else None)
         set_(self, "law", Law.coerce(self.law))
         set_(self, "spec", spec if self.spec is None else self.spec)
         if not isinstance(self.spec, LoopSpec):

@@ -303,3 +303,14 @@ def test_a_bare_formation_needs_its_desired_shape():
         Study(SCEN.formation, runs=3)
     with pytest.raises(fm.FormationError, match=r"shape \(4, 2\)"):
         Study(SCEN.formation, runs=3, desired=np.zeros((3, 2)))
+
+
+def test_a_study_of_a_scenario_runs_the_scenario_s_own_law():
+    import dataclasses
+
+    from formation.scenarios import get_scenario
+
+    s = dataclasses.replace(get_scenario("paper-1"), law=fm.Law("gradient"))
+    assert Study(s, runs=2).law == fm.Law("gradient")
+    assert Study(s, runs=2, law="printed").law == fm.Law()
+    assert Study("paper-1", runs=2).law == fm.Law()
