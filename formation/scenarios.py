@@ -431,21 +431,14 @@ _PARAMETERS = {
 }
 
 
+#: TOML types by the Python type tomllib gives them (bool before int: bool is an int).
+_KINDS = {bool: "a boolean", str: "a string", int: "an integer", float: "a float"}
+_KINDS.update({list: "an array", dict: "a table"})
+
+
 def _kind(v) -> str:
     """The TOML type of a parsed value, for messages."""
-    if isinstance(v, bool):
-        return "a boolean"
-    if isinstance(v, str):
-        return "a string"
-    if isinstance(v, int):
-        return "an integer"
-    if isinstance(v, float):
-        return "a float"
-    if isinstance(v, list):
-        return "an array"
-    if isinstance(v, dict):
-        return "a table"
-    return type(v).__name__  # dates and times
+    return next((name for t, name in _KINDS.items() if isinstance(v, t)), type(v).__name__)
 
 
 def _is_number(v) -> bool:

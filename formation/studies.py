@@ -411,9 +411,9 @@ def _plain(value):
 def _run_chunk(study: Study, setting: dict, first: int, starts: np.ndarray, reference) -> dict:
     """Simulate one chunk and reduce it to table columns (picklable for pools and Dask)."""
     f, law, spec = study.setup(setting)
+    options = dict(engine=study.engine, rtol=study.rtol, atol=study.atol)
     dt = None if spec.sampled else study.dt
-    traj = simulate(f, starts, study.t_final, law=law, spec=spec, engine=study.engine, dt=dt,
-                    rtol=study.rtol, atol=study.atol)  # fmt: skip
+    traj = simulate(f, starts, study.t_final, law=law, spec=spec, dt=dt, **options)
     final = traj.final_positions
     lengths = geometry.edge_lengths(f, final, check=False)  # NaN for diverged runs
     areas = geometry.signed_areas(f, final, check=False)

@@ -15,14 +15,12 @@ from formation.studies import Study, random_starts, run_study
 
 SCEN = get_scenario("paper-1-designed")
 F = SCEN.formation
-EDGES = [(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)]
-TRIPLETS = [(0, 1, 2), (0, 2, 3)]
+EDGES, TRIPLETS = list(F.edges), list(F.triplets)  # tuples of int, 0-based
 
 
 def make(**changes):
-    args = dict(n_robots=4, edges=EDGES, triplets=TRIPLETS, k=1.0, s_star=-0.4, delta=0.5)
-    args.update(changes)
-    return fm.Formation(**args)
+    """The paper-1-designed formation with some fields changed."""
+    return F.with_params(**changes)
 
 
 # --- edges or triplets given as non-integers were truncated (int(2.7) == 2) ------------------

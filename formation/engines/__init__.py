@@ -75,11 +75,7 @@ def check_array_size(what: str, shape: tuple, advice: str) -> None:
     Returns
     -------
     None
-
-    Raises
-    ------
-    OptionError
-        The array would exceed the limit.
+        Nothing; it raises when the array would exceed :data:`MAX_ARRAY_BYTES`.
     """
     size = 8 * math.prod(int(v) for v in shape)
     if size > MAX_ARRAY_BYTES:
