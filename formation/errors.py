@@ -28,6 +28,8 @@ __all__ = [
     "check_choice",
     "check_number",
     "check_seed",
+    "is_number",
+    "plain",
     "replace_fields",
 ]
 
@@ -169,6 +171,34 @@ def check_number(
         bound = ">" if strict else ">="
         raise error(f"{name} must be {bound} {minimum:g}{unit_text}, got {value!r}")
     return int(value) if integer else float(value)
+
+
+def is_number(value) -> bool:
+    """Whether ``value`` is a real number (numpy scalars included), not a bool or a string.
+
+    Parameters
+    ----------
+    value : object
+
+    Returns
+    -------
+    bool
+    """
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+
+
+def plain(value):
+    """A numpy scalar as the Python value (``3.0``, not ``np.float64(3.0)``); others unchanged.
+
+    Parameters
+    ----------
+    value : object
+
+    Returns
+    -------
+    object
+    """
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def _finite(value, integer: bool) -> bool:

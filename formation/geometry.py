@@ -17,6 +17,7 @@ from formation.graph import Formation
 __all__ = [
     "DENSE_PAIRS_UP_TO",
     "closest_pair",
+    "desired_positions",
     "edge_pairs",
     "pair_distances",
     "edge_lengths",
@@ -72,7 +73,7 @@ def _numbers(positions, what: str = "positions") -> np.ndarray:
         raise StateError(f"{what} must be numbers (x, y in m), got {positions!r}") from None
 
 
-def _finite(p: np.ndarray, labels) -> None:
+def _check_finite(p: np.ndarray, labels) -> None:
     """Raise StateError naming the robots whose positions are NaN or inf."""
     bad = ~np.isfinite(p)
     if bad.any():
@@ -94,7 +95,7 @@ def _positions(formation: Formation, positions, check: bool) -> np.ndarray:
             f"robots, or (..., {n}, 2) for a batch; got shape {p.shape}"
         )
     if check:
-        _finite(p, formation.labels)
+        _check_finite(p, formation.labels)
     return p
 
 
@@ -107,7 +108,7 @@ def _any_positions(positions, check: bool) -> np.ndarray:
             f"got shape {p.shape}"
         )
     if check:
-        _finite(p, None)
+        _check_finite(p, None)
     return p
 
 
@@ -288,6 +289,34 @@ def signed_areas_of(points, triangles) -> np.ndarray:
     p = _points(points)
     t = _index_array("triangles", triangles, 3, p.shape[-2])
     return _areas(p, t[:, 0], t[:, 1], t[:, 2])
+
+
+def desired_positions(formation: Formation, positions, error: type = GraphError) -> np.ndarray:
+    """Desired positions of ``formation``, checked: shape (N, 2), finite numbers.
+
+    Parameters
+    ----------
+    formation : Formation
+    positions : array_like (N, 2)
+        Desired x, y of every robot, m.
+    error : type
+        Exception class to raise (a :class:`~formation.errors.FormationError` subclass).
+
+    Returns
+    -------
+    ndarray (N, 2)
+        As floats.
+    """
+    want = (formation.n_robots, 2)
+    try:
+        p = np.asarray(positions, dtype=float)
+    except (TypeError, ValueError):
+        raise error(f"desired positions must be {want} numbers in m, got {positions!r}") from None
+    if p.shape != want:
+        raise error(f"desired positions must have shape {want} (x, y in m), got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise error("desired positions hold NaN or inf; give finite positions in m")
+    return p
 
 
 def non_neighbour_pairs(formation: Formation) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ from functools import cached_property
 
 import numpy as np
 
-from formation.errors import GraphError, check_number, replace_fields
+from formation.errors import GraphError, check_number, is_number, plain, replace_fields
 
 __all__ = ["Formation"]
 
@@ -28,7 +28,7 @@ def _per_item(name: str, value, count: int, what: str, unit: str, bound: str | N
         arr = np.asarray(value)
     except ValueError:  # a ragged nested sequence
         arr = np.asarray(None)
-    if arr.dtype.kind == "O" and all(_is_number(v) for v in arr.ravel().tolist()):
+    if arr.dtype.kind == "O" and all(is_number(v) for v in arr.ravel().tolist()):
         arr = arr.astype(float)  # e.g. a list of Fractions or mixed numpy scalars
     if arr.dtype.kind not in "iuf":
         raise GraphError(
@@ -49,27 +49,18 @@ def _per_item(name: str, value, count: int, what: str, unit: str, bound: str | N
     return arr
 
 
-def _is_number(value) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
-
-
 def _robot_index(value, item, kind: str, n_robots: int) -> int:
     """``value`` of the ``kind`` ``item`` as a robot index: an integer in 0..n_robots-1.
 
     Floats and booleans are refused, not truncated (``int(2.7)`` would silently be robot 2).
     """
     if not isinstance(value, numbers.Integral) or isinstance(value, bool | np.bool_):
-        shown = tuple(_plain(v) for v in item)
+        shown = tuple(plain(v) for v in item)
         raise GraphError(
-            f"{kind} {shown!r} holds {_plain(value)!r}, not a robot index: use integers "
+            f"{kind} {shown!r} holds {plain(value)!r}, not a robot index: use integers "
             f"0..{n_robots - 1} (0-based)"
         )
     return int(value)
-
-
-def _plain(value):
-    """numpy scalars as Python values, for messages (``3.0``, not ``np.float64(3.0)``)."""
-    return value.item() if isinstance(value, np.generic) else value
 
 
 def _members(item, width: int, kind: str) -> tuple:

@@ -135,13 +135,6 @@ def triangle_components(n_robots: int, triplets) -> tuple[int, np.ndarray]:
     return len(first), np.argsort(np.argsort(first))[piece.ravel()]  # in order of appearance
 
 
-def _desired(formation: Formation, positions) -> np.ndarray:
-    p, shape = np.asarray(positions, dtype=float), (formation.n_robots, 2)
-    if p.shape != shape:
-        raise GraphError(f"desired positions must have shape {shape} (x, y in m), got {p.shape}")
-    return p
-
-
 def rigidity_rank(formation: Formation, positions) -> tuple[int, int]:
     """Rank of the rigidity matrix of the edges at ``positions``, and the rigid value 2N - 3.
 
@@ -163,7 +156,7 @@ def rigidity_rank(formation: Formation, positions) -> tuple[int, int]:
     rigid : int
         2N - 3, the rank of an infinitesimally rigid framework.
     """
-    p = _desired(formation, positions)
+    p = geometry.desired_positions(formation, positions)
     n, (i, j) = formation.n_robots, formation.edge_index
     incidence = np.eye(n)[i] - np.eye(n)[j]  # +1 at robot i, -1 at robot j, per edge
     matrix = incidence[:, :, None] * (p[i] - p[j])[:, None, :]  # (E, N, 2): (x, y) per robot
@@ -229,7 +222,7 @@ def check_rigid(formation: Formation, positions) -> None:
 def _rigidity_problem(formation: Formation, positions) -> str | None:
     """What keeps the triangles from being rigid, as a message, or None."""
     tri, names = np.asarray(formation.triplets, dtype=np.int64).reshape(-1, 3), formation.labels
-    flat = np.nonzero(flat_triangles(_desired(formation, positions), tri))[0]
+    flat = np.nonzero(flat_triangles(geometry.desired_positions(formation, positions), tri))[0]
     if flat.size:
         return (
             f"triplet {formation.triplet_names()[flat[0]]} is flat: its robots are (nearly) "

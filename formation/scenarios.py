@@ -81,6 +81,7 @@ from formation.errors import (
     UnknownNameError,
     check_choice,
     check_number,
+    is_number,
 )
 from formation.graph import Formation
 from formation.kinematics import DEFAULT_GEOMETRY, MecanumGeometry
@@ -441,10 +442,6 @@ def _kind(v) -> str:
     return next((name for t, name in _KINDS.items() if isinstance(v, t)), type(v).__name__)
 
 
-def _is_number(v) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
 class _Reader:
     """Reads the parsed TOML of one file; every error names ``where`` and the key path."""
 
@@ -473,7 +470,7 @@ class _Reader:
         return data
 
     def number(self, key: str, v, unit: str) -> float:
-        if not _is_number(v):
+        if not is_number(v):
             self.fail(key, f"expected a number{f' ({unit})' if unit else ''}, got {_kind(v)} {v!r}")
         if not np.isfinite(v):
             self.fail(key, f"expected a finite number, got {v!r}")

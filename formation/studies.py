@@ -31,7 +31,14 @@ import numpy as np
 from formation import geometry, metrics
 from formation.analysis import equilibrium
 from formation.engines import ENGINES, MAX_ARRAY_BYTES, check_array_size, simulate, time_grid
-from formation.errors import GraphError, OptionError, check_choice, check_number, check_seed
+from formation.errors import (
+    GraphError,
+    OptionError,
+    check_choice,
+    check_number,
+    check_seed,
+    plain,
+)
 from formation.graph import Formation
 from formation.law import Law
 from formation.loop import LoopSpec
@@ -102,10 +109,18 @@ def resolve_source(source, desired=None) -> tuple[str, Formation, np.ndarray, Lo
     if isinstance(source, str):
         source = get_scenario(source)
     if isinstance(source, Scenario):
-        shape = source.desired_shape if desired is None else _desired(source.formation, desired)
+        shape = (
+            source.desired_shape
+            if desired is None
+            else geometry.desired_positions(source.formation, desired, OptionError)
+        )
         return source.name, source.formation, np.asarray(shape, float), source.spec()
     if isinstance(source, Blueprint):
-        shape = source.positions if desired is None else _desired(source.formation, desired)
+        shape = (
+            source.positions
+            if desired is None
+            else geometry.desired_positions(source.formation, desired, OptionError)
+        )
         return f"{source.n_robots}-robot blueprint", source.formation, np.asarray(shape), LoopSpec()
     if isinstance(source, Formation):
         if desired is None:
@@ -113,23 +128,15 @@ def resolve_source(source, desired=None) -> tuple[str, Formation, np.ndarray, Lo
                 "a study of a bare Formation needs its desired shape: pass desired=(N, 2) "
                 "positions, or use a Blueprint or a Scenario"
             )
-        return f"{source.n_robots}-robot formation", source, _desired(source, desired), LoopSpec()
+        return (
+            f"{source.n_robots}-robot formation",
+            source,
+            geometry.desired_positions(source, desired, OptionError),
+            LoopSpec(),
+        )
     raise OptionError(
         f"a study runs a scenario name, Scenario, Blueprint or Formation, got {type(source)!r}"
     )
-
-
-def _desired(formation: Formation, desired) -> np.ndarray:
-    """The desired shape (N, 2) as floats, checked."""
-    try:
-        shape = np.asarray(desired, dtype=float)
-    except (TypeError, ValueError):
-        raise OptionError(f"desired must be (N, 2) positions in m, got {desired!r}") from None
-    if shape.shape != (formation.n_robots, 2):
-        raise OptionError(f"desired must have shape ({formation.n_robots}, 2), got {shape.shape}")
-    if not np.all(np.isfinite(shape)):
-        raise OptionError("desired holds NaN or inf; give finite positions in m")
-    return shape
 
 
 def _checked_starts(formation: Formation, starts) -> int:
@@ -333,7 +340,7 @@ class Study:
         periods = self.params.get("control_period", [self.spec.control_period])
         for period in np.atleast_1d(periods):
             try:
-                spec = self.spec.replace(control_period=_plain(period))
+                spec = self.spec.replace(control_period=plain(period))
             except OptionError:
                 continue  # an invalid combination is reported by the run that meets it
             samples = len(time_grid(self.t_final, spec, None if spec.sampled else self.dt))
@@ -381,7 +388,7 @@ class Study:
         -------
         tuple
         """
-        pick = {k: _plain(v) for k, v in setting.items()}
+        pick = {k: plain(v) for k, v in setting.items()}
         f_changes = {k: v for k, v in pick.items() if k in _FORMATION_FIELDS}
         law_changes = {k: v for k, v in pick.items() if k in _LAW_FIELDS}
         spec_changes = {k: v for k, v in pick.items() if k in _SPEC_FIELDS}
@@ -403,11 +410,6 @@ class Study:
         return random_starts(self.formation, self.runs, self.seed, spread, self.min_gap)
 
 
-def _plain(value):
-    """numpy scalars of a grid as Python numbers (the validators of Law/LoopSpec want them)."""
-    return value.item() if isinstance(value, np.generic) else value
-
-
 def _run_chunk(study: Study, setting: dict, first: int, starts: np.ndarray, reference) -> dict:
     """Simulate one chunk and reduce it to table columns (picklable for pools and Dask)."""
     f, law, spec = study.setup(setting)
@@ -418,7 +420,7 @@ def _run_chunk(study: Study, setting: dict, first: int, starts: np.ndarray, refe
     lengths = geometry.edge_lengths(f, final, check=False)  # NaN for diverged runs
     areas = geometry.signed_areas(f, final, check=False)
     columns = {"run": first + np.arange(len(starts))}
-    columns.update({f"param_{k}": np.full(len(starts), _plain(v)) for k, v in setting.items()})
+    columns.update({f"param_{k}": np.full(len(starts), plain(v)) for k, v in setting.items()})
     columns.update(
         outcome=metrics.classify(traj, reference, study.tol),
         final_shape=metrics.classify_shapes(lengths, areas, reference, study.tol),

@@ -192,7 +192,10 @@ def test_strings_for_numbers_are_refused_everywhere(build, error, message):
             r"initial states must have shape \(4, 2\) or \(4, 3\) .* got \(4, 4\)",
         ),
         (lambda: Study(SCEN, starts=np.zeros((3, 4, 4))), r"starts must have shape \(B, 4, 2\)"),
-        (lambda: Study(SCEN, runs=2, desired=np.zeros((3, 2))), r"desired must have shape \(4, 2"),
+        (
+            lambda: Study(SCEN, runs=2, desired=np.zeros((3, 2))),
+            r"desired positions must have shape \(4, 2",
+        ),
     ],
 )
 def test_wrong_shapes_name_the_shapes(call, message):
