@@ -51,7 +51,7 @@ from formation.studies import Study, run_study
 
 warnings.filterwarnings("ignore", category=RuntimeWarning)  # rejected DOP853 trial steps
 FAST = os.environ.get("FORMATION_FAST", "0") == "1"
-OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/claims"))
+OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports")) / "claims"
 OUT.mkdir(parents=True, exist_ok=True)
 
 SCENARIO = "paper-1"

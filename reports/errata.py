@@ -34,7 +34,7 @@ from formation import design
 from formation._generated import potentials as gen
 from formation._mathns import NUMPY
 
-OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/errata"))
+OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports")) / "errata"
 OUT.mkdir(parents=True, exist_ok=True)
 E1, E2 = errata.EXPERIMENTS
 

@@ -45,7 +45,7 @@ from formation.analysis import equilibrium
 from formation.scenarios import get_scenario
 
 FAST = os.environ.get("FORMATION_FAST") == "1"
-OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/paper_reproduction"))
+OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports")) / "paper_reproduction"
 OUT.mkdir(parents=True, exist_ok=True)
 T_FINAL = 3.0 if FAST else 30.0  # s; the paper's runs settle "under 15 seconds"
 T_COPPELIA = 8.0 if FAST else 30.0  # s; saturated runs are slower (and cheap: 0.05 s steps)

@@ -32,7 +32,7 @@ from formation.analysis import equilibrium, max_control_period
 from formation.scenarios import get_scenario
 
 FAST = os.environ.get("FORMATION_FAST", "0") == "1"
-OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/physics"))
+OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports")) / "physics"
 OUT.mkdir(parents=True, exist_ok=True)
 GEOM = MecanumGeometry(wheel_radius=0.05, l1=0.15, l2=0.2)
 PARAMS = physics.PhysicsParams()

@@ -50,7 +50,7 @@ from formation.scenarios import get_scenario
 from formation.studies import Study, run_study
 
 FAST = os.environ.get("FORMATION_FAST", "0") == "1"
-OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/robustness"))
+OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports")) / "robustness"
 OUT.mkdir(parents=True, exist_ok=True)
 
 RUNS = 16 if FAST else 400

@@ -30,7 +30,7 @@ from formation.analysis import equilibrium, max_control_period, sampled_spectral
 from formation.scenarios import SCENARIOS, get_scenario
 
 FAST = os.environ.get("FORMATION_FAST", "0") == "1"
-OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports/stability"))
+OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports")) / "stability"
 OUT.mkdir(parents=True, exist_ok=True)
 
 STABILITY = {  # (scenario, law) -> analysis.Stability at the desired shape

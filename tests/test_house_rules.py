@@ -1,6 +1,7 @@
 """House rules of the runtime package, checked on the code itself (python-control's docstring
 tests are the model): every module declares ``__all__``; every public callable has a numpydoc
-docstring with Parameters and Returns; no module imports another's private names; every
+docstring with Parameters and Returns, and every public function and class an Examples
+section that runs; no module imports another's private names; every
 exception a user can cause derives from :class:`formation.FormationError`."""
 
 import ast
@@ -77,6 +78,20 @@ def test_public_callables_have_numpydoc_parameters_and_returns(name):
                 continue
             problems += _problems(f"{name}.{qual}.{attr}", member)
     assert not problems, "\n".join(problems)
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_public_functions_and_classes_have_examples(name):
+    """Every public function and class (exceptions aside) shows its use in an Examples section,
+    which pytest runs as a doctest (``--doctest-modules`` in pyproject.toml)."""
+    module = importlib.import_module(name)
+    missing = [
+        f"{name}.{qual}"
+        for qual, obj in _public_members(module)
+        if not (inspect.isclass(obj) and issubclass(obj, BaseException))
+        and not (_has_section(inspect.getdoc(obj) or "", "Examples") and ">>>" in obj.__doc__)
+    ]
+    assert not missing, "no Examples section with a doctest: " + ", ".join(missing)
 
 
 @pytest.mark.parametrize("name", MODULES)
