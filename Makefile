@@ -7,7 +7,7 @@ export MPLBACKEND := Agg
 export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 
-.PHONY: help venv derive test test-all reports lint format bench clean
+.PHONY: help venv derive test test-all reports check-site lint format bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-9s %s\n", $$1, $$2}'
@@ -15,7 +15,7 @@ help:  ## list the targets
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,physics,cluster]'
+	$(PY) -m pip install --quiet -e '.[dev,docs,physics,cluster]'
 	touch $(STAMP)
 
 venv: $(STAMP)  ## create .venv and install formation with its dev extras
@@ -29,8 +29,13 @@ test: $(STAMP)  ## run the test suite (fast reports included, slow runs excluded
 test-all: $(STAMP)  ## the test suite including the slow runs
 	$(PY) -m pytest -q -m ''
 
-reports: $(STAMP)  ## execute every report into build/reports (notebooks, HTML, figures)
-	$(PY) reports/build.py --out build/reports
+reports: $(STAMP)  ## build the site: every report executed, API reference (build/site)
+	FORMATION_REPORT_DIR=$(CURDIR)/build/reports $(PY) -m sphinx -b html -j 2 -W --keep-going \
+	  -d build/doctrees docs build/site
+	@echo "open build/site/index.html; figures also in build/reports/NAME/*.png"
+
+check-site: $(STAMP)  ## open every page of build/site in headless Chromium; screenshots in build/screenshots
+	$(PY) docs/check_site.py build/site --screenshots build/screenshots
 
 lint: $(STAMP)  ## ruff check and format check
 	$(PY) -m ruff check .
@@ -44,4 +49,4 @@ bench: $(STAMP)  ## benchmarks, printed as ratios against a baseline timed in th
 	$(PY) -m benchmarks
 
 clean:  ## remove build output (keeps .venv)
-	rm -rf build .pytest_cache
+	rm -rf build .pytest_cache docs/api

@@ -610,6 +610,17 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     Returns
     -------
     argparse.ArgumentParser
+
+    Examples
+    --------
+    >>> from formation.cli import build_parser
+    >>> parser = build_parser()
+    >>> print(parser.format_usage().strip())
+    usage: formation [-h] [--version] COMMAND ...
+    >>> argv = ["simulate", "paper-1", "--control-period", "0.05", "--engine", "zoh"]
+    >>> args = parser.parse_args(argv)
+    >>> args.command, args.name, args.engine, args.t_final, args.json
+    ('simulate', 'paper-1', 'zoh', None, False)
     """
     raw = argparse.RawDescriptionHelpFormatter
     parser = _Parser(prog="formation", description=DESCRIPTION, epilog=EPILOG, formatter_class=raw)
@@ -719,6 +730,42 @@ def main(argv=None) -> int:
     -------
     int
         Exit status: 0, 2 for a user error, 130 when interrupted.
+
+    Examples
+    --------
+    >>> from formation.cli import main
+    >>> main(["scenarios"])
+    paper-1           paper experiment 1 as printed: k=0.85175781, S*=-0.43301, delta=0.5, ...
+    paper-1-designed  paper-1 with k and S* designed so the 1 m rhombus is an exact equilibrium
+    paper-2           paper experiment 2 as printed: k=8.5175781, S*=-4.3301, delta=1.0, ...
+    paper-2-designed  paper-2 with k and S* designed so the sqrt(10) m rhombus is an exact ...
+    0
+    >>> main(["simulate", "paper-1", "--t-final", "5", "--control-period", "0.05",
+    ...       "--max-wheel-speed", "10"])
+    paper-1, printed law, ZOH 50 ms, max wheel 10 rad/s, 5 s (cvodes)
+      edge 1-2 [m]             1.166395
+      edge 2-3 [m]             1.166395
+      edge 3-4 [m]             1.166395
+      edge 4-1 [m]             1.166395
+      edge 1-3 [m]             1.093874
+      area 1-2-3 [m^2]         -0.563461
+      area 1-3-4 [m^2]         -0.563461
+      min pair distance [m]    1.0937
+      settling time (2 %) [s]  0.900
+      converged                True
+    0
+    >>> main(["design", "--distance", "1", "--delta", "0.5"])
+    edge parameter design (Eq. 13, or the root of Eq. 8)
+      distance [m]  1
+      delta [m]     0.5
+      potential     quadratic
+      k [m]         0.4054332703
+    0
+
+    A user error prints one line to stderr and returns 2:
+
+    >>> main(["simulate", "paper-3"])
+    2
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     # the top level has no option taking a value: its first other word is the sub-command

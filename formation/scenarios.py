@@ -119,6 +119,16 @@ def rhombus_shape(side: float) -> np.ndarray:
     -------
     ndarray (4, 2)
         Positions, m.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formation.scenarios import RHOMBUS_EDGES, rhombus_shape
+    >>> np.round(rhombus_shape(1.0), 4).tolist()
+    [[0.0, 0.0], [0.5, 0.866], [1.0, 0.0], [0.5, -0.866]]
+    >>> p = rhombus_shape(2.0)
+    >>> [round(float(np.hypot(*(p[i] - p[j]))), 9) for i, j in RHOMBUS_EDGES]  # sides, diagonal
+    [2.0, 2.0, 2.0, 2.0, 2.0]
     """
     h = np.sqrt(3.0) / 2.0 * side
     return np.array([[0.0, 0.0], [side / 2, h], [side, 0.0], [side / 2, -h]])
@@ -175,6 +185,44 @@ class Scenario:
         The attraction k and S* were designed for from ``desired_shape``
         (:func:`formation.design.design_from_shape`), so a file states the design rather than
         the numbers; None: k and S* are given.
+
+    Examples
+    --------
+    Three robots that should form a 1 m equilateral triangle, listed clockwise (S* < 0), with k
+    and S* designed for it and a 20 ms zero-order hold:
+
+    >>> import formation as fm
+    >>> from formation.scenarios import Scenario
+    >>> shape = [[0.0, 0.0], [1.0, 0.0], [0.5, -(3**0.5) / 2]]
+    >>> edges, triangles = [(0, 1), (1, 2), (2, 0)], [(0, 1, 2)]
+    >>> k, s_star = fm.design.design_from_shape(shape, edges, triangles, delta=0.5)
+    >>> tri = fm.Formation(3, edges, triangles, k=k, s_star=s_star, delta=0.5)
+    >>> start = [[0.0, 0.0], [1.3, 0.2], [0.4, -1.1]]  # (N, 2): the headings are 0
+    >>> s = Scenario("triangle", "1 m triangle", tri, start, shape, t_final=3.0,
+    ...              loop={"control_period": 0.02}, design="quadratic")
+    >>> s.initial_poses.tolist()
+    [[0.0, 0.0, 0.0], [1.3, 0.2, 0.0], [0.4, -1.1, 0.0]]
+    >>> s.spec().label(), s.spec(max_wheel_speed=10.0).label()
+    ('ZOH 20 ms', 'ZOH 20 ms, max wheel 10 rad/s')
+    >>> traj = fm.simulate(s.formation, s.initial_poses, s.t_final, law=s.law, spec=s.spec())
+    >>> traj.edge_lengths[0, -1].round(4).tolist(), s.desired_lengths.round(4).tolist()
+    ([1.0, 1.0, 1.0], [1.0, 1.0, 1.0])
+
+    As a scenario file, and back:
+
+    >>> text = s.to_toml()
+    >>> print(text.split("[graph]")[1].split("[law]")[0].strip())
+    edges = [[1, 2], [2, 3], [3, 1]]
+    triangles = [[1, 2, 3]]
+    <BLANKLINE>
+    [parameters]
+    design = "quadratic"  # k and S* designed from the desired positions
+    delta = 0.5
+    alpha = 1.0
+    k_t = 1.0
+    >>> again = Scenario.from_toml(text)
+    >>> again.name, bool((again.formation.k == s.formation.k).all())
+    ('triangle', True)
     """
 
     name: str
@@ -825,6 +873,35 @@ def get_scenario(name_or_path: str | os.PathLike) -> Scenario:
         Neither a built-in name nor a path; the message lists the names.
     ScenarioFileError
         The file cannot be read, or is invalid (the message names the key).
+
+    Examples
+    --------
+    >>> from formation.scenarios import SCENARIOS, get_scenario
+    >>> list(SCENARIOS)
+    ['paper-1', 'paper-1-designed', 'paper-2', 'paper-2-designed']
+    >>> s = get_scenario("paper-1")
+    >>> s.formation.n_robots, s.t_final, s.law.name, s.initial_poses.shape
+    (4, 30.0, 'printed', (4, 3))
+    >>> s.desired_lengths.round(6).tolist(), s.formation.k.tolist()  # the printed k, for 1 m
+    ([1.0, 1.0, 1.0, 1.0, 1.0], [0.85175781, 0.85175781, 0.85175781, 0.85175781, 0.85175781])
+    >>> get_scenario("paper-1") is s
+    True
+
+    A scenario file: the built-in one written out, edited and read back:
+
+    >>> import pathlib, tempfile
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = pathlib.Path(folder, "my.toml")
+    ...     _ = path.write_text(s.to_toml().replace("k_t = 5.0", "k_t = 0.0"))
+    ...     mine = get_scenario(path)
+    >>> mine.name, mine.formation.k_t.tolist()
+    ('paper-1', [0.0, 0.0])
+    >>> get_scenario("paper-3")
+    Traceback (most recent call last):
+        ...
+    formation.errors.UnknownNameError: unknown scenario 'paper-3'; choose one of: 'paper-1',
+    'paper-1-designed', 'paper-2', 'paper-2-designed', or give the path of a .toml scenario file
+    (formation scenarios --show NAME prints one)
     """
     text = os.fspath(name_or_path) if isinstance(name_or_path, os.PathLike) else name_or_path
     if not isinstance(text, str):

@@ -63,6 +63,32 @@ class Trajectory:
     measured_twists : ndarray (B, T, N, 3) or None
         Body twists measured by a physics engine (wheels may slip); None: the twists are the
         forward kinematics (Eq. 5) of the wheel speeds.
+
+    Examples
+    --------
+    Two runs of the paper's first experiment, from its start and from that start scaled by 1.5
+    (one call: the batch engine runs both):
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> starts = np.stack([s.initial_poses, 1.5 * s.initial_poses])
+    >>> traj = fm.simulate(s.formation, starts, 2.0)
+    >>> traj.engine, traj.n_runs, traj.time.shape, traj.positions.shape
+    ('batch', 2, (201,), (2, 201, 4, 2))
+    >>> traj.edge_lengths.shape  # (runs, samples, edges), computed on first access
+    (2, 201, 5)
+    >>> traj.edge_lengths[:, -1].round(4).tolist()  # both at the printed law's rhombus
+    [[1.1664, 1.1664, 1.1664, 1.1664, 1.0939], [1.1664, 1.1664, 1.1664, 1.1664, 1.0939]]
+    >>> traj.settling_time.tolist(), traj.converged.tolist()  # s; within 2 % of the final edges
+    ([0.23, 0.5], [True, True])
+    >>> reference = fm.equilibrium(s.formation, s.desired_shape)
+    >>> fm.metrics.classify(traj, reference).tolist()
+    ['desired', 'desired']
+    >>> second = traj.run(1)  # a batch of one
+    >>> second.n_runs, float(second.settling_time[0])
+    (1, 0.5)
     """
 
     formation: Formation

@@ -1,17 +1,124 @@
-"""Every report executes in fast mode (short horizons), so a broken report fails the suite."""
+"""The site: Sphinx builds it with every report executed in fast mode (short horizons), every
+figure inline, the API reference listing every public name, and nothing fetched from outside.
+With Chromium installed, ``docs/check_site.py`` also opens every page in a real browser."""
 
+import importlib
+import os
+import subprocess
 import sys
+from html.parser import HTMLParser
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "reports"))
-import build  # noqa: E402  (reports/build.py)
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "docs"))
+import check_site  # noqa: E402  (docs/check_site.py)
+
+from tests.test_house_rules import MODULES, _public_members  # noqa: E402
+
+REPORTS = sorted(p.stem for p in (ROOT / "reports").glob("*.py") if not p.stem.startswith("_"))
 
 
-@pytest.mark.parametrize("source", build.report_sources(), ids=lambda p: p.stem)
-def test_report_executes_in_fast_mode(source, tmp_path):
-    notebook = build.execute(source, tmp_path, fast=True, timeout=600)
-    assert notebook.exists()
-    assert (tmp_path / f"{source.stem}.html").exists()
-    assert any((tmp_path / source.stem).glob("*.png")), "a report should save its figures"
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    """Build the site once, in fast mode, into a temporary folder; return that folder."""
+    out = tmp_path_factory.mktemp("site")
+    env = os.environ | {"FORMATION_FAST": "1", "FORMATION_REPORT_DIR": str(out / "reports")}
+    command = [sys.executable, "-m", "sphinx", "-b", "html", "-q", "-j", "2", "-W"]
+    command += ["--keep-going", "-d", str(out / "doctrees"), "docs", str(out / "html")]
+    done = subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, f"sphinx-build failed:\n{done.stdout[-3000:]}{done.stderr[-6000:]}"
+    return out
+
+
+class Tags(HTMLParser):
+    """The tags of a page with their attributes."""
+
+    def __init__(self, path: Path):
+        super().__init__()
+        self.tags: list[tuple[str, dict]] = []
+        self.feed(path.read_text())
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append((tag, dict(attrs)))
+
+    def attribute(self, tag: str, name: str) -> list[str]:
+        return [a[name] for t, a in self.tags if t == tag and a.get(name)]
+
+
+def _pages(site: Path) -> list[Path]:
+    return sorted((site / "html").rglob("*.html"))
+
+
+@pytest.mark.parametrize("name", REPORTS)
+def test_every_report_page_shows_every_figure_it_saved(site, name):
+    page = site / "html" / "reports" / f"{name}.html"
+    saved = sorted((site / "reports" / name).glob("*.png"))
+    assert saved, f"report {name} saved no figure"
+    images = Tags(page).attribute("img", "src")
+    # each saved PNG is displayed once; paper_reproduction adds animations as data: GIFs
+    assert len(images) >= len(saved), f"{name}: {len(saved)} figures saved, {len(images)} shown"
+    for src in images:
+        assert src.startswith("data:image/") or (page.parent / src).resolve().is_file(), src
+
+
+def test_the_landing_page_links_every_report_and_the_api(site):
+    links = set(Tags(site / "html" / "index.html").attribute("a", "href"))
+    missing = [n for n in REPORTS if f"reports/{n}.html" not in links]
+    assert not missing and "api.html" in links, f"index does not link {missing or 'api.html'}"
+
+
+def test_the_api_reference_lists_every_public_name(site):
+    from sphinx.util.inventory import InventoryFile
+
+    with open(site / "html" / "objects.inv", "rb") as f:
+        inventory = InventoryFile.load(f, "", lambda *parts: "/".join(parts))
+    documented = {name for items in inventory.values() for name in items}
+    public = [
+        f"{module}.{name}"
+        for module in MODULES
+        for name, _ in _public_members(importlib.import_module(module))
+    ]
+    assert len(public) > 100  # the check looks at the real list
+    missing = [name for name in public if name not in documented]
+    assert not missing, f"not in the API reference: {missing}"
+
+
+def test_no_page_loads_anything_from_outside_the_site(site):
+    external = []
+    for page in _pages(site):
+        tags = Tags(page)
+        sources = tags.attribute("script", "src") + tags.attribute("img", "src")
+        sources += tags.attribute("link", "href") + tags.attribute("iframe", "src")
+        external += [f"{page.name}: {s}" for s in sources if "//" in s.split("?")[0][:8]]
+    assert not external, "pages load assets from the network:\n" + "\n".join(external)
+
+
+chromium = pytest.mark.skipif(
+    check_site.find_chromium() is None, reason="Chromium not installed (Debian package chromium)"
+)
+
+
+@chromium
+def test_the_browser_check_catches_a_broken_image_and_an_external_request(tmp_path):
+    (tmp_path / "index.html").write_text(
+        '<html><body><img src="missing.png"><img src="https://example.org/a.png">'
+        "<script>console.error('boom')</script></body></html>"
+    )
+    (report,) = check_site.check_site(tmp_path, tmp_path / "shots", check_site.find_chromium())
+    problems = "\n".join(report.problems)
+    assert "image did not load" in problems and "missing.png" in problems
+    assert "external request blocked: https://example.org/a.png" in problems
+    assert "console error: boom" in problems
+    assert (tmp_path / "shots" / "index.png").is_file()
+
+
+@chromium
+def test_every_page_passes_in_chromium(site):
+    reports = check_site.check_site(site / "html", site / "shots", check_site.find_chromium())
+    assert len(reports) == len(_pages(site))
+    failing = {r.path: r.problems for r in reports if r.problems}
+    assert not failing, failing
+    shown = {r.path: r.images for r in reports}
+    assert all(shown[f"reports/{n}.html"] > 0 for n in REPORTS), shown

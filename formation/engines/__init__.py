@@ -76,6 +76,17 @@ def check_array_size(what: str, shape: tuple, advice: str) -> None:
     -------
     None
         Nothing; it raises when the array would exceed :data:`MAX_ARRAY_BYTES`.
+
+    Examples
+    --------
+    >>> from formation.engines import check_array_size
+    >>> check_array_size("the positions of 10 runs", (10, 3001, 4, 2), "use fewer runs")  # 1.9 MB
+    >>> check_array_size("the positions of 100000 runs", (100_000, 30_001, 4, 2), "use fewer runs")
+    Traceback (most recent call last):
+        ...
+    formation.errors.OptionError: the positions of 100000 runs would need a float64 array of
+    shape (100000, 30001, 4, 2), 179 GiB; the limit is 2 GiB (formation.engines.MAX_ARRAY_BYTES):
+    use fewer runs
     """
     size = 8 * math.prod(int(v) for v in shape)
     if size > MAX_ARRAY_BYTES:
@@ -103,6 +114,25 @@ def check_support(engine: str, spec: LoopSpec) -> None:
     ------
     UnsupportedError
         Naming the first part the engine lacks and the engines that implement the whole spec.
+
+    Examples
+    --------
+    >>> from formation.engines import check_support
+    >>> from formation.loop import LoopSpec
+    >>> noisy = LoopSpec(control_period=0.05, sensor_noise=0.005)
+    >>> noisy.parts()
+    ('wheel plant', 'zero-order hold', 'sensor noise')
+    >>> check_support("zoh", noisy)  # zoh implements all three: nothing happens
+    >>> check_support("cvodes", noisy)
+    Traceback (most recent call last):
+        ...
+    formation.errors.UnsupportedError: engine 'cvodes' cannot simulate the sensor noise;
+    use engine 'zoh'
+    >>> check_support("batch", LoopSpec(control_period=0.05))
+    Traceback (most recent call last):
+        ...
+    formation.errors.UnsupportedError: engine 'batch' cannot simulate the zero-order hold;
+    use engine 'cvodes' or 'zoh' or 'mujoco'
     """
     check_choice("engine", engine, ENGINES)
     for part in spec.parts():
@@ -123,6 +153,18 @@ def choose_engine(spec: LoopSpec, n_runs: int) -> str:
     Returns
     -------
     str
+
+    Examples
+    --------
+    >>> from formation.engines import choose_engine
+    >>> from formation.loop import LoopSpec
+    >>> choose_engine(LoopSpec(), 1), choose_engine(LoopSpec(), 1000)  # continuous control
+    ('cvodes', 'batch')
+    >>> held = LoopSpec(control_period=0.05, max_wheel_speed=10.0)
+    >>> choose_engine(held, 1), choose_engine(held, 1000)  # batch has no zero-order hold
+    ('cvodes', 'zoh')
+    >>> choose_engine(held.replace(sensor_noise=0.005), 1)  # only zoh has sensor noise
+    'zoh'
     """
     preferred = ("cvodes", "zoh") if n_runs == 1 else ("batch", "zoh", "cvodes")
     able = (engine for engine in preferred if set(spec.parts()) <= SUPPORT[engine])
@@ -146,6 +188,23 @@ def starting_poses(formation: Formation, initial) -> np.ndarray:
     ------
     StateError, SafetyDistanceError
         Wrong shape, non-finite values, or neighbours inside delta.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formation.engines import starting_poses
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> xy = s.initial_poses[:, :2]  # positions only: the headings are 0
+    >>> starting_poses(s.formation, xy).tolist()  # one run: a batch of one
+    [[[-0.2, 0.1, 0.0], [0.9, 1.3, 0.0], [1.6, -0.1, 0.0], [0.4, -1.2, 0.0]]]
+    >>> starting_poses(s.formation, np.stack([xy, 1.5 * xy])).shape  # two runs
+    (2, 4, 3)
+    >>> starting_poses(s.formation, [[0.0, 0.0], [0.3, 0.0], [1.0, 1.0], [2.0, 2.0]])
+    Traceback (most recent call last):
+        ...
+    formation.errors.SafetyDistanceError: robots 1 and 2 are 0.3 m apart in batch item (0,), at
+    or inside the safety distance delta = 0.5 m where Eq. 8 is undefined; start them further apart
     """
     p = np.array(initial, dtype=float, ndmin=3)  # one run: a batch of one
     n = formation.n_robots
@@ -181,6 +240,22 @@ def time_grid(t_final: float, spec: LoopSpec, dt: float | None) -> np.ndarray:
     OptionError
         Non-positive horizon, a horizon shorter than one step, or a grid beyond
         :data:`MAX_ARRAY_BYTES`.
+
+    Examples
+    --------
+    >>> from formation.engines import time_grid
+    >>> from formation.loop import LoopSpec
+    >>> t = time_grid(2.0, LoopSpec(), None)  # continuous control: the 0.01 s recording grid
+    >>> len(t), float(t[1]), float(t[-1])
+    (201, 0.01, 2.0)
+    >>> t = time_grid(2.0, LoopSpec(control_period=0.05), None)  # ZOH: the control instants
+    >>> len(t), float(t[1]), float(t[-1])
+    (41, 0.05, 2.0)
+    >>> time_grid(0.01, LoopSpec(control_period=0.05), None)
+    Traceback (most recent call last):
+        ...
+    formation.errors.OptionError: t_final = 0.01 s is shorter than one control_period = 0.05 s:
+    nothing would be simulated; use a longer horizon or a shorter control_period
     """
     t_final = check_number("t_final", t_final, "s")
     if spec.sampled and dt is not None:
@@ -254,11 +329,32 @@ def simulate(
 
     Examples
     --------
+    With k and S* designed for the 1 m rhombus, every edge ends at 1 m:
+
+    >>> from formation.engines import simulate
     >>> from formation.scenarios import get_scenario
     >>> s = get_scenario("paper-1-designed")
     >>> traj = simulate(s.formation, s.initial_poses, 10.0, law="gradient")
-    >>> traj.edge_lengths[0, -1].round(6).tolist()
-    [1.0, 1.0, 1.0, 1.0, 1.0]
+    >>> traj.engine, traj.edge_lengths[0, -1].round(6).tolist()
+    ('cvodes', [1.0, 1.0, 1.0, 1.0, 1.0])
+
+    The paper's printed parameters settle at sides of 1.1664 m and a 1.0939 m diagonal instead,
+    here under its 50 ms zero-order hold with the wheels limited to 10 rad/s:
+
+    >>> p1 = get_scenario("paper-1")
+    >>> spec = p1.spec(control_period=0.05, max_wheel_speed=10.0)
+    >>> traj = simulate(p1.formation, p1.initial_poses, 10.0, law=p1.law, spec=spec)
+    >>> traj.edge_lengths[0, -1].round(4).tolist(), float(traj.settling_time[0])
+    ([1.1664, 1.1664, 1.1664, 1.1664, 1.0939], 0.9)
+
+    An engine asked for a part it lacks says which engine has it:
+
+    >>> noisy = spec.replace(sensor_noise=0.005)
+    >>> simulate(p1.formation, p1.initial_poses, 2.0, spec=noisy, engine="cvodes")
+    Traceback (most recent call last):
+        ...
+    formation.errors.UnsupportedError: engine 'cvodes' cannot simulate the sensor noise;
+    use engine 'zoh'
     """
     law = Law.coerce(law)
     spec = LoopSpec() if spec is None else spec

@@ -51,6 +51,32 @@ class ClosedLoop:
         State -> command (wheel speeds after saturation, robot-major, or velocities).
     rhs_continuous : casadi.Function
         State -> state rate under continuous control.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.engines.cvodes import ClosedLoop
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> loop = ClosedLoop(s.formation, fm.Law(), s.spec())
+    >>> loop.n_states, loop.n_inputs  # 4 poses; 4 robots x 4 wheel speeds
+    (12, 16)
+    >>> z0 = loop.initial_state(s.initial_poses)
+    >>> wheels = np.array(loop.command_fn(z0)).reshape(4, 4)  # rad/s, one row per robot
+    >>> np.round(wheels[0], 2).tolist()
+    [262.19, 207.66, 207.66, 262.19]
+
+    Without saturation or lag the wheels move every robot exactly with the law's velocity:
+
+    >>> u = fm.Law().control(s.formation, s.initial_poses[:, :2])  # (4, 2) m/s
+    >>> rates = np.array(loop.rhs_continuous(z0)).ravel()
+    >>> bool(np.allclose(loop.positions_of(rates), u))
+    True
+    >>> lag = ClosedLoop(s.formation, fm.Law(), s.spec(motor_time_constant=0.02))
+    >>> plain = ClosedLoop(s.formation, fm.Law(), s.spec(plant="integrator"))
+    >>> lag.n_states, (plain.n_states, plain.n_inputs)  # poses + wheel speeds; positions only
+    (28, (8, 8))
     """
 
     def __init__(self, formation: Formation, law: Law, spec: LoopSpec, heading_reference=None):
@@ -179,6 +205,18 @@ def closed_loop(formation: Formation, law: Law, spec: LoopSpec, heading=None) ->
     Returns
     -------
     ClosedLoop
+
+    Examples
+    --------
+    >>> import formation as fm
+    >>> from formation.engines.cvodes import closed_loop
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> loop = closed_loop(s.formation, fm.Law(), s.spec())
+    >>> loop is closed_loop(s.formation, fm.Law(), s.spec())  # equal law and spec: reused
+    True
+    >>> loop is closed_loop(s.formation, fm.Law("gradient"), s.spec())
+    False
     """
     ref = None if heading is None else tuple(float(v) for v in heading)
     key = (id(formation), law, spec, ref)
@@ -209,6 +247,36 @@ def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
     ------
     SimulationError
         CVODES failed or the sampled loop diverged; the message says when and where.
+
+    Examples
+    --------
+    :func:`formation.simulate` checks the inputs and calls this; the same call by hand:
+
+    >>> import formation as fm
+    >>> from formation.engines import cvodes, starting_poses, time_grid
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> spec = s.spec(control_period=0.05, max_wheel_speed=10.0)
+    >>> poses = starting_poses(s.formation, s.initial_poses)
+    >>> grid = time_grid(2.0, spec, None)  # 41 control instants
+    >>> traj = cvodes.run(s.formation, s.law, spec, poses, grid, rtol=1e-10, atol=1e-12)
+    >>> traj.engine, traj.positions.shape, traj.wheel_commands.shape
+    ('cvodes', (1, 41, 4, 2), (1, 41, 4, 4))
+    >>> print(f"{abs(traj.wheel_commands).max():.6f} rad/s")  # the wheel limit holds
+    10.000000 rad/s
+    >>> traj.edge_lengths[0, -1].round(3).tolist()
+    [1.166, 1.166, 1.166, 1.166, 1.094]
+    >>> again = fm.simulate(s.formation, s.initial_poses, 2.0, spec=spec, engine="cvodes")
+    >>> bool((again.positions == traj.positions).all())
+    True
+
+    Without the wheel limit the 50 ms hold diverges from this start:
+
+    >>> cvodes.run(s.formation, s.law, s.spec(control_period=0.05), poses, grid, rtol=1e-10,
+    ...            atol=1e-12)
+    Traceback (most recent call last):
+        ...
+    formation.errors.SimulationError: the closed loop diverged near t = 0.300 s (largest edge ...
     """
     cvodes = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000, "show_eval_warnings": False}
     b, n, t_count = len(poses), formation.n_robots, len(time)

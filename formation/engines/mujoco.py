@@ -39,6 +39,27 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None, params=None)
     ------
     formation.errors.PhysicsUnavailableError
         MuJoCo is not installed.
+
+    Examples
+    --------
+    The designed rhombus on simulated rollers (physics extra), 2 s at the paper's 50 ms, next
+    to the kinematic loop of the zoh engine:
+
+    >>> import numpy as np
+    >>> from formation.engines import mujoco, starting_poses, time_grid, zoh
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1-designed")
+    >>> spec = s.spec(control_period=0.05, max_wheel_speed=10.0)
+    >>> poses = starting_poses(s.formation, s.initial_poses)
+    >>> grid = time_grid(2.0, spec, None)
+    >>> physics = mujoco.run(s.formation, s.law, spec, poses, grid)
+    >>> physics.engine, physics.positions.shape, physics.measured_twists.shape
+    ('mujoco', (1, 41, 4, 2), (1, 41, 4, 3))
+    >>> bool(np.abs(physics.edge_lengths[0, -1] - 1.0).max() < 0.005)  # 1 m edges, to 5 mm
+    True
+    >>> kinematic = zoh.run(s.formation, s.law, spec, poses, grid)
+    >>> bool(np.abs(physics.positions - kinematic.positions).max() < 0.03)  # within 3 cm
+    True
     """
     from formation.physics import MujocoFleet, run_closed_loop
 

@@ -70,6 +70,40 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
     Trajectory
         Wheel speeds are recorded for the wheel plant (the last command is computed but not
         applied); positions of a diverged run are NaN from its divergence on.
+
+    Examples
+    --------
+    The update is exact: it is the sampled-data loop the cvodes engine integrates, here with a
+    wheel limit and a motor lag:
+
+    >>> import numpy as np
+    >>> from formation.engines import cvodes, starting_poses, time_grid, zoh
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> spec = s.spec(control_period=0.05, max_wheel_speed=10.0, motor_time_constant=0.05)
+    >>> poses = starting_poses(s.formation, s.initial_poses)
+    >>> grid = time_grid(2.0, spec, None)
+    >>> exact = zoh.run(s.formation, s.law, spec, poses, grid)
+    >>> reference = cvodes.run(s.formation, s.law, spec, poses, grid, rtol=1e-10, atol=1e-12)
+    >>> bool(np.abs(exact.positions - reference.positions).max() < 1e-9)
+    True
+
+    Without the wheel limit the paper's 50 ms hold diverges from this start; the run is marked
+    and its positions are NaN from then on:
+
+    >>> wild = zoh.run(s.formation, s.law, s.spec(control_period=0.05), poses, grid)
+    >>> wild.diverged.tolist(), bool(np.isnan(wild.positions[0, -1]).all())
+    ([True], True)
+
+    A batch of three runs of the designed rhombus with 5 mm of sensor noise (a fresh draw for
+    every run and period, from ``spec.seed``) ends within 1 cm of its 1 m edges:
+
+    >>> d = get_scenario("paper-1-designed")
+    >>> noisy = d.spec(control_period=0.05, max_wheel_speed=10.0, sensor_noise=0.005)
+    >>> starts = starting_poses(d.formation, [d.initial_poses] * 3)
+    >>> runs = zoh.run(d.formation, d.law, noisy, starts, time_grid(3.0, noisy, None))
+    >>> runs.diverged.tolist(), bool(np.abs(runs.edge_lengths[:, -1] - 1.0).max() < 0.01)
+    ([False, False, False], True)
     """
     b, n = poses.shape[:2]
     steps = len(time) - 1

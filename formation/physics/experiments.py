@@ -32,6 +32,24 @@ class ClosedLoopLog:
         Body twists ``vx, vy`` (m/s), ``wz`` (rad/s) at ``t[k]``.
     wall_time : float
         Wall-clock time spent simulating, s.
+
+    Examples
+    --------
+    :func:`run_closed_loop` returns one; by hand, 1 s of one robot simulated in 0.25 s:
+
+    >>> import numpy as np
+    >>> from formation.physics.experiments import ClosedLoopLog
+    >>> t = np.linspace(0.0, 1.0, 21)
+    >>> log = ClosedLoopLog(
+    ...     t,
+    ...     poses=np.zeros((21, 1, 3)),
+    ...     wheels_commanded=np.zeros((21, 1, 4)),
+    ...     wheels_measured=np.zeros((21, 1, 4)),
+    ...     body_twists=np.zeros((21, 1, 3)),
+    ...     wall_time=0.25,
+    ... )
+    >>> log.real_time_factor
+    4.0
     """
 
     t: np.ndarray
@@ -76,6 +94,24 @@ def run_closed_loop(
     OptionError
         If ``t_final`` or ``control_period`` is not a positive number, or ``control_fn``
         returns wheel speeds of the wrong shape or not finite.
+
+    Examples
+    --------
+    A proportional controller (gain 1/s) that drives one robot to (0.5, 0.3) m and holds its
+    heading at 0, sampled every 50 ms:
+
+    >>> import numpy as np
+    >>> from formation.kinematics import DEFAULT_GEOMETRY as robot
+    >>> from formation.physics import MujocoFleet, run_closed_loop
+    >>> goal = np.array([0.5, 0.3])
+    >>> def go_to_goal(t, poses):  # world velocity (m/s) and turn rate (rad/s) -> Eq. 7 / R
+    ...     rates = np.c_[goal - poses[:, :2], -2.0 * poses[:, 2]]
+    ...     return robot.inverse_world(poses[:, 2], rates)
+    >>> log = run_closed_loop(MujocoFleet(robot, 1), go_to_goal, 3.0, control_period=0.05)
+    >>> log.t.shape, log.poses.shape, log.wheels_commanded.shape
+    ((61,), (61, 1, 3), (61, 1, 4))
+    >>> np.round(log.poses[-1, 0, :2], 2).tolist()  # 95 % of the way after 3 time constants
+    [0.47, 0.28]
     """
     t_final = check_number("t_final", t_final, "s")
     control_period = check_number("control_period", control_period, "s")

@@ -37,6 +37,31 @@ class MujocoFleet:
         MuJoCo is not installed (``pip install 'formation[physics]'``).
     OptionError, StateError
         As :func:`formation.physics.mecanum_mjcf`, or ``settle`` is negative.
+
+    Examples
+    --------
+    Two robots, the second turned by 90 degrees, both given the wheel speeds of 0.2 m/s
+    forward for one second:
+
+    >>> import numpy as np
+    >>> from formation.kinematics import DEFAULT_GEOMETRY as robot
+    >>> from formation.physics import MujocoFleet
+    >>> fleet = MujocoFleet(robot, 2, [[0.0, 0.0, 0.0], [1.0, 0.0, np.pi / 2]])
+    >>> fleet.time, fleet.timestep
+    (0.0, 0.002)
+    >>> wheels = robot.inverse([0.2, 0.0, 0.0])  # Eq. 4 / R: rad/s
+    >>> wheels.tolist()
+    [4.0, 4.0, 4.0, 4.0]
+    >>> start = fleet.poses()
+    >>> print(f"{fleet.step(1.0, [wheels, wheels]):.3f} s")
+    1.000 s
+    >>> moved = fleet.poses() - start
+    >>> np.round(np.abs(moved[:, :2]), 3).tolist()  # each robot along its own heading
+    [[0.196, 0.0], [0.0, 0.196]]
+    >>> np.round(fleet.body_twists()[:, 0], 3).tolist()  # forward speed, m/s
+    [0.2, 0.2]
+    >>> np.round(fleet.wheel_speeds(), 2).tolist()  # measured, rad/s
+    [[4.0, 4.0, 4.0, 4.0], [4.0, 4.0, 4.0, 4.0]]
     """
 
     def __init__(
@@ -165,6 +190,20 @@ class TwistTracking:
         Wheel speed set-points, and wheel speeds averaged over the window, rad/s.
     lever : float
         ``l1 + l2``, m: turns ``wz`` into a rim speed (Eq. 4) in :attr:`relative_error`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formation.physics.fleet import TwistTracking
+    >>> tracking = TwistTracking(
+    ...     commanded=np.array([0.2, 0.0, 0.5]),
+    ...     achieved=np.array([0.198, 0.001, 0.49]),
+    ...     wheels_commanded=np.zeros(4),
+    ...     wheels_measured=np.zeros(4),
+    ...     lever=0.35,
+    ... )
+    >>> print(f"{tracking.relative_error:.4f}")  # |(-0.002, 0.001, -0.0035)| / |(0.2, 0, 0.175)|
+    0.0156
     """
 
     commanded: np.ndarray
@@ -203,6 +242,31 @@ def track_twist(
     -------
     TwistTracking
         Commanded and achieved twists and wheel speeds.
+
+    Examples
+    --------
+    A twist with all three components is tracked to within 0.5 % (rim speeds):
+
+    >>> import numpy as np
+    >>> from formation.kinematics import DEFAULT_GEOMETRY as robot
+    >>> from formation.physics import PhysicsParams, track_twist
+    >>> tracking = track_twist(robot, [0.2, 0.1, 0.3])  # vx, vy m/s, wz rad/s
+    >>> np.round(tracking.wheels_commanded, 2).tolist()  # Eq. 4 / R, rad/s
+    [-0.1, 8.1, 3.9, 4.1]
+    >>> np.round(tracking.achieved, 3).tolist()
+    [0.199, 0.1, 0.301]
+    >>> tracking.relative_error < 0.005
+    True
+
+    Sideways, plain 45 degree rollers fall 1.8 % short (1.7 % from the roller geometry alone);
+    the default roller tilt (:func:`formation.physics.geometric_roller_tilt`) restores the speed:
+
+    >>> sideways = [0.0, 0.2, 0.0]
+    >>> print(f"{track_twist(robot, sideways, 1.0).relative_error:.1%}")
+    0.1%
+    >>> raw = PhysicsParams(roller_tilt=0.0)
+    >>> print(f"{track_twist(robot, sideways, 1.0, params=raw).relative_error:.1%}")
+    1.8%
     """
     measure_from = check_number("measure_from", measure_from, "s", strict=False)
     duration = check_number("duration", duration, "s", minimum=measure_from)

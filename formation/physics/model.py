@@ -70,6 +70,25 @@ class PhysicsParams:
         Contact stiffness time constant, s.
     roller_armature : float
         Reflected inertia added to roller hinges, kg m^2.
+
+    Examples
+    --------
+    >>> import math
+    >>> from formation.kinematics import DEFAULT_GEOMETRY
+    >>> from formation.physics import PhysicsParams
+    >>> params = PhysicsParams()
+    >>> params.rollers_per_wheel, params.timestep, params.friction
+    (10, 0.002, 1.0)
+    >>> print(f"{params.roller_angle:.4f} rad")  # pi / 4 plus the geometric roller tilt
+    0.7938 rad
+    >>> print(f"{params.torque_limit(DEFAULT_GEOMETRY):.3f} N m")  # 80 % of the traction limit
+    1.387 N m
+    >>> PhysicsParams(roller_tilt=0.0).roller_angle == math.pi / 4  # plain 45 degree rollers
+    True
+    >>> PhysicsParams(rollers_per_wheel=4)
+    Traceback (most recent call last):
+        ...
+    formation.errors.OptionError: rollers_per_wheel must be >= 6, got 4
     """
 
     rollers_per_wheel: int = 10
@@ -139,6 +158,14 @@ def geometric_roller_tilt(rollers_per_wheel: int) -> float:
     -------
     float
         The tilt, rad (8.4e-3 for 10 rollers).
+
+    Examples
+    --------
+    >>> from formation.physics import geometric_roller_tilt
+    >>> print(f"{geometric_roller_tilt(10):.2e} rad")
+    8.36e-03 rad
+    >>> print(f"{geometric_roller_tilt(6):.4f} rad")  # fewer rollers, a rougher rim: more tilt
+    0.0240 rad
     """
     n = check_number("rollers_per_wheel", rollers_per_wheel, "", minimum=2, integer=True)
     a = math.pi / n
@@ -189,6 +216,22 @@ def wheel_envelope(geometry: MecanumGeometry, params=None) -> tuple[np.ndarray, 
     angles, heights : numpy.ndarray
         721 wheel angles over one roller pitch, rad, and the axle height there, m (an ideal
         wheel has ``heights == R``).
+
+    Examples
+    --------
+    With 10 ellipsoid rollers the axle stays within 0.1 mm of the wheel radius; with 6 it
+    bumps by more than half a millimetre:
+
+    >>> from formation.kinematics import DEFAULT_GEOMETRY
+    >>> from formation.physics import PhysicsParams, wheel_envelope
+    >>> angles, heights = wheel_envelope(DEFAULT_GEOMETRY)
+    >>> angles.shape, float(heights.max()) == DEFAULT_GEOMETRY.wheel_radius
+    ((721,), True)
+    >>> print(f"{1e3 * (DEFAULT_GEOMETRY.wheel_radius - heights.min()):.3f} mm")
+    0.084 mm
+    >>> _, heights = wheel_envelope(DEFAULT_GEOMETRY, PhysicsParams(rollers_per_wheel=6))
+    >>> print(f"{1e3 * (DEFAULT_GEOMETRY.wheel_radius - heights.min()):.3f} mm")
+    0.567 mm
     """
     params = params or PhysicsParams()
     b, half_length, _ = _roller_shape(geometry.wheel_radius, params)
@@ -266,6 +309,24 @@ def mecanum_mjcf(geometry: MecanumGeometry, n_robots=1, initial_poses=None, *, p
         ``n_robots`` is not a positive integer.
     StateError
         The poses have the wrong shape or are not finite, or two chassis boxes overlap.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formation.kinematics import DEFAULT_GEOMETRY
+    >>> from formation.physics import mecanum_mjcf
+    >>> xml = mecanum_mjcf(DEFAULT_GEOMETRY, 2, [[0.0, 0.0, 0.0], [1.0, 0.0, np.pi / 2]])
+    >>> print(xml.splitlines()[0])
+    <mujoco model="mecanum_fleet">
+    >>> xml.count("<velocity "), xml.count('type="ellipsoid"')  # 4 servos, 40 rollers a robot
+    (8, 80)
+    >>> print(next(line.strip() for line in xml.splitlines() if '<body name="r1"' in line))
+    <body name="r1" pos="1 0 0.051" euler="0 0 1.57079632679">
+    >>> mecanum_mjcf(DEFAULT_GEOMETRY, 2, [[0.0, 0.0, 0.0], [0.2, 0.0, 0.0]])
+    Traceback (most recent call last):
+        ...
+    formation.errors.StateError: robots 0 and 1 are 0.200 m apart and their chassis
+    (0.520 m x 0.386 m) overlap; move them apart
     """
     params = params or PhysicsParams()
     n_robots = check_number("n_robots", n_robots, "", minimum=1, strict=False, integer=True)
