@@ -55,6 +55,21 @@ class Equilibrium:
     edge_lengths : (E,) m
     signed_areas : (Tr,) m^2
     residual : float, max |U| at ``positions``, m/s
+
+    Examples
+    --------
+    Where the printed law holds the paper's rhombus: sides 1.1664 m and diagonal 1.0939 m,
+    not the 1 m the paper designs for.
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> eq = fm.equilibrium(s.formation, s.desired_shape)
+    >>> eq.law.label(), np.round(eq.edge_lengths, 4).tolist()
+    ('printed law', [1.1664, 1.1664, 1.1664, 1.1664, 1.0939])
+    >>> np.round(eq.signed_areas, 4).tolist(), bool(eq.residual < 1e-13)
+    ([-0.5635, -0.5635], True)
     """
 
     formation: Formation
@@ -84,6 +99,34 @@ def equilibrium(formation: Formation, guess, law: Law | str | None = None) -> Eq
     ------
     EquilibriumError
         Newton's method did not converge, or converged to a point with |U| > 1e-9 m/s.
+
+    Examples
+    --------
+    With designed k and S* the 1 m rhombus is the rest shape of both laws; with the printed
+    parameters neither law rests there:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> designed = get_scenario("paper-1-designed")
+    >>> for law in ("printed", "gradient"):
+    ...     eq = fm.equilibrium(designed.formation, designed.desired_shape, law)
+    ...     print(law, np.round(eq.edge_lengths, 6).tolist())
+    printed [1.0, 1.0, 1.0, 1.0, 1.0]
+    gradient [1.0, 1.0, 1.0, 1.0, 1.0]
+    >>> s = get_scenario("paper-1")
+    >>> eq = fm.equilibrium(s.formation, s.desired_shape, "gradient")
+    >>> np.round(eq.edge_lengths, 4).tolist()
+    [1.1761, 1.1761, 1.1761, 1.1761, 1.1136]
+    >>> bool(np.allclose(eq.positions.mean(axis=0), s.desired_shape.mean(axis=0)))  # centroid
+    True
+
+    A guess must lie where the law is defined, every edge longer than delta:
+
+    >>> fm.equilibrium(s.formation, [[0.0, 0.0], [0.3, 0.0], [0.6, 0.0], [0.9, 0.0]])
+    Traceback (most recent call last):
+    ...
+    formation.errors.SafetyDistanceError: robots 1 and 2 are 0.3 m apart, at or inside the ...
     """
     law = Law.coerce(law)
     guess = check_positions(formation, guess)
@@ -141,6 +184,22 @@ class Stability:
     slowest_rate, fastest_rate : float, 1/s, smallest and largest |lambda| of the position modes
     max_control_period : float, s, the zero-order-hold period below which the sampled loop is
         locally stable: 2 / (largest |lambda| of all modes, heading hold included)
+
+    Examples
+    --------
+    The paper's rhombus under the printed law: three zero modes (two translations, one
+    rotation), a 2 % settling time of 0.82 s, and a hold no longer than 53.1 ms:
+
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> st = fm.stability(s.formation, s.desired_shape)
+    >>> st.zero_modes, st.system.nstates
+    (3, 12)
+    >>> print(f"{st.slowest_rate:.4f} 1/s, {st.fastest_rate:.4f} 1/s")
+    4.7571 1/s, 37.6563 1/s
+    >>> print(f"{st.predicted_settling_time:.4f} s, {1e3 * st.max_control_period:.1f} ms")
+    0.8224 s, 53.1 ms
     """
 
     system: object
@@ -196,6 +255,24 @@ def linearize(formation: Formation, positions, law: Law | str | None = None, spe
     control.StateSpace
         dz/dt = A z + B w, y = z; states x_i, y_i (m), theta_i (rad) in the cvodes engine's
         order (x1..xN, y1..yN, theta1..thetaN); inputs are velocity disturbances on every state.
+
+    Examples
+    --------
+    At the rest shape of the paper's rhombus: 12 states; the heading hold (gain 2 1/s) gives
+    four modes at -2 1/s, and no mode is unstable:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.analysis import linearize
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> eq = fm.equilibrium(s.formation, s.desired_shape)
+    >>> system = linearize(s.formation, eq.positions)
+    >>> system.state_labels
+    ['x1', 'x2', 'x3', 'x4', 'y1', 'y2', 'y3', 'y4', 'theta1', 'theta2', 'theta3', 'theta4']
+    >>> eig = np.linalg.eigvals(system.A).real
+    >>> int(np.sum(np.isclose(eig, -2.0))), bool(eig.max() < 1e-9)
+    (4, True)
     """
     import control
 
@@ -227,6 +304,20 @@ def stability(formation: Formation, guess, law: Law | str | None = None, spec=No
     Returns
     -------
     Stability
+
+    Examples
+    --------
+    The largest safe control period of the paper's rhombus: 53.1 ms for the printed law,
+    30.5 ms for the exact gradient, so the paper's 50 ms step is marginal or unstable:
+
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> for law in ("printed", "gradient"):
+    ...     st = fm.stability(s.formation, s.desired_shape, law, spec=s.spec())
+    ...     print(f"{law}: {1e3 * st.max_control_period:.1f} ms")
+    printed: 53.1 ms
+    gradient: 30.5 ms
     """
     system = linearize(formation, equilibrium(formation, guess, law).positions, law, spec)
     eig = np.sort(np.linalg.eigvals(system.A).real)
@@ -254,6 +345,21 @@ def sampled_spectral_radius(system, period: float) -> float:
     -------
     float
         Largest |eigenvalue| of the sampled loop; < 1 is stable.
+
+    Examples
+    --------
+    The paper's rhombus is stable under a 50 ms hold and unstable under a 60 ms one (its limit
+    is 53.1 ms, :func:`stability`):
+
+    >>> import formation as fm
+    >>> from formation.analysis import sampled_spectral_radius
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> st = fm.stability(s.formation, s.desired_shape)
+    >>> print(f"{sampled_spectral_radius(st.system, 0.05):.4f}")
+    0.9000
+    >>> print(f"{sampled_spectral_radius(st.system, 0.06):.4f}")
+    1.2594
     """
     import control
 
@@ -290,7 +396,30 @@ def sampled_loop_matrix(
     Returns
     -------
     ndarray (n_states, n_states)
+
+    Examples
+    --------
+    Without a motor lag the loop is I + T A; a lag adds 4 wheel states per robot:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.analysis import linearize, sampled_loop_matrix
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> at = fm.equilibrium(s.formation, s.desired_shape).positions
+    >>> phi = sampled_loop_matrix(s.formation, at, 0.05)
+    >>> a = linearize(s.formation, at).A
+    >>> phi.shape, bool(np.allclose(phi, np.eye(12) + 0.05 * a, rtol=0, atol=1e-12))
+    ((12, 12), True)
+    >>> sampled_loop_matrix(s.formation, at, 0.05, spec=s.spec(motor_time_constant=0.02)).shape
+    (28, 28)
     """
+    return _held_loop(*_sampled_plant(formation, positions, law, spec), period)
+
+
+def _sampled_plant(formation, positions, law, spec):
+    """The wheel-level plant linearised at ``positions``, with the wheel commands as input (a
+    ``control.StateSpace``), and the Jacobian K of the command; independent of the period."""
     import control
 
     loop, z0 = _loop(formation, positions, law, spec, lag=True)
@@ -298,7 +427,13 @@ def sampled_loop_matrix(
     rates = loop.rates(z, u)
     jac = [ca.jacobian(rates, z), ca.jacobian(rates, u), ca.jacobian(loop.command_fn(z), z)]
     a, b, k = (np.array(m) for m in ca.Function("J", [z, u], jac)(z0, np.zeros(loop.n_inputs)))
-    plant = control.ss(a, b, np.eye(loop.n_states), np.zeros_like(b))
+    return control.ss(a, b, np.eye(loop.n_states), np.zeros_like(b)), k
+
+
+def _held_loop(plant, k, period: float) -> np.ndarray:
+    """Phi + Gamma K: ``plant`` discretised with a zero-order hold of ``period`` s."""
+    import control
+
     discrete = control.c2d(plant, period, method="zoh")
     return discrete.A + discrete.B @ k
 
@@ -328,11 +463,27 @@ def max_control_period(
     -------
     float
         s (``upper`` if every scanned period is stable).
+
+    Examples
+    --------
+    Without a motor lag the bisection finds the 2 / max|lambda| of :func:`stability`;
+    a 20 ms motor lag changes it:
+
+    >>> import formation as fm
+    >>> from formation.analysis import max_control_period
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> print(f"{1e3 * max_control_period(s.formation, s.desired_shape, spec=s.spec()):.1f} ms")
+    53.1 ms
+    >>> lag = s.spec(motor_time_constant=0.02)
+    >>> print(f"{1e3 * max_control_period(s.formation, s.desired_shape, spec=lag):.1f} ms")
+    92.3 ms
     """
     at = equilibrium(formation, guess, law).positions
+    plant, k = _sampled_plant(formation, at, law, spec)  # once: only the hold depends on T
 
     def radius(period):
-        return _moving_radius(sampled_loop_matrix(formation, at, period, law, spec), 1e-9)
+        return _moving_radius(_held_loop(plant, k, period), 1e-9)
 
     # Scan upwards for the *first* unstable period (the stable set need not be an interval),
     # then refine between the last stable and the first unstable period by bisection.

@@ -9,7 +9,7 @@ The parameters come from :func:`formation.design.design_from_shape`: k_ij is the
 whose equilibrium length (Eq. 8 stationarity, or Eq. 13 for the linear attraction) is the
 desired edge length, and S*_ijk is the signed area of the desired triangle, so the desired shape
 is an exact equilibrium of both laws ("printed" and "gradient"). k is solved once per distinct
-edge length, so a lattice of any size costs one root.
+edge length, so a lattice of any size costs a few roots (its edge lengths differ by rounding).
 
 Every builder also checks rigidity (:func:`formation.rigidity.check_rigid`): the triangles must
 form one piece in which consecutive triangles share an edge. Such a framework is rigid in the
@@ -61,6 +61,23 @@ class Blueprint:
         Validated graph with designed k (per edge) and S* (per triplet).
     positions : ndarray (N, 2)
         Desired positions, m (read-only). Any rigid motion of them is an equilibrium too.
+
+    Examples
+    --------
+    A unit square, triangulated and designed; at its desired positions both laws are at rest:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.builders import regular_polygon
+    >>> square = regular_polygon(4)
+    >>> formation, positions = square  # a Blueprint unpacks as a pair
+    >>> formation.edge_names()
+    ['1-2', '1-4', '2-3', '2-4', '3-4']
+    >>> np.round(square.edge_lengths, 4).tolist(), np.round(square.signed_areas, 4).tolist()
+    ([1.0, 1.0, 1.0, 1.4142, 1.0], [0.5, 0.5])
+    >>> [bool(np.abs(fm.control(formation, positions, law)).max() < 1e-12)
+    ...  for law in ("printed", "gradient")]
+    [True, True]
     """
 
     formation: Formation
@@ -149,6 +166,37 @@ def regular_polygon(
     -------
     Blueprint
         The designed formation and its desired positions.
+
+    Examples
+    --------
+    A hexagon of 1 m sides: 2n - 3 = 9 edges (sides and three diagonals) and n - 2 = 4
+    triangles, all counter-clockwise (S* > 0):
+
+    >>> import numpy as np
+    >>> from formation.builders import regular_polygon
+    >>> hexagon = regular_polygon(6)
+    >>> len(hexagon.formation.edges), hexagon.formation.triplet_names()
+    (9, ['1-2-6', '2-3-6', '6-3-5', '3-4-5'])
+    >>> np.round(hexagon.signed_areas, 4).tolist()
+    [0.433, 0.866, 0.866, 0.433]
+
+    Neighbours per robot: the zigzag strip keeps them at most 4, the fan makes robot 1 a hub;
+    a centre robot 7 gives six equilateral triangles:
+
+    >>> def neighbours(f):
+    ...     return np.bincount(np.ravel(f.edges), minlength=f.n_robots).tolist()
+    >>> neighbours(hexagon.formation)
+    [2, 3, 4, 2, 3, 4]
+    >>> neighbours(regular_polygon(6, triangulation="fan").formation)
+    [5, 2, 3, 3, 3, 2]
+    >>> wheel = regular_polygon(6, centre=True)
+    >>> wheel.n_robots, np.round(wheel.edge_lengths, 6).tolist()
+    (7, [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+
+    The paper's convention, clockwise triangles (S* < 0):
+
+    >>> regular_polygon(4, orientation="cw").signed_areas.tolist()
+    [-0.5, -0.5]
     """
     check_choice("triangulation", triangulation, POLYGON_TRIANGULATIONS)
     if not isinstance(n, int | np.integer) or n < 3:
@@ -199,6 +247,23 @@ def triangular_lattice(n_robots: int, spacing: float = 1.0, **design) -> Bluepri
     -------
     Blueprint
         The designed formation and its desired positions.
+
+    Examples
+    --------
+    Seven robots: robot 1 and the hexagon around it, 12 edges of 1 m and 6 unit triangles,
+    every k the one that makes a 1 m edge with delta = 0.5 m (half the spacing):
+
+    >>> import numpy as np
+    >>> from formation.builders import triangular_lattice
+    >>> from formation.design import k_for_length
+    >>> patch = triangular_lattice(7)
+    >>> np.round(patch.positions, 4).tolist()
+    [[0.0, 0.0], [1.0, 0.0], [0.5, 0.866], [-0.5, 0.866], [-1.0, 0.0], [-0.5, -0.866],
+     [0.5, -0.866]]
+    >>> len(patch.formation.edges), np.round(patch.signed_areas, 4).tolist()
+    (12, [0.433, 0.433, 0.433, 0.433, 0.433, 0.433])
+    >>> bool(np.allclose(patch.formation.k, k_for_length(1.0, 0.5), rtol=1e-12))
+    True
     """
     if not isinstance(n_robots, int | np.integer) or n_robots < 3:
         raise GraphError(
@@ -261,6 +326,27 @@ def from_positions(
         Fewer than 3 robots, non-finite, duplicate or collinear positions.
     OptionError
         ``min_angle`` outside [0, 60) degrees, or delta < 0.
+
+    Examples
+    --------
+    The paper's rhombus from its desired positions alone: Delaunay picks the short diagonal
+    1-3, and with clockwise triplets k and S* are those of the designed paper scenario:
+
+    >>> import numpy as np
+    >>> from formation.builders import from_positions
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1-designed")
+    >>> f = from_positions(s.desired_shape, orientation="cw").formation
+    >>> f.edge_names(), f.triplet_names()
+    (['1-2', '1-3', '1-4', '2-3', '3-4'], ['4-1-3', '3-1-2'])
+    >>> np.round(f.k, 6).tolist(), np.round(f.s_star, 4).tolist()
+    ([0.405433, 0.405433, 0.405433, 0.405433, 0.405433], [-0.433, -0.433])
+    >>> np.round(s.formation.k, 6).tolist(), np.round(s.formation.s_star, 4).tolist()
+    ([0.405433, 0.405433, 0.405433, 0.405433, 0.405433], [-0.433, -0.433])
+    >>> from_positions([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    Traceback (most recent call last):
+    ...
+    formation.errors.GraphError: all 3 desired positions lie on one line, so they span no ...
     """
     p = np.array(positions, dtype=float)
     if p.ndim != 2 or p.shape[1] != 2:

@@ -7,10 +7,10 @@ because d phi/dr rises from -inf (at r -> delta) to +inf. With the quadratic att
 the inverse maps are unique too. Root finding uses SciPy's bracketed Brent method.
 
 :func:`design_from_shape` turns a desired shape into k per edge and S* per triplet. It solves
-for k once per distinct edge length (a lattice of 10^4 edges has one), and evaluates lengths and
-Eq. 17 areas in one vectorised call each (:func:`formation.geometry.edge_lengths_of` and
-:func:`formation.geometry.signed_areas_of`, which work on raw index arrays, before a
-:class:`~formation.graph.Formation` exists).
+for k once per distinct edge length (the 3 x 10^4 edges of a lattice of 10^4 robots have a
+handful, equal up to rounding), and evaluates lengths and Eq. 17 areas in one vectorised call each
+(:func:`formation.geometry.edge_lengths_of` and :func:`formation.geometry.signed_areas_of`,
+which work on raw index arrays, before a :class:`~formation.graph.Formation` exists).
 """
 
 from __future__ import annotations
@@ -127,6 +127,22 @@ def equilibrium_length(k, delta, potential: str = "quadratic"):
     OptionError
         k not finite, > 0 and at most :data:`MAX_K`; delta not finite and >= 0; or k so small
         that the edge would rest within rounding of delta.
+
+    Examples
+    --------
+    The paper's k = 0.85175781 with delta = 0.5 does not give 1 m edges: 1.2355 m under the
+    quadratic attraction of Eq. 8, 1.3000 m under the linear one of Eq. 13.
+
+    >>> from formation.design import equilibrium_length
+    >>> print(f"{equilibrium_length(0.85175781, 0.5):.4f} m")
+    1.2355 m
+    >>> print(f"{equilibrium_length(0.85175781, 0.5, 'linear'):.4f} m")
+    1.3000 m
+
+    The length grows with k; an array gives one length per k:
+
+    >>> equilibrium_length([0.2, 0.85175781, 2.0], 0.5).round(4).tolist()
+    [0.8264, 1.2355, 1.5746]
     """
     check_choice("potential", potential, POTENTIALS)
     k = _check_positive("k", k, largest=MAX_K)
@@ -170,14 +186,31 @@ def k_for_length(length, delta, potential: str = "quadratic"):
     OptionError
         A length not finite, > delta and at most :data:`MAX_LENGTH`, or delta not finite
         and >= 0.
+
+    Examples
+    --------
+    The k that makes 1 m edges with delta = 0.5 m (Eq. 8), and the check that it does:
+
+    >>> from formation.design import equilibrium_length, k_for_length
+    >>> k = k_for_length(1.0, delta=0.5)
+    >>> print(f"k = {k:.8f} m, edge {equilibrium_length(k, 0.5):.9f} m")
+    k = 0.40543327 m, edge 1.000000000 m
+
+    No k puts an edge inside the barrier:
+
+    >>> k_for_length(0.4, delta=0.5)
+    Traceback (most recent call last):
+    ...
+    formation.errors.OptionError: length must exceed the safety distance delta = 0.5 m, got 0.4; ...
     """
     check_choice("potential", potential, POTENTIALS)
+    given = length
     length = _check_positive("length", length, largest=MAX_LENGTH)
     delta = check_number("delta", delta, "m", minimum=0.0, strict=False)
     if np.any(length <= delta):
         raise OptionError(
             f"length must exceed the safety distance delta = {delta:g} m, got "
-            f"{length!r}; no k puts an edge inside the barrier"
+            f"{given!r}; no k puts an edge inside the barrier"
         )
     return _each(_scalar_k, length, delta, potential)
 
@@ -196,6 +229,17 @@ def vmin(k, delta, potential: str = "quadratic"):
     -------
     float or ndarray
         The smallest edge tension, at the equilibrium length (dimensionless, as Eq. 8).
+
+    Examples
+    --------
+    V_min is Eq. 8's tension coth((r - delta)/k) + r^2 / 2 at the equilibrium length r:
+
+    >>> import numpy as np
+    >>> from formation.design import equilibrium_length, vmin
+    >>> k, delta = 0.85175781, 0.5
+    >>> r = equilibrium_length(k, delta)
+    >>> print(f"{float(vmin(k, delta)):.6f}", f"{1 / np.tanh((r - delta) / k) + r**2 / 2:.6f}")
+    2.195770 2.195770
     """
     length = np.asarray(equilibrium_length(k, delta, potential), dtype=float)
     phi = gen.edge_tension_quadratic if potential == "quadratic" else gen.edge_tension_linear
@@ -216,6 +260,14 @@ def equilateral_area(side: float, clockwise: bool = True) -> float:
     -------
     float
         Signed area, m^2.
+
+    Examples
+    --------
+    The S* of the paper's rhombus: two clockwise equilateral triangles of 1 m sides.
+
+    >>> from formation.design import equilateral_area
+    >>> print(f"{equilateral_area(1.0):.5f} {equilateral_area(1.0, clockwise=False):.5f}")
+    -0.43301 0.43301
     """
     area = np.sqrt(3.0) / 4.0 * float(_check_positive("side", side)) ** 2
     return -area if clockwise else area
@@ -233,6 +285,19 @@ def equilateral_side(area: float) -> float:
     -------
     float
         Side length, m.
+
+    Raises
+    ------
+    OptionError
+        ``area`` is zero or not finite.
+
+    Examples
+    --------
+    The paper's S* = -0.43301 m^2 belongs to triangles of 1 m sides:
+
+    >>> from formation.design import equilateral_side
+    >>> print(f"{equilateral_side(-0.43301):.4f} m")
+    1.0000 m
     """
     area = abs(float(area))
     if not (np.isfinite(area) and area > 0):
@@ -252,6 +317,12 @@ def signed_area(pi, pj, pk) -> float:
     -------
     float
         Signed area, m^2; the scalar form of :func:`formation.geometry.signed_areas_of`.
+
+    Examples
+    --------
+    >>> from formation.design import signed_area
+    >>> signed_area((0, 0), (1, 0), (0, 1)), signed_area((0, 0), (0, 1), (1, 0))
+    (0.5, -0.5)
     """
     return float(geometry.signed_areas_of([pi, pj, pk], [[0, 1, 2]])[0])
 
@@ -300,6 +371,34 @@ def design_from_shape(
         ``shape`` is not (N, 2), indices out of range, or delta not below the shortest edge.
     OptionError
         delta is not a finite number >= 0.
+
+    Examples
+    --------
+    Designed for the paper's 1 m rhombus, k and S* make it an exact equilibrium of both laws,
+    which the printed parameters do not:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.design import design_from_shape
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> f, shape = s.formation, s.desired_shape
+    >>> k, s_star = design_from_shape(shape, f.edges, f.triplets, delta=0.5)
+    >>> np.round(k, 6).tolist(), np.round(s_star, 6).tolist()
+    ([0.405433, 0.405433, 0.405433, 0.405433, 0.405433], [-0.433013, -0.433013])
+    >>> designed = f.with_params(k=k, s_star=s_star)
+    >>> [bool(np.abs(fm.control(designed, shape, law)).max() < 1e-12)
+    ...  for law in ("printed", "gradient")]
+    [True, True]
+    >>> print(f"{np.abs(fm.control(f, shape)).max():.2f} m/s")  # the printed k
+    4.08 m/s
+
+    delta must leave room for the shortest edge:
+
+    >>> design_from_shape(shape, f.edges, f.triplets, delta=1.0)
+    Traceback (most recent call last):
+    ...
+    formation.errors.GraphError: delta = 1.0 m must be below the shortest desired edge, 1 m ...
     """
     check_choice("potential", potential, POTENTIALS)
     p = np.asarray(shape, dtype=float)

@@ -64,6 +64,20 @@ class Symmetry:
 
     It maps positions P to P'_i = R P_pi(i), with pi = :attr:`permutation` (0-based) and
     R = diag(1, -1) if :attr:`reflect`.
+
+    Examples
+    --------
+    Swapping robots 2 and 4 and reflecting y -> -y maps the paper's rhombus onto itself:
+
+    >>> import numpy as np
+    >>> from formation.equilibria import Symmetry
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> swap = Symmetry((0, 3, 2, 1), reflect=True)
+    >>> swap.label(s.formation)
+    '(2 4), reflected'
+    >>> bool(np.allclose(swap.apply_positions(s.desired_shape), s.desired_shape))
+    True
     """
 
     permutation: tuple[int, ...]
@@ -147,6 +161,18 @@ def symmetry_group(formation: Formation) -> tuple[Symmetry, ...]:
     ------
     OptionError
         More than :data:`MAX_SYMMETRY_ROBOTS` robots (all N! permutations are tried).
+
+    Examples
+    --------
+    The paper's rhombus has four: the half turn (1 3)(2 4), and the two mirror lines through
+    its diagonals, each a relabelling followed by a reflection (the area term forbids a bare
+    reflection, which would flip the sign of S*):
+
+    >>> from formation.equilibria import symmetry_group
+    >>> from formation.scenarios import get_scenario
+    >>> f = get_scenario("paper-1").formation
+    >>> [g.label(f) for g in symmetry_group(f)]
+    ['identity', '(2 4), reflected', '(1 3), reflected', '(1 3)(2 4)']
     """
     n = formation.n_robots
     if n > MAX_SYMMETRY_ROBOTS:
@@ -168,6 +194,21 @@ def reflection(formation: Formation) -> Symmetry:
     Returns
     -------
     Symmetry
+
+    Examples
+    --------
+    The mirror image of the paper's rhombus: both signed areas change sign.
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.equilibria import reflection
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> mirror = reflection(s.formation)
+    >>> mirror.label(s.formation)
+    'identity, reflected'
+    >>> np.round(fm.signed_areas(s.formation, mirror.apply_positions(s.desired_shape)), 4).tolist()
+    [0.433, 0.433]
     """
     return Symmetry(tuple(range(formation.n_robots)), True)
 
@@ -192,6 +233,29 @@ def ends_in_image(formation: Formation, ends, image_ends, symmetry: Symmetry, to
     -------
     ndarray (B,) of bool
         False also where either run is not finite.
+
+    Examples
+    --------
+    The half turn (1 3)(2 4) is a symmetry of the paper's law, so runs from turned starts end
+    turned; a bare reflection is not (the area term tells a shape from its mirror image):
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.equilibria import ends_in_image, reflection, symmetry_group
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> f = s.formation
+    >>> starts = np.stack([s.initial_poses[:, :2], s.initial_poses[:, :2] * [1, -1]])
+    >>> def ends(starts):
+    ...     return fm.simulate(f, starts, 5.0, engine="cvodes").final_positions
+    >>> half_turn = symmetry_group(f)[3]
+    >>> half_turn.label(f)
+    '(1 3)(2 4)'
+    >>> ends_in_image(f, ends(starts), ends(half_turn.apply_positions(starts)), half_turn).tolist()
+    [True, True]
+    >>> mirror = reflection(f)
+    >>> ends_in_image(f, ends(starts), ends(mirror.apply_positions(starts)), mirror).tolist()
+    [False, False]
     """
     image = symmetry.apply_positions(ends)
     if np.shape(image_ends) != image.shape:
@@ -235,6 +299,21 @@ def jacobian_eigenvalues(formation: Formation, positions, law=None):
     -------
     ndarray (2N,)
         1/s.
+
+    Examples
+    --------
+    At the printed law's rest shape of the paper's rhombus: three zero eigenvalues (two
+    translations, a rotation), five negative ones.
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.equilibria import jacobian_eigenvalues
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> eq = fm.equilibrium(s.formation, s.desired_shape)
+    >>> lam = jacobian_eigenvalues(s.formation, eq.positions)
+    >>> np.round(lam[:5], 4).tolist(), bool(np.abs(lam[5:]).max() < 1e-8)
+    ([-37.6563, -26.3899, -10.8174, -6.5765, -4.7571], True)
     """
     n = 2 * formation.n_robots
     return np.sort(np.linalg.eigvals(linearize(formation, positions, law).A[:n, :n]).real)
@@ -254,6 +333,24 @@ def verdict(eigenvalues) -> str:
     str
         "saddle": some positive, some negative; "unstable": all non-zero ones positive;
         "stable": none positive, only :data:`RIGID_MODES` zero; "degenerate": more zero.
+
+    Examples
+    --------
+    >>> from formation.equilibria import verdict
+    >>> [verdict(lam) for lam in ([-3, -1, -1, 0, 0, 0], [-3, -1, 2, 0, 0, 0],
+    ...                           [1, 2, 3, 0, 0, 0], [-3, -1, 0, 0, 0, 0])]
+    ['stable', 'saddle', 'unstable', 'degenerate']
+
+    Newton from a guess with the robots nearly on a line finds an equilibrium no run settles
+    in, a saddle of the paper's rhombus:
+
+    >>> import formation as fm
+    >>> from formation.equilibria import jacobian_eigenvalues
+    >>> from formation.scenarios import get_scenario
+    >>> f = get_scenario("paper-1").formation
+    >>> eq = fm.equilibrium(f, [[0.0, 0.0], [0.6, 0.0], [1.2, 0.0], [1.8, 0.0]])
+    >>> verdict(jacobian_eigenvalues(f, eq.positions))
+    'saddle'
     """
     lam = np.asarray(eigenvalues, dtype=float)
     positive, negative = int(np.sum(lam > ZERO_TOL)), int(np.sum(lam < -ZERO_TOL))
@@ -285,6 +382,20 @@ class CensusEntry(Equilibrium):
         Of dU/dP, ascending, 1/s.
     members : ndarray of int
         Indices of the states in it, ascending.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.equilibria import census
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> ends = fm.simulate(s.formation, s.initial_poses, 5.0).final_positions
+    >>> (entry,) = census(s.formation, None, ends, fm.equilibrium(s.formation, s.desired_shape))
+    >>> entry.outcome, entry.share, entry.class_label, entry.verdict, entry.unstable_modes
+    ('desired', 1.0, 'A', 'stable', 0)
+    >>> np.round(entry.edge_lengths, 4).tolist()  # an Equilibrium's fields too
+    [1.1664, 1.1664, 1.1664, 1.1664, 1.0939]
     """
 
     count: int
@@ -335,6 +446,25 @@ def census(formation: Formation, law, positions, reference, *, shape_tol=SHAPE_T
     ------
     StateError
         Positions of the wrong shape or not finite (a diverged run).
+
+    Examples
+    --------
+    The paper's start and its mirror image end in two distinct stable equilibria, the desired
+    rhombus and a distorted mirror image of it:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.equilibria import census
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> starts = np.stack([s.initial_poses, s.initial_poses * [1, -1, 1]])
+    >>> ends = fm.simulate(s.formation, starts, 5.0, engine="cvodes").final_positions
+    >>> reference = fm.equilibrium(s.formation, s.desired_shape)
+    >>> for e in census(s.formation, None, ends, reference):
+    ...     print(e.class_label, e.outcome, e.members.tolist(), e.verdict,
+    ...           np.round(e.edge_lengths, 4).tolist())
+    A desired [0] stable [1.1664, 1.1664, 1.1664, 1.1664, 1.0939]
+    B mirrored [1] stable [1.0093, 1.0093, 1.0093, 1.0093, 0.8453]
     """
     n = formation.n_robots
     p = np.asarray(positions, dtype=float)
@@ -378,6 +508,20 @@ def study_census(table, **setting) -> list[CensusEntry]:
     -------
     list of CensusEntry
         Shares over the setting's converged runs; ``members`` are ``run`` numbers.
+
+    Examples
+    --------
+    Eight random starts of the paper's rhombus: six reach it, one its mirror image, one a shape
+    with one triangle flipped; all three are stable.
+
+    >>> from formation.equilibria import study_census
+    >>> from formation.studies import Study, run_study
+    >>> table = run_study(Study("paper-1", runs=8, seed=1, t_final=5.0), workers=1)
+    >>> for e in study_census(table):
+    ...     print(e.class_label, e.outcome, e.members.tolist(), e.verdict)
+    A desired [1, 2, 3, 5, 6, 7] stable
+    B mirrored [0] stable
+    C other [4] stable
     """
     f, law, _ = table.study.setup(setting)
     mask = table.where(**setting) & np.asarray(table.columns["converged"], dtype=bool)
@@ -403,6 +547,26 @@ def census_markdown(entries, count_label: str = "runs", by_class: bool = False) 
     Returns
     -------
     str
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.equilibria import census, census_markdown
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> starts = np.stack([s.initial_poses, s.initial_poses * [1, -1, 1]])
+    >>> ends = fm.simulate(s.formation, starts, 5.0, engine="cvodes").final_positions
+    >>> entries = census(s.formation, None, ends, fm.equilibrium(s.formation, s.desired_shape))
+    >>> print(census_markdown(entries))
+    | class | outcome | runs | share | 1-2 (m) | 2-3 (m) | 3-4 (m) | 4-1 (m) | 1-3 (m)
+      | S 1-2-3 (m^2) | S 1-3-4 (m^2) | max abs U (m/s) | largest non-zero eigenvalue (1/s)
+      | verdict |
+    |---|---|---|---|---|---|---|---|---|---|---|---|---|---|
+    | A | desired | 1 | 50.0 % | 1.1664 | 1.1664 | 1.1664 | 1.1664 | 1.0939 | -0.5635 | -0.5635
+      | ... | -4.757 | stable |
+    | B | mirrored | 1 | 50.0 % | 1.0093 | 1.0093 | 1.0093 | 1.0093 | 0.8453 | 0.3874 | 0.3874
+      | ... | -3.435 | stable |
     """
     if not entries:
         return "(no equilibria)"

@@ -106,6 +106,16 @@ def check_choice(kind: str, value: str, choices) -> str:
     ------
     UnknownNameError
         ``value`` is not one of ``choices``.
+
+    Examples
+    --------
+    >>> from formation.errors import check_choice
+    >>> check_choice("engine", "zoh", ("cvodes", "batch", "zoh"))
+    'zoh'
+    >>> check_choice("engine", "rk4", ("cvodes", "batch", "zoh"))
+    Traceback (most recent call last):
+    ...
+    formation.errors.UnknownNameError: unknown engine 'rk4'; choose one of: 'cvodes', 'batch', 'zoh'
     """
     if value not in choices:
         raise UnknownNameError(
@@ -155,6 +165,25 @@ def check_number(
     ------
     OptionError
         Not a number, not finite, or out of range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formation.errors import check_number
+    >>> check_number("control_period", np.float64(0.05), "s")  # a plain float comes back
+    0.05
+    >>> check_number("delay_steps", 2, "control periods", strict=False, integer=True)
+    2
+    >>> print(check_number("max_wheel_speed", None, "rad/s", optional=True))
+    None
+    >>> check_number("control_period", 0.0, "s")
+    Traceback (most recent call last):
+    ...
+    formation.errors.OptionError: control_period must be > 0 in s, got 0.0
+    >>> check_number("delta", "0.5", "m")  # numpy would read the string as a number
+    Traceback (most recent call last):
+    ...
+    formation.errors.OptionError: delta must be a number in m, got '0.5'
     """
     error = OptionError if error is None else error
     if value is None and optional:
@@ -183,6 +212,13 @@ def is_number(value) -> bool:
     Returns
     -------
     bool
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formation.errors import is_number
+    >>> [is_number(v) for v in (2, 0.5, np.float32(0.5), True, "0.5", None)]
+    [True, True, True, False, False, False]
     """
     return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
 
@@ -197,6 +233,15 @@ def plain(value):
     Returns
     -------
     object
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formation.errors import plain
+    >>> plain(np.float64(3.0)), plain(np.int64(2)), plain("robot 1")
+    (3.0, 2, 'robot 1')
+    >>> type(plain(np.float64(3.0))).__name__
+    'float'
     """
     return value.item() if isinstance(value, np.generic) else value
 
@@ -227,6 +272,17 @@ def check_seed(value, name: str = "seed") -> int:
     ------
     OptionError
         Not an integer, or negative.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formation.errors import check_seed
+    >>> check_seed(np.int64(7))
+    7
+    >>> check_seed(-1)
+    Traceback (most recent call last):
+    ...
+    formation.errors.OptionError: seed must be a non-negative integer (numpy's rule ...), got -1
     """
     if not isinstance(value, numbers.Integral) or isinstance(value, bool | np.bool_) or value < 0:
         raise OptionError(
@@ -251,6 +307,21 @@ def replace_fields(value, changes: dict, error: type = OptionError):
     -------
     dataclass instance
         Of the type of ``value``.
+
+    Examples
+    --------
+    >>> import formation as fm
+    >>> from formation.errors import replace_fields
+    >>> replace_fields(fm.LoopSpec(), {"control_period": 0.05}).control_period
+    0.05
+    >>> replace_fields(fm.LoopSpec(), {"period": 0.05})
+    Traceback (most recent call last):
+    ...
+    formation.errors.OptionError: unknown LoopSpec fields ['period']; use some of ['plant', ...]
+    >>> replace_fields(fm.LoopSpec(), {"control_period": -0.05})  # validated like a new one
+    Traceback (most recent call last):
+    ...
+    formation.errors.OptionError: control_period must be > 0 in s, got -0.05
     """
     names = [f.name for f in dataclasses.fields(value) if f.init]
     unknown = sorted(set(changes) - set(names))

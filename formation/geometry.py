@@ -49,18 +49,35 @@ def edge_lengths(formation: Formation, positions, *, check: bool = True) -> np.n
     ndarray (..., E)
         Edge lengths, m, in the order of ``formation.edges``.
 
-    Examples
-    --------
-    >>> from formation.scenarios import get_scenario
-    >>> s = get_scenario("paper-1-designed")
-    >>> edge_lengths(s.formation, s.desired_shape).round(6).tolist()
-    [1.0, 1.0, 1.0, 1.0, 1.0]
-
     Raises
     ------
     StateError
         ``positions`` is not (..., N, 2) for the N robots of ``formation``, or (with
         ``check``) holds NaN or inf.
+
+    Examples
+    --------
+    The paper's rhombus has 1 m sides and a 1 m diagonal 1-3:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> s.formation.edge_names()
+    ['1-2', '2-3', '3-4', '4-1', '1-3']
+    >>> np.round(fm.edge_lengths(s.formation, s.desired_shape), 6).tolist()
+    [1.0, 1.0, 1.0, 1.0, 1.0]
+
+    A NaN position is refused, naming the robot, unless ``check=False`` (a diverged run):
+
+    >>> p = np.array(s.desired_shape)
+    >>> p[1] = np.nan
+    >>> fm.edge_lengths(s.formation, p)
+    Traceback (most recent call last):
+    ...
+    formation.errors.StateError: positions of robots 2 are NaN or inf; pass finite positions ...
+    >>> np.round(fm.edge_lengths(s.formation, p, check=False), 6).tolist()
+    [nan, nan, 1.0, 1.0, 1.0]
     """
     return _distances(_positions(formation, positions, check), *formation.edge_index)
 
@@ -147,6 +164,19 @@ def pair_distances(positions, *, check: bool = True) -> np.ndarray:
     -------
     ndarray (..., N (N - 1) / 2)
         m, pairs in the order of ``numpy.triu_indices(N, 1)``.
+
+    Examples
+    --------
+    In the paper's rhombus every pair is 1 m apart but robots 2 and 4, which share no edge:
+
+    >>> import numpy as np
+    >>> from formation.geometry import pair_distances
+    >>> from formation.scenarios import get_scenario
+    >>> p = get_scenario("paper-1").desired_shape
+    >>> [(int(i) + 1, int(j) + 1) for i, j in zip(*np.triu_indices(4, 1))]
+    [(1, 2), (1, 3), (1, 4), (2, 3), (2, 4), (3, 4)]
+    >>> np.round(pair_distances(p), 4).tolist()
+    [1.0, 1.0, 1.0, 1.0, 1.7321, 1.0]
     """
     p = _any_positions(positions, check)
     return _distances(p, *np.triu_indices(p.shape[-2], 1))
@@ -163,6 +193,20 @@ def edge_pairs(formation: Formation) -> np.ndarray:
     -------
     ndarray (E,) of int
         ``pair_distances(p)[..., edge_pairs(f)]`` equals ``edge_lengths(f, p)`` bit for bit.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.geometry import edge_pairs, pair_distances
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> edge_pairs(s.formation).tolist()  # edges 1-2, 2-3, 3-4, 4-1, 1-3 among the 6 pairs
+    [0, 3, 5, 2, 1]
+    >>> p = s.initial_poses[:, :2]
+    >>> bool(np.array_equal(pair_distances(p)[edge_pairs(s.formation)],
+    ...                     fm.edge_lengths(s.formation, p)))
+    True
     """
     n, (i, j) = formation.n_robots, formation.edge_index
     flat = np.ravel_multi_index((np.minimum(i, j), np.maximum(i, j)), (n, n))
@@ -184,6 +228,17 @@ def closest_pair(distances: np.ndarray, n_robots: int) -> tuple[np.ndarray, np.n
         m.
     pair : ndarray (..., 2)
         0-based robot indices, i < j.
+
+    Examples
+    --------
+    A folded rhombus: robots 2 and 4 (indices 1 and 3) close in on each other.
+
+    >>> import numpy as np
+    >>> from formation.geometry import closest_pair, pair_distances
+    >>> folded = np.array([[0.0, 0.0], [0.5, 0.1], [1.0, 0.0], [0.5, -0.1]])
+    >>> distance, pair = closest_pair(pair_distances(folded), 4)
+    >>> print(f"{float(distance):.4f} m between robots {pair.tolist()}")
+    0.2000 m between robots [1, 3]
     """
     k = np.argmin(distances, axis=-1)
     pair = np.stack(np.triu_indices(n_robots, 1), axis=-1)[k]
@@ -211,6 +266,22 @@ def signed_areas(formation: Formation, positions, *, check: bool = True) -> np.n
     ------
     StateError
         As :func:`edge_lengths`.
+
+    Examples
+    --------
+    The paper lists both triangles of its rhombus clockwise, so their areas are negative; the
+    mirror image (y -> -y) has them positive:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> s.formation.triplet_names()
+    ['1-2-3', '1-3-4']
+    >>> np.round(fm.signed_areas(s.formation, s.desired_shape), 4).tolist()
+    [-0.433, -0.433]
+    >>> np.round(fm.signed_areas(s.formation, s.desired_shape * [1, -1]), 4).tolist()
+    [0.433, 0.433]
     """
     return _areas(_positions(formation, positions, check), *formation.triplet_index)
 
@@ -264,6 +335,16 @@ def edge_lengths_of(points, edges) -> np.ndarray:
     -------
     ndarray (..., E)
         Lengths, m; the same floats as :func:`edge_lengths`.
+
+    Examples
+    --------
+    A side and the diagonal of the unit square:
+
+    >>> import numpy as np
+    >>> from formation.geometry import edge_lengths_of
+    >>> square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+    >>> np.round(edge_lengths_of(square, [[0, 1], [0, 2]]), 4).tolist()
+    [1.0, 1.4142]
     """
     p = _points(points)
     e = _index_array("edges", edges, 2, p.shape[-2])
@@ -285,6 +366,15 @@ def signed_areas_of(points, triangles) -> np.ndarray:
     -------
     ndarray (..., T)
         Signed areas, m^2, > 0 where (i, j, k) runs counter-clockwise.
+
+    Examples
+    --------
+    Half the unit square, listed counter-clockwise and then clockwise:
+
+    >>> from formation.geometry import signed_areas_of
+    >>> square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+    >>> signed_areas_of(square, [[0, 1, 2], [0, 2, 1]]).tolist()
+    [0.5, -0.5]
     """
     p = _points(points)
     t = _index_array("triangles", triangles, 3, p.shape[-2])
@@ -306,6 +396,23 @@ def desired_positions(formation: Formation, positions, error: type = GraphError)
     -------
     ndarray (N, 2)
         As floats.
+
+    Raises
+    ------
+    FormationError
+        Of type ``error``: not numbers, not (N, 2), or not finite.
+
+    Examples
+    --------
+    >>> from formation.geometry import desired_positions
+    >>> from formation.scenarios import get_scenario
+    >>> f = get_scenario("paper-1").formation
+    >>> desired_positions(f, [[0, 0], [0.5, 0.866], [1, 0], [0.5, -0.866]]).dtype.name
+    'float64'
+    >>> desired_positions(f, [[0, 0], [0.5, 0.866], [1, 0]])
+    Traceback (most recent call last):
+    ...
+    formation.errors.GraphError: desired positions must have shape (4, 2) (x, y in m), got (3, 2)
     """
     want = (formation.n_robots, 2)
     try:
@@ -330,6 +437,16 @@ def non_neighbour_pairs(formation: Formation) -> tuple[np.ndarray, np.ndarray]:
     -------
     i, j : ndarray of int
         0-based robot indices with i < j.
+
+    Examples
+    --------
+    Robots 2 and 4 of the paper's rhombus (indices 1 and 3) are the only pair without an edge:
+
+    >>> from formation.geometry import non_neighbour_pairs
+    >>> from formation.scenarios import get_scenario
+    >>> i, j = non_neighbour_pairs(get_scenario("paper-1").formation)
+    >>> i.tolist(), j.tolist()
+    ([1], [3])
     """
     i, j = np.triu_indices(formation.n_robots, 1)
     edges = edge_pairs(formation)
@@ -352,6 +469,24 @@ def min_pair_distance(positions, *, check: bool = True):
         m.
     pair : (i, j), or ndarray (..., 2) for a batch
         0-based indices with i < j.
+
+    Examples
+    --------
+    Robots 2 and 4 of a folded rhombus share no edge, so no barrier keeps them apart:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> folded = np.array([[0.0, 0.0], [0.5, 0.1], [1.0, 0.0], [0.5, -0.1]])
+    >>> distance, pair = fm.min_pair_distance(folded)
+    >>> print(f"{distance:.4f}", pair)
+    0.2000 (1, 3)
+
+    A batch gives one distance and pair per state:
+
+    >>> square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    >>> distance, pair = fm.min_pair_distance(np.stack([square, folded]))
+    >>> np.round(distance, 4).tolist(), pair.tolist()
+    ([1.0, 0.2], [[0, 1], [1, 3]])
     """
     p = _any_positions(positions, check)
     n = p.shape[-2]

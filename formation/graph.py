@@ -119,6 +119,34 @@ class Formation:
         Area gain K_T per triplet (>= 0; 0 switches the area term off).
     labels : sequence of str, optional
         Names used in messages and figures; default "1".."N".
+
+    Examples
+    --------
+    The paper's rhombus: four sides and the diagonal 1-3, two clockwise triangles.
+
+    >>> import formation as fm
+    >>> rhombus = fm.Formation(
+    ...     4,
+    ...     [(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)],
+    ...     [(0, 1, 2), (0, 2, 3)],
+    ...     k=0.85175781,
+    ...     s_star=-0.43301,
+    ...     delta=0.5,
+    ...     k_t=5.0,
+    ... )
+    >>> rhombus.edge_names(), rhombus.triplet_names()
+    (['1-2', '2-3', '3-4', '4-1', '1-3'], ['1-2-3', '1-3-4'])
+    >>> rhombus.k.tolist()  # one number is every edge's
+    [0.85175781, 0.85175781, 0.85175781, 0.85175781, 0.85175781]
+    >>> rhombus.with_params(k_t=0.0).k_t.tolist()  # a copy without the area term
+    [0.0, 0.0]
+
+    Indices are 0-based; the labels of the paper's figures (1..N) are refused:
+
+    >>> fm.Formation(3, [(1, 2), (2, 3), (3, 1)], [(1, 2, 3)], k=1.0, s_star=0.4, delta=0.5)
+    Traceback (most recent call last):
+    ...
+    formation.errors.GraphError: edge (2, 3) names robot index 3, outside 0..2 (indices are 0-based)
     """
 
     n_robots: int

@@ -80,6 +80,29 @@ class MecanumGeometry:
         Lateral half-track: wheel centre offset along the body y axis, m.
     l2 : float
         Longitudinal half-wheelbase: wheel centre offset along the body x axis, m.
+
+    Examples
+    --------
+    Driving forward at 0.5 m/s turns all four 5 cm wheels at 10 rad/s; sideways to the left,
+    FL and RR turn backwards; turning on the spot, the left wheels turn backwards at
+    (l1 + l2) wz / R:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> robot = fm.MecanumGeometry(wheel_radius=0.05, l1=0.15, l2=0.2)
+    >>> np.round(robot.inverse([[0.5, 0.0, 0.0], [0.0, 0.5, 0.0], [0.0, 0.0, 1.0]]), 6).tolist()
+    [[10.0, 10.0, 10.0, 10.0], [-10.0, 10.0, 10.0, -10.0], [-7.0, 7.0, -7.0, 7.0]]
+    >>> np.round(robot.forward(robot.inverse([0.2, -0.1, 0.5])), 12).tolist()  # Eq. 5 inverts 4
+    [0.2, -0.1, 0.5]
+
+    Facing +y (theta = pi/2), a world velocity along +y is forward driving (Eq. 7):
+
+    >>> np.round(robot.inverse_world(np.pi / 2, [0.0, 0.5, 0.0]), 6).tolist()
+    [10.0, 10.0, 10.0, 10.0]
+    >>> fm.MecanumGeometry(wheel_radius=0.0, l1=0.15, l2=0.2)
+    Traceback (most recent call last):
+    ...
+    formation.errors.OptionError: MecanumGeometry.wheel_radius must be > 0 in m, got 0.0
     """
 
     wheel_radius: float
@@ -195,6 +218,15 @@ def saturate(wheel_speeds, limit: float):
     -------
     ndarray (..., 4) or CasADi (4, n)
         Saturated wheel speeds, rad/s.
+
+    Examples
+    --------
+    The first robot asks for 20 rad/s and is scaled by 1/2, all four wheels alike; the second
+    is within the limit and unchanged:
+
+    >>> from formation.kinematics import saturate
+    >>> saturate([[20.0, 10.0, -5.0, 0.0], [1.0, 2.0, -3.0, 4.0]], 10.0).tolist()
+    [[10.0, 5.0, -2.5, 0.0], [1.0, 2.0, -3.0, 4.0]]
     """
     if is_casadi(wheel_speeds):
         size = ca.fabs(wheel_speeds)

@@ -79,8 +79,25 @@ class LoopSpec:
 
     Examples
     --------
-    >>> LoopSpec(control_period=0.05, max_wheel_speed=10.0).parts()
+    The paper's CoppeliaSim setting: a 50 ms zero-order hold and wheels limited to 10 rad/s.
+
+    >>> import formation as fm
+    >>> spec = fm.LoopSpec(control_period=0.05, max_wheel_speed=10.0)
+    >>> spec.parts()
     ('wheel plant', 'zero-order hold', 'wheel limit')
+    >>> spec.label()
+    'ZOH 50 ms, max wheel 10 rad/s'
+    >>> spec.replace(delay_steps=2, sensor_noise=0.005).label()  # a fault study
+    'ZOH 50 ms, delay 2 periods, noise 0.005 m, max wheel 10 rad/s'
+    >>> fm.LoopSpec().parts()  # the default: continuous control of wheel-level robots
+    ('wheel plant', 'continuous control')
+
+    Sensor noise acts on sampled positions, so it needs a control period:
+
+    >>> fm.LoopSpec(sensor_noise=0.005)
+    Traceback (most recent call last):
+    ...
+    formation.errors.OptionError: delay_steps and sensor_noise act on the sampled positions: ...
     """
 
     plant: str = "wheels"

@@ -76,6 +76,22 @@ def edge_lengths(trajectory: Trajectory) -> np.ndarray:
     ndarray (B, T, E)
         m. For up to :data:`formation.geometry.DENSE_PAIRS_UP_TO` robots taken from the
         trajectory's all-pair distances (computed once), the same floats.
+
+    Examples
+    --------
+    With the printed parameters the paper's rhombus rests at sides of 1.1664 m and a
+    diagonal 1-3 of 1.0939 m, not at 1 m:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation import metrics
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 5.0)  # the printed law, 5 s
+    >>> metrics.edge_lengths(traj).shape  # 1 run, 501 samples, 5 edges
+    (1, 501, 5)
+    >>> s.formation.edge_names(), np.round(metrics.edge_lengths(traj)[0, -1], 4).tolist()
+    (['1-2', '2-3', '3-4', '4-1', '1-3'], [1.1664, 1.1664, 1.1664, 1.1664, 1.0939])
     """
     if trajectory.pair_distances is not None:  # gather whole rows of the pairs-first layout
         rows = np.moveaxis(trajectory.pair_distances, -1, 0)
@@ -95,6 +111,20 @@ def pair_distances(trajectory: Trajectory) -> np.ndarray | None:
     -------
     ndarray (B, T, P) or None
         m (:func:`formation.geometry.pair_distances`); None for larger formations.
+
+    Examples
+    --------
+    The pairs are those of ``numpy.triu_indices(N, 1)``: 1-2, 1-3, 1-4, 2-3, 2-4, 3-4. Robots
+    2 and 4 share no edge and end 2.0604 m apart:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation import metrics
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 5.0)  # the printed law, 5 s
+    >>> np.round(metrics.pair_distances(traj)[0, -1], 4).tolist()
+    [1.1664, 1.0939, 1.1664, 1.1664, 2.0604, 1.1664]
     """
     if trajectory.formation.n_robots > geometry.DENSE_PAIRS_UP_TO:
         return None
@@ -113,6 +143,19 @@ def signed_areas(trajectory: Trajectory) -> np.ndarray:
     -------
     ndarray (B, T, Tr)
         m^2.
+
+    Examples
+    --------
+    The printed parameters leave both triangles larger than S* = -0.43301 m^2 asks:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation import metrics
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 5.0)  # the printed law, 5 s
+    >>> np.round(metrics.signed_areas(traj)[0, -1], 4).tolist()
+    [-0.5635, -0.5635]
     """
     return geometry.signed_areas(trajectory.formation, trajectory.positions, check=False)
 
@@ -128,6 +171,20 @@ def potential(trajectory: Trajectory) -> np.ndarray:
     Returns
     -------
     ndarray (B, T)
+
+    Examples
+    --------
+    Under the exact gradient law the potential of Eq. 12 only falls (to rounding):
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation import metrics
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 5.0, law="gradient")
+    >>> v = metrics.potential(traj)[0]
+    >>> print(f"{v[0]:.4f} -> {v[-1]:.4f}", bool(np.all(np.diff(v) < 1e-12)))
+    10.5221 -> 0.4774 True
     """
     return trajectory.law.potential(trajectory.formation, trajectory.positions, validate=False)
 
@@ -146,6 +203,20 @@ def min_pair_distance(trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
         m.
     pair : ndarray (B, T, 2)
         0-based robot indices, i < j.
+
+    Examples
+    --------
+    At the start robots 1 and 4 are closest, at the end robots 1 and 3 (the diagonal):
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation import metrics
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 5.0)  # the printed law, 5 s
+    >>> distance, pair = metrics.min_pair_distance(traj)
+    >>> np.round(distance[0, [0, -1]], 4).tolist(), pair[0, [0, -1]].tolist()
+    ([1.4318, 1.0939], [[0, 3], [0, 2]])
     """
     if trajectory.pair_distances is not None:
         return geometry.closest_pair(trajectory.pair_distances, trajectory.formation.n_robots)
@@ -166,6 +237,19 @@ def closest_approach(trajectory: Trajectory, neighbours_only: bool = False) -> n
     -------
     ndarray (B,)
         m (NaN samples of a diverged run are skipped).
+
+    Examples
+    --------
+    No two robots came closer than 1.0859 m, well outside delta = 0.5 m:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation import metrics
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 5.0)  # the printed law, 5 s
+    >>> np.round(metrics.closest_approach(traj), 4).tolist()
+    [1.0859]
     """
     if neighbours_only:
         distance = np.fmin.reduce(trajectory.edge_lengths, axis=-1)
@@ -193,6 +277,16 @@ def settling_index(lengths: np.ndarray, band: float = SETTLING_BAND, rows: int =
     -------
     ndarray (B,) of int
         0 .. T-1; T-1 also for a run that only enters the band at the last sample.
+
+    Examples
+    --------
+    One run, one edge shrinking to 1 m: from sample 3 on it stays within 2 % of it.
+
+    >>> import numpy as np
+    >>> from formation.metrics import settling_index
+    >>> lengths = np.array([2.0, 1.5, 1.1, 1.01, 1.0]).reshape(1, 5, 1)  # (B, T, E)
+    >>> settling_index(lengths).tolist()
+    [3]
     """
     b, t_count, _ = lengths.shape
     last = np.full(b, -1)  # last sample outside the band, -1: never
@@ -221,6 +315,20 @@ def saturated(trajectory: Trajectory) -> np.ndarray:
     -------
     ndarray (B,) of bool
         False without a wheel limit, and where the engine records no wheel commands.
+
+    Examples
+    --------
+    With wheels limited to 1 rad/s the robots are still driven at the limit after 2 s, so
+    the run has not converged, however settled its edges look:
+
+    >>> import formation as fm
+    >>> from formation import metrics
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> spec = s.spec(control_period=0.05, max_wheel_speed=1.0)
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 2.0, spec=spec)
+    >>> metrics.saturated(traj).tolist(), metrics.converged(traj).tolist()
+    ([True], [False])
     """
     limit = trajectory.spec.max_wheel_speed
     commands = trajectory.wheel_commands
@@ -246,6 +354,21 @@ def converged(trajectory: Trajectory, band: float = SETTLING_BAND) -> np.ndarray
         False for diverged runs, for runs still outside the band in the final
         :data:`CONVERGED_TAIL` of the horizon, and for runs whose last wheel command is at
         the wheel limit (:func:`saturated`: still driven, not at rest).
+
+    Examples
+    --------
+    The paper's 50 ms step without a wheel limit diverges; the 10 rad/s limit rescues it:
+
+    >>> import formation as fm
+    >>> from formation import metrics
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> held = s.spec(control_period=0.05)
+    >>> for spec in (held, held.replace(max_wheel_speed=10.0)):
+    ...     traj = fm.simulate(s.formation, s.initial_poses, 5.0, spec=spec, engine="zoh")
+    ...     print(f"{spec.label()}: {metrics.converged(traj).tolist()}")
+    ZOH 50 ms: [False]
+    ZOH 50 ms, max wheel 10 rad/s: [True]
     """
     t = trajectory.time
     index = settling_index(trajectory.edge_lengths, band)
@@ -267,6 +390,23 @@ def settling_time(trajectory: Trajectory, band: float = SETTLING_BAND) -> np.nda
     -------
     ndarray (B,)
         s; NaN for a run that has not converged (:func:`converged`) or diverged.
+
+    Examples
+    --------
+    Unsaturated, the law settles in well under 1 s; the 50 ms hold with a 10 rad/s wheel limit
+    takes 0.9 s:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation import metrics
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 5.0)  # the printed law, 5 s
+    >>> metrics.settling_time(traj).tolist()
+    [0.23]
+    >>> spec = s.spec(control_period=0.05, max_wheel_speed=10.0)
+    >>> metrics.settling_time(fm.simulate(s.formation, s.initial_poses, 5.0, spec=spec)).tolist()
+    [0.9]
     """
     settled = trajectory.time[settling_index(trajectory.edge_lengths, band)]
     return np.where(converged(trajectory, band), settled, np.nan)
@@ -285,6 +425,16 @@ def divergence_limit(formation: Formation, positions) -> np.ndarray:
     -------
     ndarray (...)
         :data:`DIVERGENCE_FACTOR` x max(largest initial edge, 1 m), m.
+
+    Examples
+    --------
+    The paper's start has a longest edge (1-3) of 1.8111 m:
+
+    >>> from formation import metrics
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> print(f"{float(metrics.divergence_limit(s.formation, s.initial_poses[:, :2])):.2f} m")
+    181.11 m
     """
     largest = geometry.edge_lengths(formation, positions).max(axis=-1)
     return DIVERGENCE_FACTOR * np.maximum(largest, 1.0)
@@ -304,6 +454,18 @@ def diverging(formation: Formation, positions, limit) -> np.ndarray:
     Returns
     -------
     ndarray (...) of bool
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formation import metrics
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> start = s.initial_poses[:, :2]
+    >>> limit = metrics.divergence_limit(s.formation, start)
+    >>> states = np.stack([start, 1000 * start, np.full((4, 2), np.nan)])
+    >>> metrics.diverging(s.formation, states, limit).tolist()  # NaN positions diverge too
+    [False, True, True]
     """
     with np.errstate(invalid="ignore"):
         longest = geometry.edge_lengths(formation, positions, check=False).max(axis=-1)
@@ -364,6 +526,27 @@ def classify(trajectory: Trajectory, reference, tol: float = SHAPE_TOL) -> np.nd
     ndarray (B,) of str
         "diverged", else "not converged" (:func:`converged`), else the final shape's class
         from :func:`classify_shapes`.
+
+    Examples
+    --------
+    The paper's start reaches the rhombus; its mirror image (y -> -y) ends in a (distorted)
+    mirror image, which the area term resists but cannot undo; at the paper's 50 ms step
+    without a wheel limit the loop diverges:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation import metrics
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> reference = fm.equilibrium(s.formation, s.desired_shape)  # where the law rests
+    >>> starts = np.stack([s.initial_poses, s.initial_poses * [1, -1, 1]])
+    >>> traj = fm.simulate(s.formation, starts, 5.0, engine="cvodes")
+    >>> metrics.classify(traj, reference).tolist()
+    ['desired', 'mirrored']
+    >>> spec = s.spec(control_period=0.05)
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 5.0, spec=spec, engine="zoh")
+    >>> metrics.classify(traj, reference).tolist()
+    ['diverged']
     """
     areas = geometry.signed_areas(trajectory.formation, trajectory.positions[:, -1], check=False)
     shape = classify_shapes(trajectory.edge_lengths[:, -1], areas, reference, tol)

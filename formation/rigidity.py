@@ -56,6 +56,14 @@ def robot_list(labels: Sequence[str], indices) -> str:
     -------
     str
         E.g. ``"1, 3, 4"`` or ``"1, 2, 3, 4, 5, 6, 7, 8, ... (12 robots)"``.
+
+    Examples
+    --------
+    >>> from formation.rigidity import robot_list
+    >>> robot_list(["1", "2", "3", "4"], [3, 0, 2])
+    '1, 3, 4'
+    >>> robot_list([str(i + 1) for i in range(12)], range(12))
+    '1, 2, 3, 4, 5, 6, 7, 8, ... (12 robots)'
     """
     idx = sorted(int(i) for i in indices)
     shown = ", ".join(labels[i] for i in idx[:_MAX_NAMES])
@@ -78,6 +86,18 @@ def triangle_sides(n_robots: int, triangles) -> tuple[np.ndarray, np.ndarray]:
         Every side once, as (i, j) with i < j, in lexicographic order.
     side_of : ndarray of int (T, 3)
         Row of ``sides`` of the sides (0, 1), (1, 2), (0, 2) of every triangle, corners sorted.
+
+    Examples
+    --------
+    The paper's two triangles (1, 2, 3) and (1, 3, 4) have five distinct sides and share
+    side 1-3 (row 1):
+
+    >>> from formation.rigidity import triangle_sides
+    >>> sides, side_of = triangle_sides(4, [(0, 1, 2), (0, 2, 3)])
+    >>> sides.tolist()
+    [[0, 1], [0, 2], [0, 3], [1, 2], [2, 3]]
+    >>> side_of.tolist()
+    [[0, 3, 1], [1, 4, 2]]
     """
     t = np.sort(np.asarray(triangles, dtype=np.int64).reshape(-1, 3), axis=1)
     key = t[:, [0, 1, 0]] * n_robots + t[:, [1, 2, 2]]  # sides (0, 1), (1, 2), (0, 2)
@@ -99,6 +119,13 @@ def flat_triangles(points, triangles) -> np.ndarray:
     -------
     ndarray of bool (T,)
         True where the corners are (nearly) collinear, so the area cannot hold the shape.
+
+    Examples
+    --------
+    >>> from formation.rigidity import flat_triangles
+    >>> points = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [0.0, 1.0]]
+    >>> flat_triangles(points, [(0, 1, 2), (0, 1, 3)]).tolist()
+    [True, False]
     """
     tri = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
     sides = [geometry.edge_lengths_of(points, tri[:, pair]) for pair in ([0, 1], [1, 2], [2, 0])]
@@ -122,6 +149,19 @@ def triangle_components(n_robots: int, triplets) -> tuple[int, np.ndarray]:
     piece : ndarray of int (T,)
         Piece 0..count-1 of every triangle; pieces are numbered in order of their first
         triangle, so piece 0 holds the first triangle.
+
+    Examples
+    --------
+    A strip of three triangles, each sharing an edge with the next, is one piece; two
+    triangles that meet only at robot 3 are two:
+
+    >>> from formation.rigidity import triangle_components
+    >>> count, piece = triangle_components(5, [(0, 1, 2), (0, 2, 3), (2, 3, 4)])
+    >>> count, piece.tolist()
+    (1, [0, 0, 0])
+    >>> count, piece = triangle_components(5, [(0, 1, 2), (2, 3, 4)])
+    >>> count, piece.tolist()
+    (2, [0, 1])
     """
     from scipy.sparse import coo_matrix  # lazily: scipy costs cold start
     from scipy.sparse.csgraph import connected_components
@@ -155,6 +195,32 @@ def rigidity_rank(formation: Formation, positions) -> tuple[int, int]:
         Numerical rank of the rigidity matrix.
     rigid : int
         2N - 3, the rank of an infinitesimally rigid framework.
+
+    Examples
+    --------
+    The paper's rhombus is rigid: its 5 edges have full rank 2N - 3 = 5.
+
+    >>> from formation.rigidity import rigidity_rank
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> rigidity_rank(s.formation, s.desired_shape)
+    (5, 5)
+
+    Two triangles joined at one robot turn about it: rank 6 of the 7 a rigid framework of
+    five robots needs.
+
+    >>> import formation as fm
+    >>> bowtie = fm.Formation(  # two triangles joined only at robot 3
+    ...     5,
+    ...     [(0, 1), (1, 2), (2, 0), (2, 3), (3, 4), (4, 2)],
+    ...     [(0, 1, 2), (2, 3, 4)],
+    ...     k=0.4,
+    ...     s_star=0.433,
+    ...     delta=0.5,
+    ... )
+    >>> p = [[0.0, 0.0], [1.0, 0.0], [0.5, 0.866], [1.0, 1.732], [0.0, 1.732]]
+    >>> rigidity_rank(bowtie, p)
+    (6, 7)
     """
     p = geometry.desired_positions(formation, positions)
     n, (i, j) = formation.n_robots, formation.edge_index
@@ -184,6 +250,29 @@ def is_rigid(formation: Formation, positions, *, method: str = "auto") -> bool:
     bool
         ``False`` from ``"triangles"`` (or ``"auto"`` on a large formation) means "not shown
         rigid", not "flexible".
+
+    Examples
+    --------
+    Two triangles joined only at robot 3 are a hinge; a bracing edge 2-4 outside the
+    triangles makes the framework rigid, which only the rank test sees:
+
+    >>> import formation as fm
+    >>> bowtie = fm.Formation(  # two triangles joined only at robot 3
+    ...     5,
+    ...     [(0, 1), (1, 2), (2, 0), (2, 3), (3, 4), (4, 2)],
+    ...     [(0, 1, 2), (2, 3, 4)],
+    ...     k=0.4,
+    ...     s_star=0.433,
+    ...     delta=0.5,
+    ... )
+    >>> p = [[0.0, 0.0], [1.0, 0.0], [0.5, 0.866], [1.0, 1.732], [0.0, 1.732]]
+    >>> from formation.rigidity import is_rigid
+    >>> is_rigid(bowtie, p)
+    False
+    >>> braced = fm.Formation(5, [*bowtie.edges, (1, 3)], bowtie.triplets, k=0.4, s_star=0.433,
+    ...                       delta=0.5)
+    >>> is_rigid(braced, p), is_rigid(braced, p, method="triangles")
+    (True, False)
     """
     check_choice("method", method, ("auto", "triangles", "rank"))
     if method != "rank" and _rigidity_problem(formation, positions) is None:
@@ -214,6 +303,32 @@ def check_rigid(formation: Formation, positions) -> None:
     GraphError
         A triplet is flat, or the triangles fall into pieces that can move against each other
         (joined at one robot, by one edge, or not at all).
+
+    Examples
+    --------
+    The paper's rhombus passes; two triangles joined only at robot 3 do not, and the message
+    says which triangle to add:
+
+    >>> from formation.rigidity import check_rigid
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> check_rigid(s.formation, s.desired_shape)
+    >>> import formation as fm
+    >>> bowtie = fm.Formation(  # two triangles joined only at robot 3
+    ...     5,
+    ...     [(0, 1), (1, 2), (2, 0), (2, 3), (3, 4), (4, 2)],
+    ...     [(0, 1, 2), (2, 3, 4)],
+    ...     k=0.4,
+    ...     s_star=0.433,
+    ...     delta=0.5,
+    ... )
+    >>> p = [[0.0, 0.0], [1.0, 0.0], [0.5, 0.866], [1.0, 1.732], [0.0, 1.732]]
+    >>> check_rigid(bowtie, p)
+    Traceback (most recent call last):
+    ...
+    formation.errors.GraphError: the triangles through robots 1, 2, 3 and those through robots
+    3, 4, 5 meet only at robot 3, a hinge they can turn about; add a triangle across it, e.g.
+    edge 1-4 and triplet (1, 3, 4)
     """
     if (problem := _rigidity_problem(formation, positions)) is not None:
         raise GraphError(problem)
