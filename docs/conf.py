@@ -59,6 +59,72 @@ numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 
+#: Seconds each report takes to execute (make reports, 2 cores): what spread_reports balances.
+REPORT_SECONDS = {
+    "reports/claims": 60,
+    "reports/stability": 35,
+    "reports/robustness": 30,
+    "reports/paper_reproduction": 25,
+    "reports/physics": 20,
+    "reports/errata": 3,
+}
+
+
+def spread_reports(app, env, docnames):
+    """Order the documents so that ``sphinx-build -j N`` executes the reports side by side.
+
+    Sphinx reads consecutive documents in chunks, one chunk per process at a time; in sorted
+    order every report falls in the last chunk and runs after the others in one process. This
+    shares the reports among the first N chunks, which start together (longest report first,
+    to the least loaded chunk); the API pages fill the rest.
+    """
+    if app.parallel <= 1:
+        return
+    from sphinx.util.parallel import make_chunks
+
+    def seconds(doc):
+        return REPORT_SECONDS.get(doc, 30.0)  # a new report: a typical one
+
+    reports = sorted((d for d in docnames if d.startswith("reports/")), key=seconds)[::-1]
+    others = [d for d in docnames if not d.startswith("reports/")]
+    chunks = [[] for _ in make_chunks(docnames, app.parallel)]
+    load = [0.0] * min(app.parallel, len(chunks))
+    for doc in reports:
+        i = load.index(min(load))
+        chunks[i].append(doc)
+        load[i] += seconds(doc)
+    size = len(make_chunks(docnames, app.parallel)[0])
+    for chunk in chunks:
+        while len(chunk) < size and others:
+            chunk.append(others.pop(0))
+    docnames[:] = [d for chunk in chunks for d in chunk] + others
+
+
+def plain_bars(app, what, name, obj, options, lines):
+    """Escape ``|`` outside literal and doctest blocks: the docstrings write |x| for a norm
+    or an absolute value (they are read in ``help()`` first), which reST would take for a
+    substitution reference."""
+    literal_indent = None  # indentation of the paragraph that opened a ``::`` block
+    in_doctest = False
+    for i, line in enumerate(lines):
+        stripped, indent = line.strip(), len(line) - len(line.lstrip())
+        if not stripped:
+            in_doctest = False
+            continue
+        if literal_indent is not None and indent <= literal_indent:
+            literal_indent = None
+        in_doctest = in_doctest or stripped.startswith(">>>")
+        if literal_indent is None and not in_doctest:
+            lines[i] = line.replace("|", "\\|")
+        if stripped.endswith("::") and literal_indent is None:
+            literal_indent = indent
+
+
+def setup(app):
+    app.connect("env-before-read-docs", spread_reports)
+    app.connect("autodoc-process-docstring", plain_bars)
+
+
 html_theme = "furo"
 html_title = f"formation {release}"
 html_show_sourcelink = False

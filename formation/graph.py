@@ -238,7 +238,8 @@ class Formation:
         missing = [self.labels[i] for i in range(n) if i not in covered]
         if missing:
             raise GraphError(
-                f"robots {', '.join(missing)} are in no triplet; every robot "
+                f"{'robot' if len(missing) == 1 else 'robots'} {', '.join(missing)} "
+                f"{'is' if len(missing) == 1 else 'are'} in no triplet; every robot "
                 "must belong to at least one triangle (paper, Sec. 3)"
             )
         # union-find over the edges: scipy.sparse.csgraph would add 0.1 s to every start-up

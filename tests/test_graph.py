@@ -28,7 +28,7 @@ def test_valid_rhombus():
         (dict(edges=EDGES + [(1, 0)]), "duplicates edge"),
         (dict(edges=EDGES + [(0, 7)]), "outside 0..3"),
         (dict(edges=[(0, 1), (1, 2), (2, 3), (3, 0)]), "uses edge .* not in edges"),
-        (dict(triplets=[(0, 1, 2)]), "robots 4 are in no triplet"),
+        (dict(triplets=[(0, 1, 2)]), "robot 4 is in no triplet"),
         (dict(triplets=[(0, 1, 2), (1, 2, 0), (0, 2, 3)]), "same triangle"),
         (dict(triplets=[]), "at least one triplet"),
         (dict(triplets=[(0, 1, 1)]), "three distinct"),
