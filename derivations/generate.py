@@ -231,12 +231,17 @@ def proximity_kernels() -> list[Kernel]:
     ]
 
 
-NATIVE_KERNELS = ("edge_force_quadratic", "edge_force_linear", "eq16_triplet_forces")
+NATIVE_KERNELS = (
+    "edge_force_quadratic",
+    "edge_force_linear",
+    "eq16_triplet_forces",
+    "proximity_force",
+)
 
 
 def native_kernels() -> list[Kernel]:
     """The law's kernels, the same expressions as the Python ones, for formation/native.py."""
-    by_name = {kernel.name: kernel for kernel in potential_kernels()}
+    by_name = {kernel.name: kernel for kernel in potential_kernels() + proximity_kernels()}
     return [by_name[name] for name in NATIVE_KERNELS]
 
 
@@ -258,7 +263,9 @@ def generated_files() -> dict[str, str]:
             "Non-neighbour proximity barrier (extension of paper Eq. 8).",
             proximity_kernels(),
         ),
-        "native.c": native_source("potentials.py", native_kernels(), NATIVE_LOOPS.read_text()),
+        "native.c": native_source(
+            ["potentials.py", "proximity.py"], native_kernels(), NATIVE_LOOPS.read_text()
+        ),
     }
 
 

@@ -10,6 +10,7 @@
  *                         then each robot sums its terms;
  *   control_across_batch  many small formations (Monte Carlo batches): one loop over the
  *                         batch per edge and triangle (measured 2x faster for 1000 rhombi).
+ * The proximity barrier between non-neighbours (add_proximity) is one flat list of pairs.
  */
 
 /* On x86-64 with GCC, also compile an AVX2 version, picked at load time on CPUs that have it. */
@@ -211,4 +212,71 @@ int formation_control(int64_t batch, int64_t n_robots, const double *positions,
     return control_flat(batch, n_robots, positions, n_edges, edges, k, alpha, delta, linear,
                         edge_weight, edge_start, edge_terms, n_triplets, triplets, k_t, s_star,
                         triplet_weight, tri_start, tri_terms, velocities);
+}
+
+/* The proximity barrier of derivations/proximity.py, added to `velocities`: for every
+ * non-neighbour pair (i, j) of every formation closer than r_s, pair_weight x proximity_force
+ * on robot i and minus that on robot j. Pairs at or beyond r_s add 0: psi, its slope and its
+ * curvature vanish there (the numpy kernels mask them the same way).
+ */
+FORMATION_CLONES
+static int add_proximity(int64_t batch, int64_t n_robots, const double *positions,
+                         int64_t n_pairs, const int64_t *pairs, double k_p, double delta,
+                         double alpha_p, double r_s, double pair_weight, double *velocities)
+{
+    const int64_t np = batch * n_pairs, stride = 2 * n_robots;
+    double *dx = scratch((size_t)(4 * np));
+    if (!dx) return -1;
+    double *dy = dx + np, *fx = dy + np, *fy = fx + np;
+    for (int64_t b = 0, q = 0; b < batch; ++b) { /* gather the pair vectors */
+        const double *p = positions + stride * b;
+        for (int64_t e = 0; e < n_pairs; ++e, ++q) {
+            const int64_t i = pairs[2 * e], j = pairs[2 * e + 1];
+            dx[q] = p[2 * i] - p[2 * j];
+            dy[q] = p[2 * i + 1] - p[2 * j + 1];
+        }
+    }
+#pragma omp simd
+    for (int64_t q = 0; q < np; ++q) {
+        double gx, gy;
+        proximity_force(dx[q], dy[q], k_p, delta, alpha_p, r_s, &gx, &gy);
+        const int inside = sqrt(dx[q] * dx[q] + dy[q] * dy[q]) < r_s;
+        fx[q] = inside ? pair_weight * gx : 0.0;
+        fy[q] = inside ? pair_weight * gy : 0.0;
+    }
+    for (int64_t b = 0, q = 0; b < batch; ++b) { /* add them to the robots */
+        double *u = velocities + stride * b;
+        for (int64_t e = 0; e < n_pairs; ++e, ++q) {
+            const int64_t i = pairs[2 * e], j = pairs[2 * e + 1];
+            u[2 * i] += fx[q];
+            u[2 * i + 1] += fy[q];
+            u[2 * j] -= fx[q];
+            u[2 * j + 1] -= fy[q];
+        }
+    }
+    return 0;
+}
+
+/* formation_control plus the proximity barrier between the n_pairs non-neighbour pairs
+ * (n_pairs, 2) with width k_p, gain alpha_p and sensing radius r_s, weighted pair_weight
+ * (the law's edge weight). The other arguments are formation_control's. Returns 0, or -1 if
+ * scratch memory cannot be allocated.
+ */
+int formation_control_proximity(int64_t batch, int64_t n_robots, const double *positions,
+                                int64_t n_edges, const int64_t *edges, const double *k,
+                                const double *alpha, double delta, int32_t linear,
+                                double edge_weight, const int64_t *edge_start,
+                                const int64_t *edge_terms, int64_t n_triplets,
+                                const int64_t *triplets, const double *k_t, const double *s_star,
+                                double triplet_weight, const int64_t *tri_start,
+                                const int64_t *tri_terms, int64_t n_pairs, const int64_t *pairs,
+                                double k_p, double alpha_p, double r_s, double pair_weight,
+                                double *velocities)
+{
+    if (formation_control(batch, n_robots, positions, n_edges, edges, k, alpha, delta, linear,
+                          edge_weight, edge_start, edge_terms, n_triplets, triplets, k_t, s_star,
+                          triplet_weight, tri_start, tri_terms, velocities) != 0)
+        return -1;
+    return add_proximity(batch, n_robots, positions, n_pairs, pairs, k_p, delta, alpha_p, r_s,
+                         pair_weight, velocities);
 }

@@ -17,8 +17,8 @@ command takes one. Its fields, and their defaults (defined here only):
     Eq. 12, where it sits in V_i and V_j), so each law stays the exact gradient flow of its
     potential.
 ``backend``: ``"auto"`` (default), ``"native"`` or ``"numpy"``
-    Kernels for numpy input: the compiled ones of :mod:`formation.native`, or the generated
-    numpy ones; ``"auto"`` takes native when it is available and the barrier is off.
+    Kernels for numpy input: the compiled ones of :mod:`formation.native` (with or without the
+    barrier), or the generated numpy ones; ``"auto"`` takes native when it is available.
 
 Both laws are gradient flows: the printed law descends :meth:`Law.potential` with
 ``name="printed"`` (sum of edge tensions plus sum of K_T (S - S*)^2), the exact law descends
@@ -112,11 +112,6 @@ class Law:
         for field, unit in (("avoid_radius", "m"), ("avoid_gain", ""), ("avoid_width", "m")):
             value = check_number(field, getattr(self, field), unit, optional=field != "avoid_gain")
             object.__setattr__(self, field, value)
-        if self.backend == "native" and self.avoid_radius is not None:
-            raise OptionError(
-                "the compiled kernels have no proximity barrier; use backend='numpy' or 'auto' "
-                "with avoid_radius"
-            )
 
     @classmethod
     def coerce(cls, law) -> Law:
@@ -202,9 +197,7 @@ class Law:
         return positions
 
     def _native(self) -> bool:
-        return self.backend == "native" or (
-            self.backend == "auto" and self.avoid_radius is None and native.available()
-        )
+        return self.backend == "native" or (self.backend == "auto" and native.available())
 
     def control(self, formation: Formation, positions, validate: bool = True):
         """Eq. 14: the commanded world velocity P_dot_i of every robot.
@@ -235,7 +228,7 @@ class Law:
         if not is_casadi(positions):
             positions = self._checked(formation, positions, validate, avoid)
             if self._native():
-                return native.bind(formation, self.name, self.attraction)(positions)
+                return native.bind(formation, self.name, self.attraction, avoid)(positions)
         return _control(formation, positions, self, avoid)
 
     def function(self, formation: Formation):
@@ -256,7 +249,7 @@ class Law:
         """
         avoid = self.barrier(formation)
         if self._native():
-            return native.bind(formation, self.name, self.attraction)
+            return native.bind(formation, self.name, self.attraction, avoid)
 
         def evaluate(positions):
             with np.errstate(all="ignore"):  # trial states of an integrator may leave the domain
@@ -309,6 +302,16 @@ def control(formation: Formation, positions, law: Law | str | None = None, valid
     -------
     ndarray (..., N, 2) or CasADi (N, 2)
         Velocities, m/s.
+
+    Examples
+    --------
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> u = control(s.formation, s.initial_poses[:, :2], "gradient")
+    >>> u.shape, f"{float(abs(u).max()):.4f}"
+    ((4, 2), '19.3654')
+    >>> float(abs(u.sum(axis=0)).max()) < 1e-12  # internal forces: the centroid stays put
+    True
     """
     return Law.coerce(law).control(formation, positions, validate)
 
@@ -324,6 +327,15 @@ def potential(formation: Formation, positions, law: Law | str | None = None):
     Returns
     -------
     float, ndarray (...) for a batch, or a CasADi scalar
+
+    Examples
+    --------
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> print(f"{potential(s.formation, s.initial_poses[:, :2]):.4f}")
+    6.5503
+    >>> print(f"{potential(s.formation, s.desired_shape):.4f}")  # not 0: the 1 m rhombus is off
+    0.9953
     """
     return Law.coerce(law).potential(formation, positions)
 
@@ -348,6 +360,17 @@ def check_positions(formation: Formation, positions) -> np.ndarray:
         Wrong shape or non-finite values.
     SafetyDistanceError
         A pair of neighbours is at or inside the safety distance, where Eq. 8 is undefined.
+
+    Examples
+    --------
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> check_positions(s.formation, s.initial_poses[:, :2].tolist()).shape
+    (4, 2)
+    >>> check_positions(s.formation, [[0.0, 0.0], [0.3, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    Traceback (most recent call last):
+    ...
+    formation.errors.SafetyDistanceError: robots 1 and 2 are 0.3 m apart, ...
     """
     p = np.asarray(positions, dtype=float)
     if p.shape[-2:] != (formation.n_robots, 2):
@@ -383,6 +406,19 @@ def check_pair_distances(formation: Formation, positions) -> None:
     ------
     SafetyDistanceError
         A non-neighbour pair is at or inside delta.
+
+    Examples
+    --------
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> p = s.initial_poses[:, :2].copy()
+    >>> check_pair_distances(s.formation, p) is None
+    True
+    >>> p[3] = p[1] + [0.1, 0.0]  # robots 2 and 4 share no edge
+    >>> check_pair_distances(s.formation, p)
+    Traceback (most recent call last):
+    ...
+    formation.errors.SafetyDistanceError: robots 2 and 4 (not neighbours) are 0.1 m apart, ...
     """
     pairs = non_neighbour_pairs(formation)
     p = np.asarray(positions, dtype=float)

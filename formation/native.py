@@ -1,10 +1,11 @@
 """Compiled control law: ``formation/_generated/native.c`` built once per machine, used by ctypes.
 
-The C file is generated from the same sympy expressions as the Python kernels (``make derive``);
-only the loops that gather edge and triangle coordinates and add the forces to the robots are
-hand-written. It is compiled with the system C compiler (``$CC``, else ``cc``) on first use
-(about a second) into a cache folder, under a name hashed from the source, the compiler,
-the flags and the machine type, so every later process loads it in milliseconds:
+The C file is generated from the same sympy expressions as the Python kernels (``make derive``),
+the proximity barrier between non-neighbours included; only the loops that gather edge, triangle
+and pair coordinates and add the forces to the robots are hand-written. It is compiled with the
+system C compiler (``$CC``, else ``cc``) on first use (about a second) into a cache folder,
+under a name hashed from the source, the compiler, the flags and the machine type, so every
+later process loads it in milliseconds:
 
 * ``$FORMATION_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/formation``, else ``~/.cache/formation``.
 * ``FORMATION_NATIVE=0`` switches it off; without a working compiler it is off too (one warning),
@@ -30,6 +31,7 @@ import numpy as np
 
 from formation._generated import potentials as gen
 from formation.errors import NativeUnavailableError, StateError
+from formation.geometry import non_neighbour_pairs
 
 __all__ = ["available", "bind", "build", "cache_dir"]
 
@@ -46,6 +48,12 @@ def cache_dir() -> Path:
     -------
     pathlib.Path
         ``$FORMATION_CACHE_DIR``, else ``$XDG_CACHE_HOME/formation`` or ``~/.cache/formation``.
+
+    Examples
+    --------
+    >>> import os
+    >>> "FORMATION_CACHE_DIR" in os.environ or cache_dir().name == "formation"
+    True
     """
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "formation"
     return Path(os.environ.get("FORMATION_CACHE_DIR") or base)
@@ -66,6 +74,12 @@ def build() -> Path:
     ------
     NativeUnavailableError
         No compiler, or the compiler failed (its message is included).
+
+    Examples
+    --------
+    >>> library = build()  # compiles on the first call only
+    >>> library.parent == cache_dir(), library.name.startswith("formation-native-")
+    (True, True)
     """
     source = SOURCE.read_bytes()
     cc = os.environ.get("CC") or "cc"
@@ -104,10 +118,13 @@ def _library():
             f"compiled kernels unavailable, using numpy ({err})", RuntimeWarning, stacklevel=3
         )
         return None
-    fn = lib.formation_control
-    fn.restype = ctypes.c_int
-    fn.argtypes = [_I64, _I64, _PTR, _I64, _PTR, _PTR, _PTR, _F64, ctypes.c_int32, _F64]
-    fn.argtypes += [_PTR, _PTR, _I64, _PTR, _PTR, _PTR, _F64, _PTR, _PTR, _PTR]
+    law = [_I64, _I64, _PTR, _I64, _PTR, _PTR, _PTR, _F64, ctypes.c_int32, _F64]
+    law += [_PTR, _PTR, _I64, _PTR, _PTR, _PTR, _F64, _PTR, _PTR]
+    lib.formation_control.argtypes = [*law, _PTR]
+    # the non-neighbour pairs, k_p, alpha_p, R_s and the pairs' weight, then the output
+    lib.formation_control_proximity.argtypes = [*law, _I64, _PTR, _F64, _F64, _F64, _F64, _PTR]
+    for fn in (lib.formation_control, lib.formation_control_proximity):
+        fn.restype = ctypes.c_int
     return lib
 
 
@@ -117,6 +134,12 @@ def available() -> bool:
     Returns
     -------
     bool
+
+    Examples
+    --------
+    >>> import os
+    >>> available() == (os.environ.get("FORMATION_NATIVE", "1") != "0")  # with a C compiler
+    True
     """
     return _library() is not None
 
@@ -138,7 +161,7 @@ def _incidence(items: np.ndarray, n_robots: int) -> list[ctypes.c_void_p]:
     return [_pointer(start), _pointer(np.argsort(robot, kind="stable").astype(np.int64))]
 
 
-def bind(formation, law: str, potential: str):
+def bind(formation, law: str, potential: str, barrier: tuple[float, float, float] | None = None):
     """A callable ``positions (..., N, 2) -> velocities`` for one formation and law, no checks.
 
     The fastest way to evaluate Eq. 14 repeatedly (integrators): every argument but the
@@ -150,6 +173,10 @@ def bind(formation, law: str, potential: str):
     law : {"printed", "gradient"}
     potential : {"quadratic", "linear"}
         The attraction.
+    barrier : tuple of float, optional
+        (R_s, alpha_p, k_p) of the proximity barrier between non-neighbours
+        (:meth:`formation.Law.barrier`); None (default): no barrier. Like the numpy kernels, it
+        acts on the pairs closer than R_s, weighted like an edge term (``EDGE_WEIGHT[law]``).
 
     Returns
     -------
@@ -160,13 +187,23 @@ def bind(formation, law: str, potential: str):
     ------
     NativeUnavailableError
         If the library is not available (check :func:`available` first).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> u = bind(s.formation, "printed", "quadratic", barrier=(1.0, 1.0, 0.85))
+    >>> u(np.stack([s.initial_poses[:, :2]] * 3)).shape
+    (3, 4, 2)
     """
     lib = _library()
     if lib is None:
         raise NativeUnavailableError('compiled kernels are not available; use Law(backend="numpy")')
     bound = _BOUND.setdefault(formation, {})
-    if (law, potential) in bound:
-        return bound[law, potential]
+    key = (law, potential, None if barrier is None else tuple(float(v) for v in barrier))
+    if key in bound:
+        return bound[key]
     n = formation.n_robots
     edges, triplets = (np.array(v, dtype=np.int64) for v in (formation.edges, formation.triplets))
     fixed = (  # the arguments of formation_control between the positions and the output
@@ -186,6 +223,18 @@ def bind(formation, law: str, potential: str):
         *_incidence(triplets, n),
     )
     function = lib.formation_control
+    if barrier is not None:
+        radius, gain, width = key[2]
+        pairs = np.stack(non_neighbour_pairs(formation), axis=-1).astype(np.int64)
+        fixed += (  # formation_control_proximity's extra arguments
+            ctypes.c_int64(len(pairs)),
+            _pointer(pairs),
+            ctypes.c_double(width),
+            ctypes.c_double(gain),
+            ctypes.c_double(radius),
+            ctypes.c_double(gen.EDGE_WEIGHT[law]),
+        )
+        function = lib.formation_control_proximity
 
     def evaluate(positions):
         p = np.ascontiguousarray(positions, dtype=np.float64)
@@ -196,5 +245,5 @@ def bind(formation, law: str, potential: str):
             raise MemoryError(f"formation_control could not allocate scratch for {p.shape}")
         return out
 
-    bound[law, potential] = evaluate
+    bound[key] = evaluate
     return evaluate

@@ -103,6 +103,12 @@ def resolve_source(source, desired=None) -> tuple[str, Formation, np.ndarray, Lo
     ------
     OptionError
         A bare Formation without ``desired``, or an unknown kind of source.
+
+    Examples
+    --------
+    >>> name, formation, desired, spec = resolve_source("paper-1")
+    >>> name, formation.n_robots, desired.shape, spec.label()
+    ('paper-1', 4, (4, 2), 'continuous')
     """
     from formation.builders import Blueprint
 
@@ -195,6 +201,17 @@ def random_starts(
     OptionError
         A bad number, more starts than :data:`formation.engines.MAX_ARRAY_BYTES` holds, or
         the robots do not fit.
+
+    Examples
+    --------
+    >>> from formation.scenarios import get_scenario
+    >>> f = get_scenario("paper-1").formation
+    >>> starts = random_starts(f, 3, seed=1, spread=1.5)
+    >>> starts.shape
+    (3, 4, 2)
+    >>> gaps = np.linalg.norm(starts[:, :, None] - starts[:, None], axis=-1)
+    >>> bool(np.all(gaps[:, [0, 0, 0, 1, 1, 2], [1, 2, 3, 2, 3, 3]] > 1.2 * f.delta))
+    True
     """
     n = formation.n_robots
     runs = check_number("runs", runs, "", integer=True, minimum=1, strict=False)
@@ -265,6 +282,14 @@ class Study:
         Runs simulated together (and the unit of parallel work).
     rtol, atol : float
         Integrator tolerances of the continuous engines.
+
+    Examples
+    --------
+    >>> study = Study("paper-1", runs=100, seed=1, params={"k_t": [0.0, 5.0]})
+    >>> study.name, study.law.label(), study.start_states().shape
+    ('paper-1', 'printed law', (100, 4, 2))
+    >>> [float(s["k_t"]) for s in study.settings()]  # one table row per run and value
+    [0.0, 5.0]
     """
 
     source: object
@@ -451,6 +476,14 @@ class StudyTable:
     ``max_edge_error`` (m, final edges against the desired shape), ``equilibrium_error`` (m,
     against the reference equilibrium), ``edge_<i-j>`` (m), ``area_<i-j-k>`` (m^2) and
     ``x_<robot>``, ``y_<robot>`` (m) at the end (:meth:`final_positions`).
+
+    Examples
+    --------
+    >>> table = run_study(Study("paper-1-designed", runs=2, seed=1, t_final=2.0), workers=1)
+    >>> table.rows, table.final_positions().shape
+    (2, (2, 4, 2))
+    >>> sum(table.counts().values())
+    2
     """
 
     study: Study

@@ -138,7 +138,7 @@ def test_barrier_is_zero_beyond_the_radius_and_smooth_across_it(rng):
     p = _close_pair_positions(rng)
     gap = float(edge_lengths_of(p, [[1, 3]])[0])
     for name in fm.LAWS:
-        plain = Law(name, backend="numpy")
+        plain = Law(name)
         beyond = Law(name, avoid_radius=0.99 * gap)  # the only non-neighbour pair is outside
         np.testing.assert_array_equal(beyond.control(f, p), plain.control(f, p))
         assert beyond.potential(f, p) == plain.potential(f, p)

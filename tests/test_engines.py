@@ -56,6 +56,43 @@ def test_cvodes_and_batch_agree_on_final_edges_and_settling(name):
     np.testing.assert_allclose(runs["batch"].positions, runs["cvodes"].positions, atol=1e-6)
 
 
+@pytest.mark.parametrize("radius", [0.6, 1.0])
+def test_batch_with_the_barrier_agrees_with_cvodes(radius):
+    """The batch engine's "auto" solver with the barrier (LSODA, banded Jacobian) against
+    cvodes (rtol 1e-10) on 50 random starts: the same outcome for every run and final positions
+    within 1e-7 m (measured 2.6e-8 m; the batch engine freezes settled runs). R_s = 0.6 m keeps
+    some runs resting near the steep barrier, where DOP853 takes ~7x longer."""
+    from formation.studies import Study
+
+    study = Study("paper-1", runs=50, seed=1, params={"k_t": [5.0]})
+    f, law, spec = study.setup({"k_t": 5.0, "avoid_radius": radius})
+    starts = study.start_states()
+    reference = equilibrium(f, study.desired_shape, law)
+    batch = fm.simulate(f, starts, 30.0, law=law, spec=spec, engine="batch", rtol=1e-10)
+    one_by_one = [
+        fm.simulate(f, start, 30.0, law=law, spec=spec, engine="cvodes", rtol=1e-10)
+        for start in starts
+    ]
+    expected = np.concatenate([metrics.classify(r, reference) for r in one_by_one])
+    assert metrics.classify(batch, reference).tolist() == expected.tolist()
+    assert set(expected) >= {"desired", "mirrored"}
+    final = np.stack([r.final_positions[0] for r in one_by_one])
+    np.testing.assert_allclose(batch.final_positions, final, rtol=0, atol=1e-7)
+
+
+def test_batch_methods_are_selectable():
+    law = fm.Law(avoid_radius=1.0)
+    runs = {
+        m: fm.simulate(SCEN.formation, SCEN.initial_poses, 5.0, law=law, engine="batch", method=m)
+        for m in ("auto", "LSODA", "DOP853", "RK45")
+    }
+    np.testing.assert_array_equal(runs["auto"].positions, runs["LSODA"].positions)
+    for m in ("DOP853", "RK45"):
+        np.testing.assert_allclose(runs[m].positions, runs["LSODA"].positions, atol=1e-6)
+    with pytest.raises(fm.UnknownNameError, match="method"):
+        fm.simulate(SCEN.formation, SCEN.initial_poses, 1.0, engine="batch", method="Euler")
+
+
 def test_integrator_plant_equals_wheel_plant_without_actuators(rng):
     poses = SCEN.initial_poses.copy()
     poses[:, 2] = rng.uniform(-np.pi, np.pi, 4)  # held headings: the positions do not care

@@ -67,7 +67,6 @@ def test_safe_control_periods(name, law, period):
     assert st.max_control_period == pytest.approx(period, abs=5e-5)
 
 
-@pytest.mark.slow
 def test_proximity_barrier_removes_collisions():
     """README: a barrier between non-neighbours (R_s = 1 m) brings runs closer than delta to
     0 % and the desired share to 93.4 %."""

@@ -10,8 +10,8 @@ import pytest
 
 import formation as fm
 from formation import law, native
-from formation.builders import triangular_lattice
-from formation.errors import NativeUnavailableError, OptionError, StateError, UnknownNameError
+from formation.builders import regular_polygon, triangular_lattice
+from formation.errors import NativeUnavailableError, StateError, UnknownNameError
 from tests.conftest import REL_TOL_SAME_FORMULA, rhombus
 
 pytestmark = pytest.mark.skipif(not native.available(), reason="no C compiler on this machine")
@@ -73,17 +73,78 @@ def test_native_long_edges_do_not_overflow():
     np.testing.assert_allclose(u, law.control(f, p, fm.Law(backend="numpy")), rtol=1e-13)
 
 
-def test_auto_backend_uses_numpy_with_the_proximity_barrier(rng):
+def _barrier_formations():
+    """(formation, a shape of it) with non-neighbour pairs: the rhombus (one pair, 2-4), per-edge
+    k (k_p is their median), a hexagon (6 pairs) and a lattice (44 pairs)."""
+    shape = np.array([[0.0, 0.0], [0.5, 0.87], [1.0, 0.0], [0.5, -0.87]])  # the 1 m rhombus
+    hexagon, lattice = regular_polygon(6), triangular_lattice(12)
+    return {
+        "rhombus": (rhombus(), shape),
+        "per-edge parameters": (_formations()["per-edge parameters"], shape),
+        "hexagon": (hexagon.formation, hexagon.positions),
+        "lattice": (lattice.formation, lattice.positions),
+    }
+
+
+def _barrier_states(f, shape, rng, count):
+    """Jittered copies of ``shape`` with one random non-neighbour pair moved to 0.51-1.8 m
+    apart; those in which every pair is farther apart than delta."""
+    p = shape + rng.uniform(-0.3, 0.3, (count, f.n_robots, 2))
+    a, b = fm.geometry.non_neighbour_pairs(f)
+    pick = rng.integers(len(a), size=count)
+    angle = rng.uniform(0, 2 * np.pi, count)
+    r = rng.uniform(f.delta + 0.01, 1.8, count)
+    p[np.arange(count), b[pick]] = (
+        p[np.arange(count), a[pick]] + (r * [np.cos(angle), np.sin(angle)]).T
+    )
+    gap = np.linalg.norm(p[:, :, None] - p[:, None], axis=-1) + np.eye(f.n_robots) * 1e9
+    return p[gap.min(axis=(1, 2)) > f.delta + 0.01]
+
+
+@pytest.mark.parametrize("name", list(_barrier_formations()))
+@pytest.mark.parametrize("law_name", fm.LAWS)
+@pytest.mark.parametrize("attraction", fm.ATTRACTIONS)
+def test_native_barrier_equals_numpy(rng, name, law_name, attraction):
+    """The compiled proximity barrier: the numpy values to 1e-12 of each state's largest
+    command, with pairs inside and outside R_s (the cutoff), for both laws and attractions."""
+    f, shape = _barrier_formations()[name]
+    p = _barrier_states(f, shape, rng, 400)[:80]
+    assert len(p) > 20
+    a, b = fm.geometry.non_neighbour_pairs(f)
+    pair = np.linalg.norm(p[:, a] - p[:, b], axis=-1)
+    for radius, width in ((0.6, None), (1.0, None), (1.5, 0.4)):
+        inside = pair < radius
+        assert inside.any() and (~inside).any()  # both sides of the cutoff are exercised
+        options = dict(avoid_radius=radius, avoid_gain=1.7, avoid_width=width)
+        native_law = fm.Law(law_name, attraction, backend="native", **options)
+        expected = fm.Law(law_name, attraction, backend="numpy", **options).control(f, p)
+        assert np.abs(expected - fm.Law(law_name, attraction).control(f, p)).max() > 1e-6
+        scale = np.abs(expected).max(axis=(1, 2), keepdims=True)  # per state
+        tol = REL_TOL_SAME_FORMULA * scale
+        assert np.all(np.abs(native_law.control(f, p) - expected) <= tol)
+        assert np.all(np.abs(native_law.function(f)(p) - expected) <= tol)
+        assert np.all(np.abs(native_law.control(f, p[:5]) - expected[:5]) <= tol[:5])  # flat
+
+
+def test_auto_backend_uses_the_compiled_barrier():
     f = rhombus()
     p = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
     auto = fm.Law(avoid_radius=2.0).control(f, p)
-    np.testing.assert_array_equal(auto, fm.Law(avoid_radius=2.0, backend="numpy").control(f, p))
+    np.testing.assert_array_equal(auto, fm.Law(avoid_radius=2.0, backend="native").control(f, p))
     # the barrier changes the command (else the comparison above would prove nothing)
-    assert np.abs(auto - fm.Law(backend="numpy").control(f, p)).max() > 1e-6
-    with pytest.raises(OptionError, match="proximity barrier"):
-        fm.Law(avoid_radius=2.0, backend="native")
+    assert np.abs(auto - fm.Law(backend="native").control(f, p)).max() > 1e-6
     with pytest.raises(UnknownNameError, match="backend"):
         fm.Law(backend="fortran")
+
+
+def test_native_barrier_without_non_neighbours_is_the_plain_law(rng):
+    """A complete graph has no pair to repel: the barrier adds nothing."""
+    f = fm.Formation(3, [(0, 1), (1, 2), (2, 0)], [(0, 1, 2)], k=0.85, s_star=0.4, delta=0.5)
+    p = _safe_batch(f, rng, 50, 1.5)
+    np.testing.assert_array_equal(
+        fm.Law(avoid_radius=1.0, backend="native").control(f, p),
+        fm.Law(backend="native").control(f, p),
+    )
 
 
 def test_empty_batch_and_non_contiguous_input(rng):

@@ -421,10 +421,6 @@ BAD = [
         edit("[loop]", "[loop]\ncontrol_period = -1"),
         "loop.control_period: control_period must be > 0",
     ),
-    (
-        edit("[law]", '[law]\nbackend = "native"\navoid_radius = 1.0'),
-        "law: the compiled kernels have no proximity barrier",
-    ),
     # not TOML at all
     (
         edit('name = "paper-1"', "name = paper-1"),

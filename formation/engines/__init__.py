@@ -2,8 +2,9 @@
 
 - ``cvodes``: CasADi/CVODES, one run at a time, to rtol 1e-10. Continuous or zero-order hold,
   wheel or integrator plant, wheel limit, motor lag.
-- ``batch``: SciPy DOP853 over a batch of runs with the compiled kernels. Continuous control,
-  no actuators (the wheel plant without actuators moves exactly like the integrator).
+- ``batch``: SciPy DOP853 (LSODA with the proximity barrier) over a batch of runs with the
+  compiled kernels. Continuous control, no actuators (the wheel plant without actuators moves
+  exactly like the integrator).
 - ``zoh``: the exact batched sampled-data loop. Zero-order hold with wheel limit, motor lag,
   delay, sensor noise and a stopped robot.
 - ``mujoco``: MuJoCo physics (rollers, contacts, friction). Zero-order hold, wheel plant,

@@ -1,11 +1,27 @@
-"""The batch engine: many runs of continuous control integrated together by SciPy's DOP853.
+"""The batch engine: many runs of continuous control integrated together by one SciPy solver.
 
 The runs' positions form one (B, N, 2) state; the law is evaluated for the whole batch at once
-(:meth:`formation.Law.function`: the compiled kernels, or numpy without a C compiler) and
-DOP853 (an explicit 8th-order adaptive Runge-Kutta method) advances them in windows of one
-second. After each window the runs whose robots all move slower than ``speed_tol`` are frozen
-(their state is an equilibrium to that tolerance, so it stays put within speed_tol * t_final)
-and leave the batch, so a few slow runs do not make the whole batch take small steps.
+(:meth:`formation.Law.function`: the compiled kernels, with or without the proximity barrier,
+or numpy without a C compiler) and the solver advances them in windows of one second. After
+each window the runs whose robots all move slower than ``speed_tol`` are frozen (their state is
+an equilibrium to that tolerance, so it stays put within speed_tol * t_final) and leave the
+batch, so a few slow runs do not make the whole batch take small steps.
+
+Which solver (``method``; ``"auto"`` by default):
+
+* ``"DOP853"`` (an explicit 8th-order adaptive Runge-Kutta method) for the paper's law. Its one
+  step size for the whole batch is limited by the stiffest run.
+* ``"LSODA"`` when the law has the proximity barrier between non-neighbours. Runs that rest
+  near the steep coth barrier (a small sensing radius R_s) make the batch stiff, and LSODA
+  switches from Adams to BDF there. The state is run-major, so the Jacobian is block diagonal,
+  passed as a band of half-width 2N - 1 and formed by differences in 2N batch evaluations.
+  Measured for 1000 paper-1 starts (K_T = 5, delta = 0.5 m, chunks of 250, CPU seconds
+  DOP853 / LSODA): R_s = 0.6 m 15.9 / 4.6, 0.75 m 2.7 / 3.1, 1.0 m 1.8 / 2.2, 1.5 m 1.3 / 1.8,
+  no barrier 1.2 / 1.0 (same outcome counts everywhere). The rule trades 15-40 % on the mild
+  radii for 3.5x on the stiff one, where the time goes. A Jacobian costs 2N evaluations, so
+  for large formations with a barrier DOP853 may be the faster choice.
+* ``"RK45"``, ``"RK23"`` (explicit, lower order: loose tolerances on large formations) and the
+  two above can always be asked for by name.
 
 Without actuators the wheel plant moves the positions exactly like the single integrator
 P_dot = U, and the heading hold keeps every heading at its start, so this engine implements
@@ -22,7 +38,7 @@ from formation.trajectory import Trajectory
 
 __all__ = ["METHODS", "SPEED_TOL", "WINDOW", "run"]
 
-METHODS = ("DOP853", "RK45", "RK23")  # scipy's explicit adaptive Runge-Kutta methods
+METHODS = ("auto", "DOP853", "RK45", "RK23", "LSODA")  # "auto": see the module docstring
 SPEED_TOL = 1e-10  # m/s: a run whose robots all move slower than this is frozen
 WINDOW = 1.0  # s: how often converged runs are frozen and leave the batch
 
@@ -36,7 +52,7 @@ def run(
     *,
     rtol,
     atol,
-    method: str = "DOP853",
+    method: str = "auto",
     speed_tol: float = SPEED_TOL,
     window: float = WINDOW,
 ) -> Trajectory:
@@ -49,9 +65,10 @@ def run(
     time : ndarray (T,)
         Recording grid, s.
     rtol, atol : float
-        Tolerances of DOP853.
-    method : {"DOP853", "RK45", "RK23"}
-        One of scipy's explicit solvers ("RK23" for loose tolerances on large formations).
+        Tolerances of the solver.
+    method : {"auto", "DOP853", "RK45", "RK23", "LSODA"}
+        A scipy solver; "auto" (default): LSODA with the banded Jacobian when the law has the
+        proximity barrier, else DOP853 (module docstring).
     speed_tol : float
         Freezing threshold, m/s.
     window : float
@@ -66,8 +83,24 @@ def run(
     ------
     SimulationError
         The solver failed.
+
+    Examples
+    --------
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1-designed")
+    >>> starts = np.stack([s.initial_poses, s.initial_poses + [0.1, 0.0, 0.0]])
+    >>> time = np.linspace(0.0, 10.0, 11)
+    >>> law = fm.Law(avoid_radius=1.0)  # with the barrier: LSODA
+    >>> traj = run(s.formation, law, fm.LoopSpec(), starts, time, rtol=1e-8, atol=1e-10)
+    >>> traj.positions.shape, traj.engine
+    ((2, 11, 4, 2), 'batch')
+    >>> print(traj.edge_lengths[:, -1].round(4).tolist())
+    [[1.0, 1.0, 1.0, 1.0, 1.0], [1.0, 1.0, 1.0, 1.0, 1.0]]
     """
     check_choice("method", method, METHODS)
+    if method == "auto":
+        method = "LSODA" if law.avoid_radius is not None else "DOP853"
     speed_tol = check_number("speed_tol", speed_tol, "m/s")
     window = check_number("window", window, "s")
     b, n = poses.shape[:2]
@@ -87,6 +120,11 @@ def run(
         def rhs(_, y, shape=shape):
             return velocity(y.reshape(shape)).ravel()
 
+        extra = {}
+        if method == "LSODA":
+            band = 2 * n - 1  # one run's 2N coordinates: a block on the diagonal
+            extra = dict(lband=band, uband=band, jac=_banded_jacobian(velocity, shape))
+
         with np.errstate(all="ignore"):  # rejected trial steps may leave the domain
             sol = solve_ivp(
                 rhs,
@@ -96,6 +134,7 @@ def run(
                 t_eval=t_eval,
                 rtol=rtol,
                 atol=atol,
+                **extra,
             )
         if sol.status != 0 or not np.all(np.isfinite(sol.y)):
             raise SimulationError(
@@ -115,3 +154,29 @@ def run(
     return Trajectory(
         formation, law, spec, "batch", time, positions, headings, None, None, np.zeros(b, bool)
     )
+
+
+def _banded_jacobian(velocity, shape):
+    """LSODA's ``jac(t, y)`` in banded form, by forward differences in 2N batch evaluations.
+
+    Runs are independent, so the Jacobian of the run-major state is block diagonal with (2N,
+    2N) blocks: perturbing coordinate c of every run at once gives column c of every block.
+    ODEPACK's own banded differences would take 4N - 1 evaluations (measured 10-20 % slower).
+    """
+    runs, n, _ = shape
+    m = 2 * n
+    step = np.sqrt(np.finfo(float).eps)
+
+    def jac(_, y):
+        y = y.reshape(runs, m)
+        f0 = velocity(y.reshape(shape)).reshape(runs, m)
+        band = np.zeros((2 * m - 1, runs * m))  # band[m - 1 + i - j, j] = J[i, j]
+        for c in range(m):
+            moved = y.copy()
+            moved[:, c] += step * np.maximum(np.abs(y[:, c]), 1.0)
+            h = moved[:, c] - y[:, c]  # the step actually taken, after rounding
+            column = (velocity(moved.reshape(shape)).reshape(runs, m) - f0) / h[:, None]
+            band[m - 1 - c : 2 * m - 1 - c, c::m] = column.T  # rows i of block column c
+        return band
+
+    return jac
