@@ -47,7 +47,7 @@ from formation.geometry import edge_lengths_of, non_neighbour_pairs
 from formation.metrics import OUTCOMES
 from formation.plots import outcomes as plots
 from formation.scenarios import get_scenario
-from formation.studies import Study, run_study
+from formation.studies import Study, StudyTable, run_study
 
 warnings.filterwarnings("ignore", category=RuntimeWarning)  # rejected DOP853 trial steps
 FAST = os.environ.get("FORMATION_FAST", "0") == "1"
@@ -146,8 +146,9 @@ show(plots.plot_outcome_pairs(PAIRS), "mirror_pairs")
 # 2 signed areas) to 1 mm (`equilibria.CLUSTER_TOL`); each cluster's final state is re-solved.
 # Relabellings of the robots that keep the graph and its parameters (`equilibria.symmetry_group`)
 # map equilibria to equilibria: swapping robots 1 and 3 or 2 and 4 reverses the orientation of
-# the triplets, so with K_T > 0 only "swap then reflect" and "swap both pairs" remain (4
-# symmetries; 8 with K_T = 0). Equilibria related by one are one *class* (letter). The verdict
+# the triplets, so with K_T > 0 only "swap then reflect" and "swap both pairs" remain (the
+# cell below lists the symmetries of each K_T). Equilibria related by one are one *class*
+# (letter). The verdict
 # comes from the eigenvalues of dU/dP (barrier included): "stable" = none positive and only the
 # three rigid-motion zero modes, "saddle" = a positive one.
 
@@ -218,24 +219,60 @@ show(plots.plot_closest_approach(TABLES), "min_pair_distance")
 # %% [markdown]
 # ### Sensing radius
 #
-# The same starts for several R_s at the paper's K_T (one study with R_s in its grid; none is
-# the paper's law). R_s must stay below the desired non-neighbour distance (the 2-4 diagonal),
-# or the barrier would move the desired equilibrium; below it the desired rhombus is unchanged.
+# The same starts for several R_s at the paper's K_T (none is the paper's law). R_s must stay
+# below the desired non-neighbour distance (the 2-4 diagonal), or the barrier would move the
+# desired equilibrium; below it the desired rhombus is unchanged. The paper's law and
+# R_s = 1 m at this K_T are the runs of section 1 (same scenario, seed and starts), so only
+# the other radii are simulated here; the table and figure combine the three studies.
 
 # %%
 k_t = K_T[-1]
 diag = float(edge_lengths_of(desired_eq.positions, NON_EDGES)[0])
-grid = {"k_t": [k_t], "avoid_radius": [None, *RADII]}  # None: the paper's law
-scan = run_study(Study(SCENARIO, runs=RUNS, seed=SEED, params=grid))
-head = " | ".join(["R_s (m)", *OUTCOMES[:4], "runs closer than delta"])
-lines = [f"| {head} |", "|---" * 6 + "|"]
-for radius in [None, *RADII]:
-    mask = scan.where(avoid_radius=radius)
-    c, close = scan.counts(mask), scan.statistics(mask)["closer"]
+SHARED = {None: (plain, PAPER), AVOID_RADIUS: (avoid, GUARDED)}  # R_s -> study of section 1
+new_radii = [r for r in RADII if r not in SHARED]
+scan = run_study(
+    Study(SCENARIO, runs=RUNS, seed=SEED, params={"k_t": [k_t], "avoid_radius": new_radii})
+)
+for table in (plain, avoid):  # the shared runs are the ones a full scan would make
+    assert table.study.start_states().tobytes() == scan.study.start_states().tobytes()
+    assert table.study.t_final == scan.study.t_final
+
+
+def rows_of(radius):
+    """The table and row mask of the runs at (k_t, radius): shared, or of the new scan."""
+    if radius in SHARED:
+        table = SHARED[radius][0]
+        return table, table.where(k_t=k_t)
+    return scan, scan.where(k_t=k_t, avoid_radius=radius)
+
+
+def combined_scan(radii):
+    """One StudyTable over the grid {k_t, avoid_radius: radii}, built from the three studies."""
+    parts = []
+    for radius in radii:
+        table, mask = rows_of(radius)
+        part = {key: np.asarray(column)[mask] for key, column in table.columns.items()}
+        part["param_avoid_radius"] = np.full(int(mask.sum()), radius, dtype=object)
+        part["param_k_t"] = np.full(int(mask.sum()), k_t)
+        parts.append(part)
+    keys = list(scan.columns)
+    columns = {key: np.concatenate([part[key] for part in parts]) for key in keys}
+    grid = {"k_t": [k_t], "avoid_radius": list(radii)}
+    return StudyTable(Study(SCENARIO, runs=RUNS, seed=SEED, params=grid), columns)
+
+
+RADII_ALL = [None, *RADII]
+head = " | ".join(["R_s (m)", *OUTCOMES[:4], "runs closer than delta", "simulated in"])
+lines = [f"| {head} |", "|---" * 7 + "|"]
+for radius in RADII_ALL:
+    table, mask = rows_of(radius)
+    c, close = table.counts(mask), table.statistics(mask)["closer"]
     level = "none (paper)" if radius is None else f"{radius:g}"
-    lines.append("| " + " | ".join([level, *(str(c[o]) for o in OUTCOMES[:4]), str(close)]) + " |")
+    where = f"section 1 ({SHARED[radius][1]})" if radius in SHARED else "this scan"
+    cells = [level, *(str(c[o]) for o in OUTCOMES[:4]), str(close), where]
+    lines.append("| " + " | ".join(cells) + " |")
 display(Markdown(f"K_T = {k_t:g}; desired 2-4 distance {diag:.4f} m.\n\n" + "\n".join(lines)))
-show(plots.plot_outcome_shares({"sensing radius": scan}), "sensing_radius")
+show(plots.plot_outcome_shares({"sensing radius": combined_scan(RADII_ALL)}), "sensing_radius")
 
 # %% [markdown]
 # ## Findings

@@ -150,7 +150,7 @@ exact equilibrium for either attraction.
 # region inside the safety distance.
 
 # %%
-fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+fig, axes = plt.subplots(1, 2, figsize=(11, 5.2), layout="constrained")
 intended = [(E1.stated_edge, "stated"), (value[E2.name, "side implied by S*"], "side S* implies")]
 forms = {"quadratic": ("C0", "Eq. 8 as printed: coth + r²/2"), "linear": ("C1", "Eq. 13: coth + r")}
 for ax, e, (want, source) in zip(axes, errata.EXPERIMENTS, intended):
@@ -166,11 +166,10 @@ for ax, e, (want, source) in zip(axes, errata.EXPERIMENTS, intended):
     ax.axvline(want, color="k", ls="--", lw=1, label=f"intended {want:.4f} m ({source})")
     ax.axvspan(0.0, e.delta, color="0.85", label=f"|l| ≤ δ = {e.delta:g} m")
     ax.set(xlim=(0.0, r[-1]), ylim=(-0.2, 3.0), title=f"{e.name}: k = {e.k}, δ = {e.delta:g} m")
-    ax.set(xlabel="edge length |l_ij| [m]", ylabel="φ(|l_ij|) − V_min (paper units, α = 1)")
+    ax.set(xlabel="edge length |l_ij| [m]", ylabel="φ(|l_ij|) − V_min [dimensionless], α = 1")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
 fig.suptitle("Single-edge tension at the paper's parameters")
-fig.tight_layout()
-fig.savefig(OUT / "edge_tension.png", dpi=130)
+fig.savefig(OUT / "edge_tension.png", dpi=130, bbox_inches="tight")
 plt.close(fig)
 display(Image(filename=str(OUT / "edge_tension.png")))

@@ -67,8 +67,19 @@ def run(name: str, law: str = "printed", t_final: float = T_FINAL, **loop):
     return simulate(s.formation, s.initial_poses, t_final, law=law, spec=spec, engine="cvodes")
 
 
+#: How the figure titles name each run.
+CASE_TITLES = {
+    "printed": "printed law, continuous control, unsaturated",
+    "coppelia": "printed law, {period:g} ms hold, wheels capped at {cap:g} rad/s",
+}
+
+
 def figures(exp: str, case: str, tag: str) -> None:
-    """Save and show the paper's three figures and the wheel speeds of one run."""
+    """Save and show the paper's three figures and the wheel speeds of one run.
+
+    The plotting functions say in their titles when a figure shows only the first part of
+    the run; the figure title names the experiment and the loop.
+    """
     r, s, eq = RUNS[exp, case], SCEN[exp, "printed"], EQUILIBRIA[exp, "printed"]
     ts = r.settling_time[0]  # show four settling times (at least 1 s), not the whole horizon
     t_show = min(r.time[-1], max(1.0, np.ceil(8 * ts) / 2 if np.isfinite(ts) else r.time[-1]))
@@ -78,9 +89,13 @@ def figures(exp: str, case: str, tag: str) -> None:
         "edge_lengths": plots.plot_edge_lengths(r, s.desired_lengths, t_show, eq.edge_lengths),
         "wheel_speeds": plots.plot_wheel_speeds(r, t_max=t_show),
     }
+    loop = CASE_TITLES[case].format(
+        period=1e3 * COPPELIA["control_period"], cap=COPPELIA["max_wheel_speed"]
+    )
+    head = f"Experiment {exp[-1]} ({exp}), {loop}"
     for name, fig in figs.items():
-        span = "" if name == "positions" else f", first {t_show:g} s of {r.time[-1]:g} s"
-        fig.suptitle(f"{tag}: {name.replace('_', ' ')}{span}")
+        own = fig.get_suptitle()  # wheel speeds: "Wheel speeds, first 2 s of 30 s"
+        fig.suptitle(f"{head}\n{own}" if own else head)
         fig.savefig(OUT / f"{tag}_{name}.png", dpi=DPI)
         plt.close(fig)
         display(Image(filename=str(OUT / f"{tag}_{name}.png")))

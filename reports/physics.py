@@ -14,8 +14,8 @@
 # rollers, so the holonomic motion of Eq. 4-5 has to *emerge* from contact physics. This report
 # checks that it does, shows the model choices that make it do so, and measures the speed.
 #
-# Geometry: R = 0.05 m, l1 = 0.15 m (lateral half-track), l2 = 0.2 m (half-wheelbase), a 20 kg
-# platform. Set `FORMATION_FAST=1` for the short version run by the test suite.
+# Geometry and masses: the cell below prints them (`GEOM`, `PARAMS`). Set `FORMATION_FAST=1`
+# for the short version run by the test suite.
 
 # %%
 import os
@@ -39,12 +39,18 @@ PARAMS = physics.PhysicsParams()
 DURATION, MEASURE_FROM = (1.0, 0.4) if FAST else (3.0, 0.5)
 track = partial(physics.track_twist, GEOM, duration=DURATION, measure_from=MEASURE_FROM)
 print(PARAMS)
+MASS = PARAMS.chassis_mass + 4 * PARAMS.wheel_mass
+display(
+    Markdown(
+        f"Geometry: R = {GEOM.wheel_radius:g} m, l1 = {GEOM.l1:g} m (lateral half-track), "
+        f"l2 = {GEOM.l2:g} m (half-wheelbase), a {MASS:g} kg platform."
+    )
+)
 
 
 def show(fig, name: str) -> None:
-    """Save ``fig`` as OUT/name.png and display the saved file."""
-    fig.tight_layout()
-    fig.savefig(OUT / f"{name}.png", dpi=120)
+    """Save ``fig`` as OUT/name.png (nothing clipped) and display the saved file."""
+    fig.savefig(OUT / f"{name}.png", dpi=120, bbox_inches="tight")
     plt.close(fig)
     display(Image(filename=str(OUT / f"{name}.png")))
 
@@ -55,20 +61,27 @@ print(f"wheel torque cap: {PARAMS.torque_limit(GEOM):.3f} N m")
 # %% [markdown]
 # ## 1. The wheel stays round
 #
-# Rollers are ellipsoids sized to the ideal barrel profile (`formation.physics.model`). The axle
-# height above flat ground, as the wheel turns through one roller pitch, dips by less than a
-# tenth of a millimetre for 10 rollers.
+# Rollers are ellipsoids sized to the ideal barrel profile (`formation.physics.model`). The
+# figure shows the axle height above flat ground as the wheel turns through one roller pitch.
 
 # %%
-fig, ax = plt.subplots(figsize=(6, 3.5))
+fig, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
+DIPS = {}  # rollers per wheel -> largest dip of the axle, mm
 for n in (8, 10, 12):
     angles, heights = physics.wheel_envelope(GEOM, replace(PARAMS, rollers_per_wheel=n))
     pitch = 2 * np.pi / n
     ax.plot(angles / pitch, 1e3 * (heights - GEOM.wheel_radius), label=f"{n} rollers")
+    DIPS[n] = 1e3 * (GEOM.wheel_radius - heights.min())
 ax.set(ylabel="axle height - R [mm]", title="Wheel roundness with ellipsoid rollers")
-ax.set_xlabel("wheel angle / roller pitch (one pitch = 360 deg / rollers)")
+ax.set_xlabel("wheel angle / roller pitch [dimensionless] (one pitch = 360° / rollers)")
 ax.legend()
 show(fig, "roundness")
+n_model = PARAMS.rollers_per_wheel
+Markdown(
+    f"The axle dips by at most {DIPS[n_model]:.3f} mm with the model's {n_model} rollers ("
+    + ", ".join(f"{DIPS[n]:.3f} mm with {n}" for n in DIPS if n != n_model)
+    + f"), {100 * DIPS[n_model] / (1e3 * GEOM.wheel_radius):.2f} % of the wheel radius."
+)
 
 # %% [markdown]
 # ## 2. Twist tracking: physics against Eq. 4
@@ -124,9 +137,9 @@ for n in counts:
     # the mean lateral gain of 45 deg rollers is the factor the calibrated tilt cancels
     predicted.append(100 * (np.tan(np.pi / 4 - physics.geometric_roller_tilt(n)) - 1))
 
-fig, ax = plt.subplots(figsize=(6, 3.5))
-ax.plot(counts, predicted, "k--", label="geometric prediction, 45 deg rollers")
-ax.plot(counts, simulated, "o-", label="simulated, 45 deg rollers")
+fig, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
+ax.plot(counts, predicted, "k--", label="geometric prediction, 45° rollers")
+ax.plot(counts, simulated, "o-", label="simulated, 45° rollers")
 ax.plot(counts, corrected, "s-", label="simulated, calibrated tilt (default)")
 ax.axhline(0, color="grey", lw=0.8)
 ax.set(xticks=counts, xlabel="rollers per wheel", title="Lateral gain of the roller wheel")
@@ -139,16 +152,19 @@ show(fig, "lateral_gain")
 #
 # A step of 0.6 m/s sideways from rest. Without a torque cap the servos spin the wheels past
 # the traction limit: the wheels slip, the robot overshoots, and with a stiffer servo it hops
-# and never settles. Capping the torque at 80 % of the traction limit accelerates the robot at
-# about the friction limit without slip; what remains is the small ripple of discrete rollers.
+# and never settles. Capping the torque at a fraction of the traction limit (`torque_margin`,
+# printed below) accelerates the robot at about the friction limit without slip; what remains
+# is the small ripple of discrete rollers.
 
 # %%
+print(f"torque cap: {PARAMS.torque_margin:g} x the traction limit")
 step_twist = np.array([0.0, 0.6, 0.0])
-fig, ax = plt.subplots(figsize=(6, 3.5))
+fig, ax = plt.subplots(figsize=(6.5, 3.8), layout="constrained")
+kv = f"servo gain kv = {PARAMS.motor_gain:g} N m s/rad"
 for label, params in (
-    ("torque capped (default)", PARAMS),
-    ("no torque cap, kv = 5", replace(PARAMS, torque_margin=50.0)),
-    ("no torque cap, kv = 20", replace(PARAMS, torque_margin=50.0, motor_gain=20.0)),
+    (f"torque capped (default), {kv}", PARAMS),
+    (f"no torque cap, {kv}", replace(PARAMS, torque_margin=50.0)),
+    ("no torque cap, kv = 20 N m s/rad", replace(PARAMS, torque_margin=50.0, motor_gain=20.0)),
 ):
     fleet = physics.MujocoFleet(GEOM, 1, params=params)
     omega = GEOM.inverse(step_twist)[None, :]
@@ -159,7 +175,7 @@ for label, params in (
     ax.plot(t, vy, label=label)
 ax.axhline(step_twist[1], color="k", ls="--", lw=0.8, label="commanded")
 ax.set(xlabel="time [s]", ylabel="body vy [m/s]", title="Sideways step response")
-ax.legend()
+ax.legend(fontsize=8)
 show(fig, "step_response")
 
 # %% [markdown]
@@ -194,11 +210,13 @@ for n in sizes:
     )
 
 log, goal = logs[4]
-fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+fig, axes = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
 for i in range(log.poses.shape[1]):
     (line,) = axes[0].plot(log.poses[:, i, 0], log.poses[:, i, 1], label=f"robot {i + 1}")
     axes[0].plot(*goal[i], "x", color=line.get_color())
-axes[0].set(aspect="equal", xlabel="x [m]", ylabel="y [m]", title="4 robots to goals (x)")
+axes[0].plot([], [], "kx", ls="", label="goal (colour: robot)")
+title = f"4 robots driven to goals, {log.t[-1]:g} s"
+axes[0].set(aspect="equal", xlabel="x [m]", ylabel="y [m]", title=title)
 axes[0].legend(fontsize=8)
 axes[1].plot(log.t, log.wheels_commanded[:, 0, :], "--", lw=1)
 axes[1].set_prop_cycle(None)
@@ -218,15 +236,17 @@ show(fig, "closed_loop")
 # come from the *same* CasADi function as the kinematic simulator (control law, heading hold,
 # Eq. 7, saturation). Both engines use a 10 rad/s (0.5 m/s) wheel-speed limit: unsaturated,
 # the kinematic sampled-data loop of paper-1 diverges at 0.05 s (see the stability report),
-# while MuJoCo's torque-capped servos saturate by themselves. Solid: MuJoCo; dashed: CasADi.
+# while MuJoCo's torque-capped servos saturate by themselves. Solid: MuJoCo; dashed: the
+# CasADi kinematic loop (`cvodes` engine).
 
 # %%
 names = ("paper-1", "paper-2", "paper-1-designed", "paper-2-designed")
 names = names[::2] if FAST else names  # fast: paper-1 as printed and designed
 horizon = 4.0 if FAST else 15.0
 loop = dict(control_period=0.05, max_wheel_speed=10.0)
-rows, gaps = [], []
-fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.8), squeeze=False)
+rows, gaps, kin_gaps = [], [], {}
+size = (4.2 * len(names), 4.2)
+fig, axes = plt.subplots(1, len(names), figsize=size, squeeze=False, layout="constrained")
 for ax, name in zip(axes[0], names):
     s = get_scenario(name)
     spec = s.spec(**loop)
@@ -236,7 +256,7 @@ for ax, name in zip(axes[0], names):
     for e, label in enumerate(s.formation.edge_names()):
         (line,) = ax.plot(phys.time, phys.edge_lengths[0, :, e], lw=1.2, label=f"edge {label}")
         ax.plot(kin.time, kin.edge_lengths[0, :, e], "--", lw=1, color=line.get_color())
-    ax.axhline(s.desired_lengths[0], color="k", lw=0.8, ls=":", label="desired")
+    ax.axhline(s.desired_lengths[0], color="k", lw=0.8, ls=":", label="desired length")
     ax.set(title=name, xlabel="time [s]", ylabel="edge length [m]")
     to_kinematic, to_equilibrium = (
         1e3 * np.abs(phys.edge_lengths[0, -1] - e).max()
@@ -248,9 +268,15 @@ for ax, name in zip(axes[0], names):
         f"{phys.min_pair_distance.min():.3f} |"
     )
     gaps.append(to_equilibrium)
+    kin_gaps[name] = to_kinematic
 axes[0][0].plot([], [], "k-", lw=1.2, label="solid: MuJoCo")
-axes[0][0].plot([], [], "k--", lw=1, label="dashed: CasADi")
-axes[0][0].legend(fontsize=7)
+axes[0][0].plot([], [], "k--", lw=1, label="dashed: CasADi kinematic")
+axes[0][0].legend(fontsize=8)
+fig.suptitle(
+    f"Edge lengths over the whole {horizon:g} s: MuJoCo (solid) against the kinematic loop "
+    f"(dashed), {1e3 * loop['control_period']:g} ms control period, wheels capped at "
+    f"{loop['max_wheel_speed']:g} rad/s"
+)
 show(fig, "paper_experiments_mujoco")
 print(
     "| scenario | MuJoCo - CasADi final edge (mm) | MuJoCo - equilibrium (mm) | "
@@ -259,13 +285,21 @@ print(
 print("|---|---|---|---|---|---|---|", *rows, sep="\n")
 
 # %%
-late = get_scenario("paper-2-designed")  # the case where the kinematic loop has not settled
+worst = max(kin_gaps, key=kin_gaps.get)  # where MuJoCo and the kinematic loop differ most
+late = get_scenario(worst)
 limit = max_control_period(late.formation, late.desired_shape, spec=late.spec())
+period = loop["control_period"]
+why = (
+    f"there it is the kinematic loop that has not settled: its linearisation allows at most "
+    f"2 / max|lambda| = {1e3 * limit:.1f} ms (`formation stability {worst}`), below the "
+    f"{1e3 * period:g} ms period, so it keeps oscillating inside the saturation; MuJoCo's "
+    "servos and inertia damp that oscillation."
+    if limit < period
+    else f"its linearisation is stable at {1e3 * period:g} ms (limit {1e3 * limit:.1f} ms), so "
+    "the gap is the difference between the rigid kinematic model and contact physics."
+)
 Markdown(f"""
 Reading the table: MuJoCo ends within {max(gaps):.1f} mm of the kinematic equilibrium in every
-experiment, so the law works on robots with rollers, contacts and friction. Where the CasADi
-sampled-data loop disagrees by centimetres (paper-2-designed, full build), it is the kinematic
-loop that has not settled: its linearisation allows at most 2 / max|lambda| = {1e3 * limit:.1f} ms
-(`formation stability paper-2-designed`), below the {1e3 * loop["control_period"]:g} ms period,
-so it keeps oscillating inside the saturation; MuJoCo's servos and inertia damp that oscillation.
+experiment, so the law works on robots with rollers, contacts and friction. MuJoCo and the CasADi
+sampled-data loop differ most for {worst} ({kin_gaps[worst]:.1f} mm in the final edges); {why}
 """)

@@ -40,10 +40,11 @@
 import os
 from pathlib import Path
 
+import numpy as np
 from IPython.display import Image, Markdown, display
 
 from formation import simulate
-from formation.analysis import equilibrium
+from formation.analysis import equilibrium, stability
 from formation.metrics import classify
 from formation.plots.faults import plot_fault_sweeps, plot_stopped_robot
 from formation.scenarios import get_scenario
@@ -98,17 +99,19 @@ def table(what: str, rows: dict) -> Markdown:
 # ## Baseline, and why it is saturated
 #
 # The continuous-time row is the ideal loop P_dot = U of the `batch` engine (DOP853) on the
-# same starts, recorded every 50 ms; `paper-1` (the gains as printed, whose equilibrium is a
-# 1.17 m rhombus) is shown for comparison, its outcomes measured against its own equilibrium.
+# same starts, recorded every control period; `paper-1` (the gains as printed, whose
+# equilibrium is not the 1 m rhombus) is shown for comparison, its outcomes measured against
+# its own equilibrium.
 
 # %%
 LOOPS = {"control_period": [PERIOD, 0.01], "max_wheel_speed": [None, WHEEL_CAP]}
-baseline = {}
+baseline, IDEAL, SAMPLED = {}, {}, {}  # row -> statistics; scenario -> its tables
 for name in ("paper-1-designed", "paper-1"):
     sc = get_scenario(name)
     ideal = study(sc.spec(), scenario=sc, engine="batch", dt=PERIOD, rtol=1e-8, atol=1e-10)
     baseline[f"{name}, continuous (ideal)"] = ideal.statistics()
     sampled = study(sc.spec(control_period=PERIOD), LOOPS, scenario=sc)
+    IDEAL[name], SAMPLED[name] = ideal, sampled
     for setting in sampled.study.settings():
         period, cap = setting["control_period"], setting["max_wheel_speed"]
         label = f"{1e3 * period:g} ms, " + ("no cap" if cap is None else f"cap {cap:g} rad/s")
@@ -116,27 +119,79 @@ for name in ("paper-1-designed", "paper-1"):
 display(table("scenario, loop", baseline))
 base_stats = baseline[f"paper-1-designed, 50 ms, cap {WHEEL_CAP:g} rad/s"]
 
+
+# %%
+def row(name: str, period: float, cap) -> dict:
+    """The statistics of the baseline table's row for scenario ``name`` and a loop."""
+    return baseline[
+        f"{name}, {1e3 * period:g} ms, " + ("no cap" if cap is None else f"cap {cap:g} rad/s")
+    ]
+
+
+LIMIT = {  # the largest locally stable period at the rhombus (stability report), s
+    n: stability(sc.formation, sc.desired_shape, spec=sc.spec()).max_control_period
+    for n, sc in ((n, get_scenario(n)) for n in IDEAL)
+}
+designed, printed = "paper-1-designed", "paper-1"
+ideal_d = baseline[f"{designed}, continuous (ideal)"]
+fine = min(LOOPS["control_period"])  # the short period of the loop grid
+step = WHEEL_CAP * SCENARIO.spec().geometry.wheel_radius * PERIOD  # m per held period at the cap
+# the folded equilibrium of the ideal loop: distance of robots 2 and 4 in its "other" runs
+other = IDEAL[designed].columns["outcome"] == "other"
+ends = IDEAL[designed].final_positions(other)
+gap_24 = (
+    float(np.median(np.linalg.norm(ends[:, 1] - ends[:, 3], axis=-1))) if other.any() else np.nan
+)
+# one run of the capped 50 ms loop that does not converge, simulated again to see how it moves
+capped = SAMPLED[designed]
+stuck = capped.where(control_period=PERIOD, max_wheel_speed=WHEEL_CAP)
+stuck &= capped.columns["outcome"] == "not converged"
+swing = repeat = np.nan
+if stuck.any():
+    k = int(capped.columns["run"][stuck][0])
+    again = simulate(SCENARIO.formation, STARTS[k : k + 1], T_FINAL, spec=BASE, engine="zoh")
+    tail = again.edge_lengths[0, -21:]  # the last 20 control periods
+    swing = float(np.abs(np.diff(tail, axis=0)).max())  # change over one period
+    repeat = float(np.abs(tail[2:] - tail[:-2]).max())  # change over two periods
+closer = {k: 100 * v["closer"] / v["runs"] for k, v in baseline.items()}
+capped_rows = [v for k, v in baseline.items() if "cap " in k]
+Markdown(f"""
+({"Fast" if FAST else "Full"} build: {RUNS} starts, {T_FINAL:g} s; every number here is from
+this run.)
+Without the cap, the {1e3 * PERIOD:g} ms loop diverges from most starts
+({row(designed, PERIOD, None)["diverged"]:.1f} % for {designed},
+{row(printed, PERIOD, None)["diverged"]:.1f} % for {printed}), although the linearisation at the
+rhombus allows periods up to {1e3 * LIMIT[designed]:.1f} ms and {1e3 * LIMIT[printed]:.1f} ms
+(stability report): the failure is global, near
+the barrier of Eq. 8 where the gradient is steep, and held steps jump it (min neighbour distance
+{row(designed, PERIOD, None)["min_edge"]:.3f} m, against delta = {SCENARIO.formation.delta:g} m).
+Capping the wheels at {WHEEL_CAP:g} rad/s bounds every held step to {100 * step:.1f} cm: diverged
+{base_stats["diverged"]:.1f} %, min neighbour distance {base_stats["min_edge"]:.3f} m, and the
+desired share ({base_stats["desired"]:.1f} %) is close to the continuous loop's
+({ideal_d["desired"]:.1f} %). The other starts head for another, folded equilibrium with robots
+2 and 4 {gap_24:.2f} m apart (median over the ideal loop's "other" runs), which the ideal loop
+settles in ({ideal_d["other"]:.1f} % "other shape"); the {1e3 * PERIOD:g} ms held loop does not
+settle there ({base_stats["other"]:.1f} % other, {base_stats["not_converged"]:.1f} % not converged):
+a run that does not converge changes its edges by up to {100 * swing:.1f} cm from one period to the
+next but by {repeat:.1e} m over two periods, an oscillation with a period of two control periods,
+bounded by the cap. At {1e3 * fine:g} ms with the cap the runs settle in it as in the ideal loop
+({row(designed, fine, WHEEL_CAP)["other"]:.1f} % other,
+{row(designed, fine, WHEEL_CAP)["not_converged"]:.1f} % not converged). The price of the cap is
+time: the median settling time grows from {ideal_d["settle_median"]:.2f} s to
+{base_stats["settle_median"]:.2f} s. At {1e3 * fine:g} ms the uncapped loop still lets
+{row(designed, fine, None)["diverged"]:.1f} % of the runs jump the barrier and diverge
+({row(printed, fine, None)["diverged"]:.1f} % for {printed}); with the cap
+{row(designed, fine, WHEEL_CAP)["diverged"]:.1f} %.
+
+**Collisions the graph does not see.** In every loop, the ideal one included,
+{min(closer.values()):.0f} to {max(closer.values()):.0f} % of the runs bring two robots closer than
+delta, down to {min(v["min_pair"] for v in baseline.values()):.3f} m: robots 2 and 4 are not
+neighbours (the rhombus graph has no 2-4 edge), so the barrier never acts between them and they
+may cross. With the wheels capped, the closest neighbours stay
+{min(v["min_edge"] for v in capped_rows):.3f} m apart or more.
+""")
+
 # %% [markdown]
-# (Numbers quoted in the text are from the full build, 400 starts and 30 s; the fast build
-# runs 16 starts for 8 s.) Without the cap, the 50 ms loop diverges from most starts (82 % for
-# paper-1-designed, 92 % for paper-1), although the linearisation at the rhombus is stable at
-# 50 ms (stability report): the failure is global, near the barrier of Eq. 8 where the
-# gradient is steep, and held steps jump it (min neighbour distance below delta). Capping the
-# wheels at 10 rad/s (0.5 m/s) bounds every held step to 2.5 cm: no run diverges, neighbours
-# stay outside delta, and the desired share (71 %) is close to the continuous loop's (76 %).
-# The other starts head for another, folded equilibrium with robots 2 and 4 about 0.2 m
-# apart, which the ideal loop settles in (24 % "other shape"); the 50 ms held loop does not
-# settle there but keeps oscillating around it with a period of two control periods (edges
-# alternating by about 4 cm, bounded by the cap), so those runs count as "not converged". At
-# 10 ms they settle in it as in the ideal loop. The price of the cap is time: the median
-# settling time grows from 1.0 s to 2.7 s. Even at 10 ms the uncapped loop lets a few runs
-# jump the barrier and diverge; the cap prevents that there too.
-#
-# **Collisions the graph does not see.** In every loop, the ideal one included, about a third
-# of the runs bring two robots closer than delta, down to millimetres: robots 2 and 4 are not
-# neighbours (the rhombus graph has no 2-4 edge), so the barrier never acts between them and
-# they may cross. Neighbours never come within delta once the wheels are capped.
-#
 # ## One fault at a time
 
 # %%
@@ -164,30 +219,82 @@ fig = plot_fault_sweeps(sweeps, base_stats, log_x={"max wheel speed [rad/s]"}, t
 fig.savefig(OUT / "fault_sweeps.png", dpi=100)
 display(Image(filename=str(OUT / "fault_sweeps.png")))
 
+
+# %%
+def level_stats(label: str) -> dict:
+    """Level -> statistics of the sweep ``label``."""
+    table, key = sweeps[label]
+    return dict(zip(*table.statistics_by(key)))
+
+
+def listing(stats: dict, text, unit: str = "") -> str:
+    """``text(s)`` for every level, as "value (level unit)", comma-separated."""
+    return ", ".join(
+        f"{text(s)} ({'ideal' if v is None else f'{v:g}{unit}'})" for v, s in stats.items()
+    )
+
+
+def secs(value: float) -> str:
+    """A settling time, or what a NaN means."""
+    return "no desired run" if np.isnan(value) else f"{value:.2f} s"
+
+
+labels = list(FAULTS)
+noise, delay, caps, lag = (level_stats(label) for label in labels)
+noisy = {v: s for v, s in noise.items() if v}
+lost_noise = min((v for v, s in noise.items() if s["desired"] == 0), default=None)
+lost_delay = min((v for v, s in delay.items() if s["desired"] == 0), default=None)
+fast_rate = stability(SCENARIO.formation, SCENARIO.desired_shape, spec=SCENARIO.spec()).fastest_rate
+cap_lo, cap_hi = min(caps), max(caps)
+shares = [s["desired"] for s in caps.values()]
+lags = [s["desired"] for s in lag.values()]
+ratio = ", ".join(f"{s['error_median'] / v:.2f} (sigma = {v:g} m)" for v, s in noisy.items())
+product = ", ".join(f"{v * s['settle_median']:.1f} ({v:g} rad/s)" for v, s in caps.items())
+lost = {v: s for v, s in delay.items() if s["desired"] == 0}
+delay_settle = listing(delay, lambda s: secs(s["settle_median"]), " periods")
+in_shape = listing(lost, lambda s: f"{s['final_shape']:.1f} %", " periods") or "none"
+tol_cm = 100 * sweeps[labels[0]][0].study.tol
+settle_lo, settle_hi = caps[cap_lo]["settle_median"], caps[cap_hi]["settle_median"]
+
+
+worst = max(s["diverged"] for s in noise.values())
+worst_noise = "never makes a run diverge" if worst == 0 else f"makes up to {worst:.1f} % diverge"
+
+
+def first_lost(v, unit):
+    """Where a sweep first has no desired run."""
+    return "never in this sweep" if v is None else f"from {v:g}{unit} on"
+
+
+Markdown(f"""
+Reading the figure:
+
+* **Sensor noise** {worst_noise}, but it leaves the formation jittering: the median final
+  edge error is {ratio} sigma,
+  against the shape tolerance of {tol_cm:g} cm; the share of final shapes within it is
+  {listing(noise, lambda s: f"{s['final_shape']:.1f} %", " m")}. With noise the settling time is
+  the last excursion outside the 2 % band, so the jitter also stops runs from counting as
+  converged: the desired share is {listing(noise, lambda s: f"{s['desired']:.1f} %", " m")} (zero
+  {first_lost(lost_noise, " m")}). The loop amplifies noise because T = {1e3 * PERIOD:g} ms is
+  close to its stability limit: the fastest mode moves a robot by T |lambda_max| =
+  {PERIOD * fast_rate:.2f} times a position error per period.
+* **Delay**: median settling {delay_settle}; the desired share is zero
+  {first_lost(lost_delay, " periods")}:
+  the capped loop keeps oscillating, bounded by the cap, and only {in_shape} of the runs end
+  within the tolerance of the rhombus.
+* **Saturation** changes how many runs reach the rhombus little ({min(shares):.1f} to
+  {max(shares):.1f} % desired for every cap), mostly how fast: the median settling time is
+  {settle_lo:.2f} s at {cap_lo:g} rad/s and {settle_hi:.2f} s at {cap_hi:g} rad/s; cap x median
+  settling is {product} (rad), roughly constant at low caps since the transient is spent at the
+  cap. At {cap_lo:g} rad/s the other runs do not settle either ({caps[cap_lo]["other"]:.1f} %
+  other, {caps[cap_lo]["not_converged"]:.1f} % not converged): their commands stay pinned at the
+  cap near the folded equilibrium and they keep creeping, so they count as "not converged"
+  (`metrics.saturated`: a run that ends at the wheel limit is not at rest).
+* **Motor lag**: median settling {listing(lag, lambda s: secs(s["settle_median"]), " s")},
+  while the desired share stays between {min(lags):.1f} and {max(lags):.1f} %.
+""")
+
 # %% [markdown]
-# Reading the figure (full build):
-#
-# * **Sensor noise** never makes a run diverge, but it leaves the formation jittering: the
-#   median final edge error is about 1.5-1.6 sigma (3.2 mm at sigma = 2 mm, 1.5 cm at 1 cm),
-#   so the share of final shapes within the 1 cm tolerance drops from 71 % to 62 % at 5 mm
-#   and 16 % at 1 cm. With noise the settling time is the last excursion outside the 2 %
-#   band (2 cm on a 1 m edge), so the jitter also stops runs from counting as converged: the
-#   desired share is 49 % at 5 mm (median settling 14 s, the last excursion) and 0 from 1 cm
-#   on. The loop amplifies noise because T = 50 ms is close to its stability limit: the
-#   fastest mode moves a robot by T |lambda_max| ~ 1.5 times a position error per period.
-# * **Delay** of one or two periods (50-100 ms) costs little (settling 2.7 -> 3.0 s); from
-#   three periods on the capped loop stops settling and keeps oscillating, bounded by the cap:
-#   no run converges, and only 11 % (3 periods) to 0.5 % (6) end within 1 cm of the rhombus.
-# * **Saturation** hardly changes how many runs reach the rhombus (68-73 % desired for every
-#   cap), only how fast: the median settling time falls from 13 s at 2 rad/s to 1.15 s at
-#   40 rad/s, roughly 1 / cap at low caps since the transient is spent at the cap. At 2 rad/s
-#   the other runs do not settle either: their commands stay pinned at the cap near the folded
-#   equilibrium and they keep creeping (a few mm a step, edges swinging inside the 2 % band),
-#   so they count as "not converged" (`metrics.saturated`: a run that ends at the wheel limit
-#   is not at rest).
-# * **Motor lag** up to tau = 0.1 s is harmless (settling +0.15 s); at 0.2 s it is 3.5 s and at
-#   0.5 s 6.1 s, with the formation overshooting, but the desired share does not move.
-#
 # ## A robot that stops responding
 #
 # Robot 2 (index 1) stops at t_fail: its wheels stop and it stays where it is, while the
@@ -217,10 +324,17 @@ print(
     f"settling {stopped.settling_time[0]:.2f} s, final max edge error {error:.2e} m"
 )
 
-# %% [markdown]
-# The stopped robot becomes an anchor: the law is translation invariant, so the other three
-# finish the rhombus around it, later (median settling 4.3 s if it never moves, 3.2 s if it
-# stops at 2 s, against 2.7 s) and displaced from where the healthy team would have built it.
-# The desired share does not drop; it is even a little higher (72-78 % against 71 %, the
-# earlier the stop the higher), which this report does not explain further. A stopped robot
-# costs time, not the shape.
+# %%
+stop_stats = dict(zip(*stops.statistics_by("stop_time")))
+settle = ", ".join(
+    f"{s['settle_median']:.2f} s if it stops at {t:g} s" for t, s in stop_stats.items()
+)
+desired = [s["desired"] for s in stop_stats.values()]
+Markdown(f"""
+The stopped robot becomes an anchor: the law is translation invariant, so the other three finish
+the rhombus around it, later (median settling {settle}, against {base_stats["settle_median"]:.2f} s
+without the fault) and displaced from where the healthy team would have built it. The desired share
+is {min(desired):.1f} to {max(desired):.1f} % against {base_stats["desired"]:.1f} % without the
+fault ({"never lower" if min(desired) >= base_stats["desired"] else "lower for some stop times"}),
+which this report does not explain further. A stopped robot costs time, not the shape.
+""")

@@ -13,8 +13,9 @@
 # (CasADi Jacobian, returned as a `control.ss` object) and reads off the modes. The law is a
 # gradient flow, so the eigenvalues are real and non-positive: three are zero (two
 # translations and one rotation of the whole formation), four are the heading holds
-# (-2 1/s), the rest set the convergence rate. With a zero-order hold of period T the
-# linearised loop is z_{k+1} = (I + T A) z_k, stable iff T < 2 / max|lambda|.
+# (minus the heading gain, printed below), the rest set the convergence rate. With a
+# zero-order hold of period T the linearised loop is z_{k+1} = (I + T A) z_k, stable iff
+# T < 2 / max|lambda|.
 
 # %%
 import os
@@ -48,6 +49,7 @@ for (name, law), st in STABILITY.items():
         f"{1e3 * st.max_control_period:.1f} | {sampled_spectral_radius(st.system, 0.05):.3f} |"
     )
 display(Markdown("\n".join(rows)))
+print(f"heading hold: {-get_scenario('paper-1').spec().heading_gain:g} 1/s per robot")
 
 # %% [markdown]
 # A spectral radius above 1 at 50 ms means the paper's CoppeliaSim step is locally unstable
@@ -62,6 +64,7 @@ display(Markdown("\n".join(rows)))
 # perturbed start.
 
 # %%
+BOUND = []  # (predicted, simulated) 2 % times
 check = [
     "| scenario | law | predicted 2 % time (s) | simulated (s) | ZOH at 0.95 T_max | "
     "ZOH at 1.05 T_max |\n|---|---|---|---|---|---|"
@@ -79,16 +82,22 @@ for name, law in [key for key in STABILITY if not FAST or key[0] in ("paper-1", 
         zoh = simulate(s.formation, start, 20.0, law=law, spec=spec, engine="zoh")
         e_end = np.abs(zoh.edge_lengths[0, -1] - eq.edge_lengths).max()
         verdicts.append("diverges" if zoh.diverged[0] else f"converges (error {e_end:.1e} m)")
+    BOUND.append((st.predicted_settling_time, t_sim))
     check.append(
         f"| {name} | {law} | {st.predicted_settling_time:.3f} | {t_sim:.3f} | "
         f"{verdicts[0]} | {verdicts[1]} |"
     )
 display(Markdown("\n".join(check)))
+above = sum(pred >= sim for pred, sim in BOUND)
+longest = max(max(pair) for pair in BOUND)
+Markdown(
+    f"The predicted time is at or above the simulated one in {above} of {len(BOUND)} cases (an "
+    f"upper bound: faster modes decay sooner); the longest of them, {longest:.2f} s, is far "
+    "below the paper's \"under 15 seconds\", which therefore reflects its robots' speed limits, "
+    "not the law."
+)
 
 # %% [markdown]
-# The predicted time is an upper bound (faster modes decay sooner); both are far below the
-# paper's "under 15 seconds", which therefore reflects its robots' speed limits, not the law.
-#
 # ## Gain maps
 # How the slowest rate (convergence) and the largest safe period change with one parameter at
 # a time, around paper-1 with the printed law.
@@ -97,17 +106,36 @@ display(Markdown("\n".join(check)))
 base = get_scenario("paper-1")
 n = 6 if FAST else 15
 SWEEPS = {  # axis label: (Formation field, values, the paper's value, log axis ticks)
-    "K_T (area gain)": ("k_t", np.geomspace(0.5, 50, n), 5.0, [0.5, 1, 2, 5, 10, 20, 50]),
-    "alpha (edge gain)": ("alpha", np.geomspace(0.25, 4, n), 1.0, [0.25, 0.5, 1, 2, 4]),
+    "K_T (area gain) [dimensionless]": (
+        "k_t",
+        np.geomspace(0.5, 50, n),
+        5.0,
+        [0.5, 1, 2, 5, 10, 20, 50],
+    ),
+    "alpha (edge gain) [dimensionless]": (
+        "alpha",
+        np.geomspace(0.25, 4, n),
+        1.0,
+        [0.25, 0.5, 1, 2, 4],
+    ),
     "delta (safety distance) [m]": ("delta", np.linspace(0.0, 0.8, n), 0.5, None),
     "k (edge parameter) [m]": ("k", np.geomspace(0.2, 2.0, n), 0.85175781, [0.2, 0.5, 1, 2]),
 }
 fig, axes = plt.subplots(2, 4, figsize=(15, 6), sharey="row", layout="constrained")
+CROSS, RATES, FALLS = {}, {}, {}  # field -> 50 ms crossings, slowest rates, period falls
 for col, (label, (field, values, paper, ticks)) in enumerate(SWEEPS.items()):
     formations = [base.formation.with_params(**{field: v}) for v in values]
     maps = [stability(f, base.desired_shape, spec=base.spec()) for f in formations]
-    axes[0, col].plot(values, [st.slowest_rate for st in maps], "o-", label="slowest rate")
+    RATES[field] = [st.slowest_rate for st in maps]
+    axes[0, col].plot(values, RATES[field], "o-", label="slowest rate")
     periods = [1e3 * st.max_control_period for st in maps]
+    FALLS[field] = bool(np.all(np.diff(periods) < 0))  # the period shrinks as the value grows
+    above = np.array(periods) > 50.0
+    CROSS[field] = [  # linear interpolation between the samples either side of 50 ms
+        values[i]
+        + (50.0 - periods[i]) * (values[i + 1] - values[i]) / (periods[i + 1] - periods[i])
+        for i in np.flatnonzero(above[:-1] != above[1:])
+    ]
     axes[1, col].plot(values, periods, "o-", color="C1", label="max control period")
     axes[1, col].axhline(50, color="k", ls="--", lw=1, label="paper's 50 ms step")
     axes[1, col].set_xlabel(label)
@@ -121,16 +149,34 @@ for col, (label, (field, values, paper, ticks)) in enumerate(SWEEPS.items()):
 for ax, ylabel in zip(axes[:, 0], ("slowest rate [1/s]", "max control period [ms]")):
     ax.set_ylabel(ylabel)
     ax.legend(fontsize=8)
-fig.suptitle("paper-1, printed law: one parameter varied at a time")
+fig.suptitle("paper-1, printed law: one parameter varied at a time (linearisation at the rhombus)")
 fig.savefig(OUT / "gain_maps.png", dpi=120)
 display(Image(filename=str(OUT / "gain_maps.png")))
 plt.close(fig)
 
-# %% [markdown]
-# Every parameter of the paper sits near the 50 ms line: raising K_T, alpha or delta above the
-# paper's values, or k beyond about 1 m, pushes the largest safe period below the CoppeliaSim
-# step, while the convergence rate changes far less. The paper's gains are therefore about as
-# large as a 20 Hz loop allows; faster convergence needs a faster loop.
+# %%
+PAPER = {field: paper for field, _, paper, _ in SWEEPS.values()}
+NAMES = {"k_t": "K_T", "alpha": "alpha", "delta": "delta [m]", "k": "k [m]"}
+lines = [
+    "| parameter | paper's value | max period = 50 ms at | slowest rate over the sweep [1/s] |"
+]
+lines.append("|---|---|---|---|")
+for field, crossings in CROSS.items():
+    where = ", ".join(f"{v:.3g}" for v in crossings) or "never in the sweep"
+    rates = f"{min(RATES[field]):.2f} to {max(RATES[field]):.2f}"
+    lines.append(f"| {NAMES[field]} | {PAPER[field]:g} | {where} | {rates} |")
+ratio = {f: PAPER[f] / c[0] for f, c in CROSS.items() if c}  # paper's value / crossing
+near = ", ".join(f"{NAMES[f].split()[0]} {r:.2f}" for f, r in ratio.items())
+display(Markdown("\n".join(lines)))
+falling = [NAMES[f].split()[0] for f, falls in FALLS.items() if falls]
+Markdown(
+    f"Paper's value / value at which the largest safe period reaches 50 ms: {near}. "
+    f"The largest safe period falls monotonically as {', '.join(falling)} grow"
+    f"{'s' if len(falling) == 1 else ''} ({len(falling)} of {len(FALLS)} parameters), so "
+    "raising one beyond its crossing pushes the largest safe period below the CoppeliaSim step. "
+    "Where the paper's values sit close to the crossing (ratios near 1), its gains are about as "
+    "large as a 20 Hz loop allows, and faster convergence needs a faster loop."
+)
 
 # %% [markdown]
 # ## Wheel level: motor lag and saturation
@@ -150,10 +196,12 @@ rows = [
     "| scenario | " + " | ".join(f"tau = {t:g} s" for t in taus) + " |",
     "|---" * (1 + len(taus)) + "|",
 ]
+LAG = {}  # scenario -> max control period per tau, ms
 for name in ("paper-1", "paper-2"):
     s = get_scenario(name)
     specs = [s.spec(motor_time_constant=t or None) for t in taus]  # 0: ideal motors
     periods = [1e3 * max_control_period(s.formation, s.desired_shape, spec=sp) for sp in specs]
+    LAG[name] = periods
     ax.plot(taus, periods, "o-", label=name)
     rows.append(f"| {name} | " + " | ".join(f"{p:.1f} ms" for p in periods) + " |")
 ax.axhline(50, color="k", ls="--", lw=1, label="paper's 50 ms step")
@@ -166,9 +214,18 @@ display(Image(filename=str(OUT / "lag_margin.png")))
 plt.close(fig)
 display(Markdown("\n".join(rows)))
 
-# %% [markdown]
-# A motor lag *raises* the largest stable period here, and not monotonically: it grows up to
-# a lag of a few tens of ms and falls back towards 2 / max|lambda| for slow motors (the table
-# above is the measurement). The lag spreads each held command over time, so the robots move
-# less within one period than the ideal-motor loop assumes. These margins are local; the
-# nonlinear transient near the barrier needs more (unsaturated paper-1 diverges at 50 ms).
+# %%
+peaks = {name: (taus[int(np.argmax(p))], max(p)) for name, p in LAG.items()}
+raised = all(min(p[1:]) > p[0] for p in LAG.values())
+peak_text = "; ".join(
+    f"{name}: peak {p:.1f} ms at tau = {1e3 * t:g} ms, {LAG[name][-1]:.1f} ms at "
+    f"{1e3 * taus[-1]:g} ms against {LAG[name][0]:.1f} ms without lag"
+    for name, (t, p) in peaks.items()
+)
+Markdown(
+    f"A motor lag {'*raises*' if raised else 'does not always raise'} the largest stable period "
+    f"here, and not monotonically ({peak_text}). The lag spreads each held command over time, "
+    "so the robots move less within one period than the ideal-motor loop assumes. These "
+    "margins are local; the nonlinear transient near the barrier needs more (the "
+    "paper-reproduction report runs unsaturated paper-1 at 50 ms)."
+)

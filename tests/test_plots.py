@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
@@ -136,3 +137,31 @@ def test_draw_edges_one_segment_per_pair_and_one_legend_entry():
     assert [line.get_label() for line in lines][0] == "edges"
     np.testing.assert_array_equal(lines[1].get_xydata(), p[[1, 2]])
     assert ax.get_legend_handles_labels()[1] == ["edges"]
+
+
+def test_titles_say_when_only_part_of_the_run_is_shown(run, saturated):
+    assert (
+        plots.plot_velocities(run, t_max=0.5).axes[0].get_title().endswith(", first 0.5 s of 2 s")
+    )
+    assert plots.plot_edge_lengths(run, t_max=1.0).axes[0].get_title() == (
+        "Edge lengths l_ij, first 1 s of 2 s"
+    )
+    assert plots.plot_wheel_speeds(saturated, t_max=1.0).get_suptitle() == (
+        "Wheel speeds, first 1 s of 2 s"
+    )
+    whole = [plots.plot_velocities(run).axes[0], plots.plot_edge_lengths(run).axes[0]]
+    assert not any("first" in ax.get_title() for ax in whole)
+    assert plots.plot_wheel_speeds(saturated).get_suptitle() == "Wheel speeds"
+
+
+def test_positions_leave_room_for_the_robot_numbers(run):
+    """Every robot number lies inside the axes (it used to be clipped at the top)."""
+    fig = plots.plot_positions(run)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    (ax,) = fig.axes
+    box = ax.get_window_extent()
+    for text in ax.texts:
+        extent = text.get_window_extent(canvas.get_renderer())
+        assert box.x0 <= extent.x0 and extent.x1 <= box.x1, text.get_text()
+        assert box.y0 <= extent.y0 and extent.y1 <= box.y1, text.get_text()

@@ -211,6 +211,7 @@ def test_plot_stopped_robot_marks_the_stop(stopped_runs):
     assert (plane.get_xlabel(), plane.get_ylabel()) == ("x [m]", "y [m]")
     assert (lengths.get_xlabel(), lengths.get_ylabel()) == ("time [s]", "edge length [m]")
     assert lengths.get_xlim() == (0.0, 3.0)
+    assert lengths.get_title().endswith(", first 3 s of 4 s")  # says it is part of the run
     k = int(round(0.5 / PERIOD))
     where = stopped.positions[0, k, 1]
     (circle,) = [p for p in plane.patches if hasattr(p, "radius")]

@@ -80,7 +80,7 @@ def test_outcome_shares_of_a_scan_with_the_barrier_off(scenario):
     (ax,) = plots.plot_outcome_shares({"scan": scan}).axes
     legend = [t.get_text() for t in ax.get_legend().get_texts()]
     assert legend == [
-        "scan, R_s = none, K_T = 5",
+        "scan, R_s = none (no barrier), K_T = 5",
         "scan, R_s = 0.75 m, K_T = 5",
         "scan, R_s = 1.25 m, K_T = 5",
     ]
@@ -136,6 +136,9 @@ def test_equilibria_gallery_draws_graph_discs_and_numbers(scenario):
     panels = plots.plot_equilibria({"K_T = 0": more}, count_label="guesses").axes
     titles = [a.get_title() for a in panels if a.lines]
     assert len(titles) == 2 and all("class A" in t and "50.0 % of guesses" in t for t in titles)
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]  # every line style explained
+    assert legend[:2] == ["graph edge", "non-neighbours (no edge)"]
+    assert legend[2].startswith(f"disc of diameter delta = {f.delta:g} m")
     with pytest.raises(OptionError, match="at least one"):
         plots.plot_equilibria({"empty": []})
 
@@ -154,7 +157,7 @@ def test_closest_approach_histograms_count_runs_below_delta(tables, scenario):
                 text.startswith(f"{name}: {np.sum(d < delta)} of {RUNS} runs") for text in legend
             )
         assert ax.get_xscale() == "log" and "[m]" in ax.get_xlabel()
-    assert axes[0].get_ylabel() == "runs"
+    assert axes[0].get_ylabel() == "runs per bin"
     _renders(fig)
 
 

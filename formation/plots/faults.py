@@ -49,7 +49,7 @@ LINES = (
     (0, "not_converged", "v-.", "C8", "not converged"),
     (0, "diverged", "s--", "C3", "diverged"),
     (1, "settle_median", "o-", "C1", "median ('desired' runs)"),
-    (1, "settle_p90", "v--", "C1", "90 %"),
+    (1, "settle_p90", "v--", "C1", "90 % quantile"),
     (2, "error_median", "o-", "C2", f"median (not diverged);\nbelow {ERROR_FLOOR:g} m at it"),
     (3, "min_edge", "o-", "C4", "closest neighbours, all runs"),
     (3, "pair_median", "D:", "C5", "closest pair (any robots),\nmedian run"),
@@ -69,7 +69,7 @@ def _draw_sweep(axes, table, key, label, baseline, none_level, log_x, legend):
         y = np.maximum(column[stat], ERROR_FLOOR) if stat == "error_median" else column[stat]
         axes[panel].plot(x, y, fmt, color=color, label=what.format(cm=100 * tol))
     q25, q75 = column["settle_q25"], column["settle_q75"]
-    axes[1].fill_between(x, q25, q75, color="C1", alpha=0.25, label="25-75 %")
+    axes[1].fill_between(x, q25, q75, color="C1", alpha=0.25, label="25-75 % quantiles")
     if baseline is not None:
         axes[0].axhline(baseline["desired"], color="0.5", ls=":", lw=1, label="baseline desired")
     axes[2].axhline(tol, color="k", ls="--", lw=1, label=f"shape tolerance {100 * tol:g} cm")
@@ -79,7 +79,7 @@ def _draw_sweep(axes, table, key, label, baseline, none_level, log_x, legend):
         ax.set(**settings)
         ax.grid(alpha=0.3)
         if legend:
-            ax.legend(fontsize=7)
+            ax.legend(fontsize=8)
         if log_x:
             ax.set_xscale("log")
             ax.set_xticks(x, [f"{v:g}" for v in x])
@@ -115,6 +115,31 @@ def plot_fault_sweep(
     Returns
     -------
     matplotlib.figure.Figure
+
+    Examples
+    --------
+    A hand-made table of two starts per delay level (no simulation; a run study of
+    ``params={"delay_steps": [0, 3]}`` gives the same columns):
+
+    >>> import numpy as np
+    >>> from formation.scenarios import get_scenario
+    >>> from formation.studies import Study, StudyTable
+    >>> spec = get_scenario("paper-1-designed").spec(control_period=0.05, max_wheel_speed=10.0)
+    >>> study = Study("paper-1-designed", runs=2, spec=spec, params={"delay_steps": [0, 3]})
+    >>> outcome = np.array(["desired", "desired", "desired", "not converged"])
+    >>> columns = {"run": np.array([0, 1, 0, 1]), "param_delay_steps": np.array([0, 0, 3, 3]),
+    ...            "outcome": outcome, "final_shape": outcome, "diverged": np.zeros(4, bool),
+    ...            "settling_time": np.array([2.0, 3.0, 4.0, np.nan]),
+    ...            "equilibrium_error": np.array([0.0, 0.0, 1e-4, 0.05]),
+    ...            "min_pair_distance": np.full(4, 0.4), "min_edge_distance": np.full(4, 0.6)}
+    >>> table = StudyTable(study, columns)
+    >>> fig = plot_fault_sweep(table, "delay_steps", "delay [control periods]")
+    >>> [ax.get_ylabel() for ax in fig.axes]
+    ['runs [%]', 'settling time [s]', 'final edge error [m]', 'smallest distance [m]']
+    >>> fig.axes[-1].get_xlabel()
+    'delay [control periods]'
+    >>> fig.axes[0].get_lines()[0].get_ydata().tolist()  # desired share per level, %
+    [100.0, 50.0]
     """
     label = label or key
     log = {label} if log_x else ()
@@ -164,6 +189,30 @@ def plot_fault_sweeps(
     OptionError
         No sweeps, a table whose grid is not its key alone, or a logarithmic column with a
         level <= 0.
+
+    Examples
+    --------
+    A hand-made table of two starts per delay level (no simulation; a run study of
+    ``params={"delay_steps": [0, 3]}`` gives the same columns):
+
+    >>> import numpy as np
+    >>> from formation.scenarios import get_scenario
+    >>> from formation.studies import Study, StudyTable
+    >>> spec = get_scenario("paper-1-designed").spec(control_period=0.05, max_wheel_speed=10.0)
+    >>> study = Study("paper-1-designed", runs=2, spec=spec, params={"delay_steps": [0, 3]})
+    >>> outcome = np.array(["desired", "desired", "desired", "not converged"])
+    >>> columns = {"run": np.array([0, 1, 0, 1]), "param_delay_steps": np.array([0, 0, 3, 3]),
+    ...            "outcome": outcome, "final_shape": outcome, "diverged": np.zeros(4, bool),
+    ...            "settling_time": np.array([2.0, 3.0, 4.0, np.nan]),
+    ...            "equilibrium_error": np.array([0.0, 0.0, 1e-4, 0.05]),
+    ...            "min_pair_distance": np.full(4, 0.4), "min_edge_distance": np.full(4, 0.6)}
+    >>> table = StudyTable(study, columns)
+    >>> sweeps = {"delay [control periods]": (table, "delay_steps")}
+    >>> fig = plot_fault_sweeps(sweeps, table.statistics(table.where(delay_steps=0)))
+    >>> len(fig.axes), [t.get_text() for t in fig.axes[3].get_legend().get_texts()][-1]
+    (4, 'safety distance delta = 0.5 m')
+    >>> print(fig.get_suptitle().splitlines()[-1])
+    2 starts per level, horizon 30 s
     """
     if not sweeps:
         raise OptionError("plot_fault_sweeps needs at least one sweep")
@@ -209,6 +258,21 @@ def plot_stopped_robot(
     ------
     OptionError
         ``stopped`` has no stopped robot.
+
+    Examples
+    --------
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1-designed")
+    >>> spec = s.spec(control_period=0.05, max_wheel_speed=10.0)
+    >>> healthy = fm.simulate(s.formation, s.initial_poses, 2.0, spec=spec, engine="zoh")
+    >>> spec = spec.replace(stopped_robot=1, stop_time=0.5)
+    >>> stopped = fm.simulate(s.formation, s.initial_poses, 2.0, spec=spec, engine="zoh")
+    >>> fig = plot_stopped_robot(stopped, healthy, t_max=1.5)
+    >>> [(ax.get_xlabel(), ax.get_ylabel()) for ax in fig.axes]
+    [('x [m]', 'y [m]'), ('time [s]', 'edge length [m]')]
+    >>> fig.axes[1].get_title()
+    'edge lengths (solid: with the stopped robot), first 1.5 s of 2 s'
     """
     f, robot, t_stop = stopped.formation, stopped.spec.stopped_robot, stopped.spec.stop_time
     if robot is None:
@@ -244,7 +308,7 @@ def plot_stopped_robot(
         Line2D([], [], ls="--", color="C3", lw=0.8, label=f"safety distance delta = {f.delta:g} m"),
     ]
     ax.set(aspect="equal", adjustable="datalim", xlabel="x [m]", ylabel="y [m]")
-    ax.set_title("trajectories (colour: robot)")
+    ax.set_title(f"trajectories (colour: robot), t = 0 to {stopped.time[-1]:.3g} s")
     ax.legend(handles=handles, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
     if healthy is not None:
         ax2.plot([], [], ":", color="0.3", label="no fault (same colours)")
@@ -254,7 +318,8 @@ def plot_stopped_robot(
     ax2.axvline(t_stop, color="k", ls="-.", lw=1, label=f"{name} stops")
     end = stopped.time[-1] if t_max is None else min(t_max, stopped.time[-1])
     ax2.set(xlim=(0.0, end), xlabel="time [s]", ylabel="edge length [m]")
-    ax2.set_title("edge lengths (solid: with the stopped robot)")
+    span = "" if end >= stopped.time[-1] else f", first {end:.3g} s of {stopped.time[-1]:.3g} s"
+    ax2.set_title(f"edge lengths (solid: with the stopped robot){span}")
     ax2.legend(fontsize=8, ncol=2)
     ax.grid(alpha=0.3)
     ax2.grid(alpha=0.3)

@@ -13,6 +13,7 @@ from collections.abc import Mapping
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
 from formation.errors import OptionError
@@ -32,6 +33,7 @@ __all__ = [
 
 _SHAPES = ("desired", "mirrored", "other")  # outcomes of a converged run, always drawn
 _SYMBOLS = {"k_t": ("K_T", ""), "avoid_radius": ("R_s", " m")}
+_OFF = {"avoid_radius": "none (no barrier)"}  # what a grid value None means
 _SAME_PLACE = 0.02  # m: robots closer than this share one label ("2, 4")
 
 
@@ -40,7 +42,8 @@ def _label(setting: Mapping, *names: str) -> str:
     parts = list(names)
     for key, value in setting.items():
         symbol, unit = _SYMBOLS.get(key, (key, ""))
-        parts.append(f"{symbol} = none" if value is None else f"{symbol} = {value:g}{unit}")
+        off = _OFF.get(key, "none")
+        parts.append(f"{symbol} = {off}" if value is None else f"{symbol} = {value:g}{unit}")
     return ", ".join(parts)
 
 
@@ -57,6 +60,29 @@ def plot_outcome_shares(tables: Mapping) -> Figure:
     matplotlib.figure.Figure
         Bars labelled with their share in %; "not converged" and "diverged" only if some run
         has them; last the share of runs in which two robots came closer than delta.
+
+    Examples
+    --------
+    A hand-made table of two runs per K_T (no simulation; a run study gives the same columns):
+
+    >>> import numpy as np
+    >>> from formation.studies import Study, StudyTable
+    >>> study = Study("paper-1", runs=2, params={"k_t": [0.0, 5.0]})
+    >>> outcome = np.array(["other", "desired", "desired", "mirrored"])
+    >>> columns = {"run": np.array([0, 1, 0, 1]), "param_k_t": np.array([0.0, 0.0, 5.0, 5.0]),
+    ...            "outcome": outcome, "final_shape": outcome, "diverged": np.zeros(4, bool),
+    ...            "settling_time": np.ones(4), "equilibrium_error": np.zeros(4),
+    ...            "min_pair_distance": np.array([1e-3, 0.8, 0.7, 0.3]),
+    ...            "min_edge_distance": np.full(4, 0.6)}
+    >>> table = StudyTable(study, columns)
+    >>> fig = plot_outcome_shares({"paper": table})
+    >>> (ax,) = fig.axes
+    >>> [t.get_text() for t in ax.get_xticklabels()], ax.get_ylabel()
+    (['desired', 'mirrored', 'other', 'closer than delta'], 'share of runs [%]')
+    >>> [t.get_text() for t in ax.get_legend().get_texts()]
+    ['paper, K_T = 0', 'paper, K_T = 5']
+    >>> [float(bar.get_height()) for bar in ax.containers[1]]  # K_T = 5: % of its two runs
+    [50.0, 50.0, 0.0, 50.0]
     """
     groups = []  # (legend label, table, mask)
     for name, table in tables.items():
@@ -71,7 +97,9 @@ def plot_outcome_shares(tables: Mapping) -> Figure:
         bars = ax.bar(x + (b - (len(groups) - 1) / 2) * width, share, width, label=label)
         ax.bar_label(bars, fmt="%.1f", fontsize=7)
     ticks = shown[:-1] + ["closer than delta"]
-    ax.set(xticks=x, xticklabels=ticks, xlabel="outcome", ylabel="share of runs [%]", ylim=(0, 105))
+    delta = groups[0][1].study.formation.delta
+    xlabel = f"outcome; last: runs in which two robots came closer than delta = {delta:g} m"
+    ax.set(xticks=x, xticklabels=ticks, xlabel=xlabel, ylabel="share of runs [%]", ylim=(0, 105))
     ax.set_title(f"{groups[0][1].study.name}: {int(groups[0][2].sum())} runs per setting")
     ax.legend(fontsize=8)
     return ax.figure
@@ -90,6 +118,17 @@ def plot_outcome_pairs(pairs: Mapping) -> Figure:
     matplotlib.figure.Figure
         Cell (a, b): runs with outcome a whose partner has outcome b (of "desired", "mirrored"
         and "other").
+
+    Examples
+    --------
+    >>> first = ["desired", "desired", "other"]
+    >>> second = ["mirrored", "desired", "other"]
+    >>> fig = plot_outcome_pairs({"K_T = 5": (first, second)})
+    >>> ax = fig.axes[0]
+    >>> ax.get_title(), ax.get_ylabel()
+    ('K_T = 5: 3 pairs', 'outcome of the start')
+    >>> [t.get_text() for t in ax.texts]  # rows: start; columns: reflected start
+    ['1', '1', '0', '0', '0', '0', '0', '0', '1']
     """
     fig = Figure(figsize=(5.0 * len(pairs), 4.4), layout="constrained")
     ticks, axes = range(len(_SHAPES)), fig.subplots(1, len(pairs), squeeze=False)[0]
@@ -104,6 +143,7 @@ def plot_outcome_pairs(pairs: Mapping) -> Figure:
         ax.set(xticks=ticks, xticklabels=_SHAPES, yticks=ticks, yticklabels=_SHAPES)
         ax.set(xlabel="outcome of the reflected start (y -> -y)", ylabel="outcome of the start")
         ax.set_title(f"{title}: {len(a)} pairs", fontsize=10)
+    fig.suptitle("Pairs of runs per outcome of a start and of its mirror image", fontsize=10)
     return fig
 
 
@@ -128,6 +168,28 @@ def plot_equilibria(panels: Mapping, reference=None, count_label="runs", cols=4)
     Returns
     -------
     matplotlib.figure.Figure
+
+    Examples
+    --------
+    A census entry made by hand (:func:`formation.equilibria.census` returns them):
+
+    >>> import numpy as np
+    >>> from formation.analysis import equilibrium
+    >>> from formation.equilibria import CensusEntry
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> eq = equilibrium(s.formation, s.desired_shape)
+    >>> entry = CensusEntry(**vars(eq), count=3, share=0.75, outcome="desired",
+    ...                     symmetry_class=0, verdict="stable", eigenvalues=-np.ones(8),
+    ...                     members=np.arange(3))
+    >>> fig = plot_equilibria({"K_T = 5": [entry]}, reference=s.desired_shape)
+    >>> print(fig.axes[0].get_title())
+    K_T = 5: class A
+    desired, 75.0 % of runs, stable
+    >>> fig.axes[0].get_xlabel(), fig.axes[0].get_ylabel()
+    ('x [m]', 'y [m]')
+    >>> sorted(t.get_text() for t in fig.axes[0].texts)
+    ['1', '2', '3', '4']
     """
     items = []  # (setting name, entry drawn, share, number of entries it stands for)
     for name, entries in panels.items():
@@ -158,9 +220,17 @@ def plot_equilibria(panels: Mapping, reference=None, count_label="runs", cols=4)
         title = f"{name}: {kind}\n{e.outcome}, {100 * share:.1f} % of {count_label}, {word}"
         ax.set_title(title, fontsize=8)
         ax.set(ylabel="y [m]" * (n % cols == 0), xlabel="x [m]" * (n >= len(items) - cols))
-    drawn = "one per symmetry class and outcome (its most frequent member): edges solid"
-    discs = "discs of diameter delta overlap when robots are closer than delta"
-    fig.suptitle(f"Equilibria, {drawn}, non-neighbours dotted, {discs}", fontsize=9)
+    delta = items[0][1].formation.delta
+    handles = [
+        Line2D([], [], color="0.15", lw=1.5, label="graph edge"),
+        Line2D([], [], color="tab:red", ls=":", lw=1.0, label="non-neighbours (no edge)"),
+        Line2D([], [], ls="", marker="o", ms=12, color="0.5", alpha=0.3,
+               label=f"disc of diameter delta = {delta:g} m (overlap: closer than delta)"),
+        Line2D([], [], ls="", marker="o", ms=5, color="0.3", label="robot (number beside it)"),
+    ]  # fmt: skip
+    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=8)
+    drawn = "one per symmetry class and outcome (its most frequent member)"
+    fig.suptitle(f"Equilibria, {drawn}", fontsize=10)
     return fig
 
 
@@ -178,6 +248,26 @@ def plot_closest_approach(tables: Mapping, floor: float = 1e-4) -> Figure:
     -------
     matplotlib.figure.Figure
         delta dashed; the legend counts the runs below it.
+
+    Examples
+    --------
+    A hand-made table of two runs per K_T (no simulation; a run study gives the same columns):
+
+    >>> import numpy as np
+    >>> from formation.studies import Study, StudyTable
+    >>> study = Study("paper-1", runs=2, params={"k_t": [0.0, 5.0]})
+    >>> outcome = np.array(["other", "desired", "desired", "mirrored"])
+    >>> columns = {"run": np.array([0, 1, 0, 1]), "param_k_t": np.array([0.0, 0.0, 5.0, 5.0]),
+    ...            "outcome": outcome, "final_shape": outcome, "diverged": np.zeros(4, bool),
+    ...            "settling_time": np.ones(4), "equilibrium_error": np.zeros(4),
+    ...            "min_pair_distance": np.array([1e-3, 0.8, 0.7, 0.3]),
+    ...            "min_edge_distance": np.full(4, 0.6)}
+    >>> table = StudyTable(study, columns)
+    >>> fig = plot_closest_approach({"paper": table})
+    >>> [ax.get_title() for ax in fig.axes], fig.axes[0].get_ylabel()
+    (['K_T = 0', 'K_T = 5'], 'runs per bin')
+    >>> [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
+    ['paper: 1 of 2 runs < delta, min 0.3 m', 'delta = 0.5 m']
     """
     study = next(iter(tables.values())).study
     delta, settings = study.formation.delta, study.settings()
@@ -191,9 +281,11 @@ def plot_closest_approach(tables: Mapping, floor: float = 1e-4) -> Figure:
             text = f"{name}: {np.sum(d < delta)} of {len(d)} runs < delta, min {np.nanmin(d):.2g} m"
             ax.hist(np.clip(d, floor, None), bins=bins, alpha=0.6, label=text)
         ax.axvline(delta, color="k", ls="--", label=f"delta = {delta:g} m")
-        xlabel = f"smallest distance over all pairs and times [m] (clipped at {floor:g})"
-        ax.set(xscale="log", xlabel=xlabel, ylabel="runs", title=_label(setting) or study.name)
-        ax.legend(fontsize=7, loc="upper left")
+        xlabel = f"smallest distance over all pairs and times [m] (below {floor:g} m: at it)"
+        title = _label(setting) or study.name
+        ax.set(xscale="log", xlabel=xlabel, ylabel="runs per bin", title=title)
+        ax.legend(fontsize=8, loc="upper left")
+    fig.suptitle(f"{study.name}: closest approach of any two robots in each run", fontsize=10)
     return fig
 
 
@@ -215,6 +307,16 @@ def plot_proximity_barrier(formation, law: Law) -> Figure:
     -------
     matplotlib.figure.Figure
         Left the barrier term of the potential, right the speed it adds; delta and R_s marked.
+
+    Examples
+    --------
+    >>> from formation import Law
+    >>> from formation.scenarios import get_scenario
+    >>> fig = plot_proximity_barrier(get_scenario("paper-1").formation, Law(avoid_radius=1.0))
+    >>> [ax.get_ylabel() for ax in fig.axes]
+    ['barrier term of the potential [m^2/s]', 'speed the barrier adds [m/s]']
+    >>> fig.axes[0].get_xlabel()
+    'distance r between robots 2 and 4 (not neighbours) [m]'
     """
     law = Law.coerce(law)
     settings, (a, b) = law.barrier(formation), non_neighbour_pairs(formation)

@@ -69,6 +69,12 @@ def robot_colors(n: int) -> list:
     -------
     list
         ``n`` RGBA tuples.
+
+    Examples
+    --------
+    >>> colors = robot_colors(4)
+    >>> len(colors), colors[0] == robot_colors(11)[10]
+    (4, True)
     """
     return [colormaps["tab10"](i % 10) for i in range(n)]
 
@@ -90,6 +96,18 @@ def draw_edges(ax: Axes, pairs, positions: np.ndarray, **style) -> list[Line2D]:
     -------
     list of matplotlib.lines.Line2D
         One line per pair.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from matplotlib.figure import Figure
+    >>> ax = Figure().subplots()
+    >>> p = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]])
+    >>> lines = draw_edges(ax, [(0, 1), (1, 2)], p, color="k", label="edges")
+    >>> len(lines), ax.get_legend_handles_labels()[1]
+    (2, ['edges'])
+    >>> lines[1].get_xydata().tolist()
+    [[1.0, 0.0], [1.0, 2.0]]
     """
     lines = []
     for i, j in pairs:
@@ -112,6 +130,16 @@ def rigid_fit(shape: np.ndarray, target: np.ndarray | None) -> np.ndarray:
     Returns
     -------
     ndarray (N, 2)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> shape = np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 1.0]])
+    >>> target = shape[:, ::-1] * [-1.0, 1.0] + 5.0  # rotated by 90 degrees and moved
+    >>> bool(np.allclose(rigid_fit(shape, target), target))
+    True
+    >>> rigid_fit(shape, None).mean(axis=0).round(12).tolist()
+    [0.0, 0.0]
     """
     centred = shape - shape.mean(axis=0)
     if target is None:
@@ -119,6 +147,12 @@ def rigid_fit(shape: np.ndarray, target: np.ndarray | None) -> np.ndarray:
     u, _, vt = np.linalg.svd(centred.T @ (target - target.mean(axis=0)))
     rotation = u @ np.diag([1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
     return centred @ rotation + target.mean(axis=0)
+
+
+def _window(time: np.ndarray, keep: np.ndarray) -> str:
+    """ ", first 2 s of 30 s" when ``keep`` leaves out the end of the run, else ""."""
+    shown, total = float(time[keep][-1]), float(time[-1])
+    return "" if shown >= total else f", first {shown:.3g} s of {total:.3g} s"
 
 
 def _one_run(trajectory, run: int, t_max: float | None = None):
@@ -152,6 +186,18 @@ def plot_positions(results, ax: Axes | None = None, desired=None, run: int = 0) 
     Returns
     -------
     matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 2.0)
+    >>> fig = plot_positions(traj, desired=s.desired_shape)
+    >>> [(ax.get_xlabel(), ax.get_ylabel()) for ax in fig.axes]
+    [('x [m]', 'y [m]')]
+    >>> sorted(t.get_text() for t in fig.axes[0].texts)  # each robot at start and end
+    ['1', '1', '2', '2', '3', '3', '4', '4']
     """
     one, _, _ = _one_run(results, run)
     f, p = one.formation, one.positions[0]
@@ -165,25 +211,33 @@ def plot_positions(results, ax: Axes | None = None, desired=None, run: int = 0) 
             raise OptionError(f"desired must have shape {p.shape[1:]} (m), got {shape.shape}")
         label = "desired shape (rigid best fit)"
         draw_edges(ax, f.edges, rigid_fit(shape, p[-1]), color="0.5", ls=":", lw=2.0, label=label)
-    offset = 0.03 * (float(np.ptp(p.reshape(-1, 2), axis=0).max()) or 1.0)
     for r, c in enumerate(robot_colors(f.n_robots)):
         ax.plot(p[:, r, 0], p[:, r, 1], color=c, lw=1.2, alpha=0.8)
         ax.plot(*p[0, r], "o", mfc="white", mec=c, mew=1.8, ms=8, zorder=4)
         ax.plot(*p[-1, r], "o", color=c, ms=8, zorder=5)
         ax.add_patch(Circle(p[-1, r], f.delta, fill=False, ec=c, ls="-.", lw=0.9, alpha=0.7))
         for (x, y), weight in ((p[0, r], "normal"), (p[-1, r], "bold")):
-            ax.text(x + offset, y + offset, f.labels[r], fontsize=11, color=c, weight=weight)
+            ax.annotate(
+                f.labels[r],
+                (x, y),
+                (5, 5),
+                textcoords="offset points",
+                fontsize=11,
+                color=c,
+                weight=weight,
+            )
     proxies = {
         "initial position": {"ls": "", "marker": "o", "mfc": "white", "mew": 1.5, "ms": 8},
         "final position": {"ls": "", "marker": "o", "ms": 8},
-        "trajectory": {"lw": 1.2},
+        "trajectory (colour: robot, number at start and end)": {"lw": 1.2},
         f"safety distance delta = {f.delta:g} m": {"ls": "-.", "lw": 0.9},
     }
     handles = ax.get_legend_handles_labels()[0]
     handles += [Line2D([], [], color="k", label=k, **style) for k, style in proxies.items()]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
+    ax.margins(0.08)  # room for the robot numbers next to the outermost markers
     ax.set(aspect="equal", adjustable="datalim", xlabel="x [m]", ylabel="y [m]")
-    ax.set_title("Initial (hollow) and final (filled) positions")
+    ax.set_title(f"Initial (hollow) and final (filled) positions, t = 0 to {one.time[-1]:.3g} s")
     ax.grid(True, alpha=0.3)
     return ax.figure
 
@@ -204,6 +258,18 @@ def plot_velocities(results, t_max: float | None = None, run: int = 0) -> Figure
     -------
     matplotlib.figure.Figure
         Three stacked axes sharing the time axis.
+
+    Examples
+    --------
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 2.0)
+    >>> fig = plot_velocities(traj, t_max=0.5)
+    >>> [ax.get_ylabel() for ax in fig.axes], fig.axes[-1].get_xlabel()
+    (['vx [m/s]', 'vy [m/s]', 'wz [rad/s]'], 'time [s]')
+    >>> fig.axes[0].get_title()
+    'Body-frame velocities of each robot, first 0.5 s of 2 s'
     """
     one, keep, style = _one_run(results, run, t_max)
     f, t, twists = one.formation, one.time[keep], one.twists[0, keep]
@@ -218,7 +284,7 @@ def plot_velocities(results, t_max: float | None = None, run: int = 0) -> Figure
         ax.grid(True, alpha=0.3)
         ax.axhline(0.0, color="k", lw=0.6)
     axes[0].legend(loc="upper right", ncol=min(f.n_robots, 4), fontsize=8)
-    axes[0].set_title("Body-frame velocities of each robot")
+    axes[0].set_title(f"Body-frame velocities of each robot{_window(one.time, keep)}")
     axes[-1].set(xlabel="time [s]", xlim=(t[0], t[-1]))
     return axes[0].figure
 
@@ -247,6 +313,19 @@ def plot_edge_lengths(
     matplotlib.figure.Figure
         One axes; edge ``i-j`` is labelled with the robot labels. A vertical dotted line marks
         the settling time (2 % band) when it lies inside the window.
+
+    Examples
+    --------
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 2.0)
+    >>> fig = plot_edge_lengths(traj, desired=s.desired_lengths)
+    >>> (ax,) = fig.axes
+    >>> ax.get_xlabel(), ax.get_ylabel(), ax.get_title()
+    ('time [s]', 'edge length |P_i - P_j| [m]', 'Edge lengths l_ij')
+    >>> [line.get_label() for line in ax.get_lines()][:2]
+    ['edge 1-2 (final 1.1664 m)', 'edge 2-3 (final 1.1664 m)']
     """
     one, keep, _ = _one_run(results, run, t_max)
     t, lengths, ts = one.time[keep], one.edge_lengths[0], one.settling_time[0]
@@ -259,11 +338,11 @@ def plot_edge_lengths(
         ax.axhline(v, color="k", ls="--", lw=1.2, label=f"desired {v:.4g} m" if n < 4 else None)
     if predicted is not None:
         label, right = "predicted equilibrium", np.full(np.shape(predicted), t[-1])
-        ax.plot(right, predicted, "k<", ms=7, alpha=0.6, label=label)
+        ax.plot(right, predicted, "k<", ms=7, alpha=0.6, label=label, clip_on=False)
     if np.isfinite(ts) and ts <= t[-1]:
         ax.axvline(ts, color="tab:red", ls=":", lw=1.4, label=f"settling time {ts:.3g} s (2 %)")
     ax.set(xlabel="time [s]", ylabel="edge length |P_i - P_j| [m]", xlim=(t[0], t[-1]))
-    ax.set_title("Edge lengths l_ij")
+    ax.set_title(f"Edge lengths l_ij{_window(one.time, keep)}")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8, framealpha=0.85)
     return ax.figure
@@ -284,8 +363,22 @@ def plot_wheel_speeds(results, t_max: float | None = None, run: int = 0) -> Figu
     Returns
     -------
     matplotlib.figure.Figure
-        One axes per robot on a grid of two columns; the saturation +-max_wheel_speed is drawn
+        One axes per robot on a grid of two columns; the saturation ±max_wheel_speed is drawn
         dashed when the run used one.
+
+    Examples
+    --------
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> spec = s.spec(max_wheel_speed=10.0)
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 2.0, spec=spec)
+    >>> fig = plot_wheel_speeds(traj, t_max=1.0)
+    >>> [ax.get_title() for ax in fig.axes]
+    ['robot 1 (peak 10 rad/s)', 'robot 2 (peak 10 rad/s)',
+     'robot 3 (peak 10 rad/s)', 'robot 4 (peak 10 rad/s)']
+    >>> fig.get_suptitle(), fig.axes[0].get_ylabel()
+    ('Wheel speeds, first 1 s of 2 s', 'wheel speed [rad/s]')
     """
     one, keep, style = _one_run(results, run, t_max)
     t, speeds, f = one.time[keep], one.wheel_speeds[0, keep], one.formation
@@ -299,7 +392,7 @@ def plot_wheel_speeds(results, t_max: float | None = None, run: int = 0) -> Figu
         for k, (name, ls) in enumerate(zip(WHEEL_NAMES, WHEEL_STYLES)):
             ax.plot(t, speeds[:, r, k], f"C{k}", ls=ls, lw=1.4, label=name, drawstyle=style)
         if limit is not None:
-            ax.axhline(limit, color="k", ls="--", lw=0.9, label=f"saturation +-{limit:g} rad/s")
+            ax.axhline(limit, color="k", ls="--", lw=0.9, label=f"saturation ±{limit:g} rad/s")
             ax.axhline(-limit, color="k", ls="--", lw=0.9)
         ax.set_title(f"robot {robot} (peak {np.abs(speeds[:, r]).max():.3g} rad/s)", fontsize=10)
         ax.set(ylabel="wheel speed [rad/s]", xlim=(t[0], t[-1]))
@@ -309,7 +402,7 @@ def plot_wheel_speeds(results, t_max: float | None = None, run: int = 0) -> Figu
             ax.xaxis.set_tick_params(labelbottom=True)
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, loc="outside lower center", ncol=len(names), fontsize=8)
-    fig.suptitle("Wheel speeds")
+    fig.suptitle(f"Wheel speeds{_window(one.time, keep)}")
     return fig
 
 
@@ -351,6 +444,19 @@ def animate(
     -------
     pathlib.Path
         The written file.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import formation as fm
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1")
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 1.0)
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = animate(traj, Path(folder) / "run.gif", max_frames=3, dpi=30)
+    ...     print(path.name, path.stat().st_size > 0)
+    run.gif True
     """
     one, keep, _ = _one_run(results, run, t_max)
     check_number("max_frames", max_frames, "", minimum=2, strict=False, integer=True)
