@@ -44,6 +44,7 @@ nb_execution_timeout = 1800
 nb_execution_raise_on_error = True
 nb_execution_show_tb = True
 nb_merge_streams = True
+nb_render_markdown_format = "myst"  # Markdown outputs hold tables, which CommonMark lacks
 nb_kernel_rgx_aliases = {".*": "python3"}
 myst_enable_extensions = ["colon_fence"]
 myst_heading_anchors = 3
@@ -61,12 +62,12 @@ numpydoc_xref_param_type = False
 
 #: Seconds each report takes to execute (make reports, 2 cores): what spread_reports balances.
 REPORT_SECONDS = {
-    "reports/claims": 60,
-    "reports/stability": 35,
-    "reports/robustness": 30,
-    "reports/paper_reproduction": 25,
-    "reports/physics": 20,
-    "reports/errata": 3,
+    "reports/claims": 31,
+    "reports/robustness": 25,
+    "reports/paper_reproduction": 23,
+    "reports/physics": 16,
+    "reports/stability": 10,
+    "reports/errata": 6,
 }
 
 

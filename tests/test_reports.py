@@ -4,6 +4,7 @@ With Chromium installed, ``docs/check_site.py`` also opens every page in a real 
 
 import importlib
 import os
+import re
 import subprocess
 import sys
 from html.parser import HTMLParser
@@ -61,6 +62,8 @@ def test_every_report_page_shows_every_figure_it_saved(site, name):
     assert len(images) >= len(saved), f"{name}: {len(saved)} figures saved, {len(images)} shown"
     for src in images:
         assert src.startswith("data:image/") or (page.parent / src).resolve().is_file(), src
+    # a Markdown table printed by a cell must render as a table, not as a paragraph of bars
+    assert not re.search(r"<p>[^<]*\|\s*---", page.read_text()), f"{name}: a table is plain text"
 
 
 def test_the_landing_page_links_every_report_and_the_api(site):
