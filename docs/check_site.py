@@ -79,8 +79,8 @@ def serve(site: Path) -> tuple[http.server.ThreadingHTTPServer, str]:
     return server, f"http://127.0.0.1:{server.server_address[1]}/"
 
 
-def check_page(context, origin: str, path: str, screenshot: Path) -> PageReport:
-    """Load one page, record its problems and save a full-page screenshot."""
+def check_page(context, origin: str, path: str, screenshot: Path | None) -> PageReport:
+    """Load one page, record its problems and save a full-page screenshot (unless None)."""
     report = PageReport(path)
     page = context.new_page()
 
@@ -117,26 +117,33 @@ def check_page(context, origin: str, path: str, screenshot: Path) -> PageReport:
     page.wait_for_load_state("networkidle", timeout=TIMEOUT_MS)
     report.images = images["count"]
     report.problems += [f"image did not load: {src}" for src in images["broken"]]
-    screenshot.parent.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(screenshot), full_page=True)
+    if screenshot is not None:
+        screenshot.parent.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(screenshot), full_page=True)
     page.close()
     return report
 
 
-def check_site(site: Path, screenshots: Path, chromium: str) -> list[PageReport]:
-    """Check every ``*.html`` page under ``site``; return one report per page."""
+def shot(screenshots: Path | None, path: str) -> Path | None:
+    """Where the screenshot of page ``path`` goes."""
+    return None if screenshots is None else screenshots / path.replace(".html", ".png")
+
+
+def check_site(
+    site: Path, screenshots: Path | None, chromium: str, pattern: str = "**/*.html"
+) -> list[PageReport]:
+    """Check the pages under ``site`` that match ``pattern``; return one report per page.
+
+    Screenshots go to ``screenshots`` (None: no screenshots)."""
     from playwright.sync_api import sync_playwright
 
-    pages = sorted(p.relative_to(site).as_posix() for p in site.rglob("*.html"))
+    pages = sorted(p.relative_to(site).as_posix() for p in site.glob(pattern))
     server, origin = serve(site)
     try:
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
             context = browser.new_context(viewport=VIEWPORT)
-            reports = [
-                check_page(context, origin, path, screenshots / path.replace(".html", ".png"))
-                for path in pages
-            ]
+            reports = [check_page(context, origin, path, shot(screenshots, path)) for path in pages]
             browser.close()
     finally:
         server.shutdown()

@@ -118,10 +118,14 @@ def test_the_browser_check_catches_a_broken_image_and_an_external_request(tmp_pa
 
 
 @chromium
-def test_every_page_passes_in_chromium(site):
-    reports = check_site.check_site(site / "html", site / "shots", check_site.find_chromium())
-    assert len(reports) == len(_pages(site))
+@pytest.mark.parametrize("pattern", ["*.html", "reports/*.html", "api/formation.law.html"])
+def test_the_pages_pass_in_chromium(site, pattern):
+    """The landing, index and search pages, every report, one API page (``make check-site``
+    opens every page, the API and source pages included, and saves screenshots)."""
+    html = site / "html"
+    reports = check_site.check_site(html, None, check_site.find_chromium(), pattern)
+    assert len(reports) == len(list(html.glob(pattern))) > 0
     failing = {r.path: r.problems for r in reports if r.problems}
     assert not failing, failing
     shown = {r.path: r.images for r in reports}
-    assert all(shown[f"reports/{n}.html"] > 0 for n in REPORTS), shown
+    assert all(shown[f"reports/{n}.html"] > 0 for n in REPORTS if f"reports/{n}.html" in shown)
