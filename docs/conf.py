@@ -34,7 +34,7 @@ extensions = [
     "numpydoc",
 ]
 # "*.py" is this file and the site tools beside it; the reports are reports/*.py
-exclude_patterns = ["*.py", "_templates", "reports/__pycache__"]
+exclude_patterns = ["*.py", "_static", "_templates", "reports/__pycache__"]
 root_doc = "index"
 
 # Reports: jupytext percent scripts, executed on every build; an error fails the build.
@@ -127,6 +127,8 @@ def setup(app):
 
 
 html_theme = "furo"
+html_static_path = ["_static"]
+html_css_files = ["site.css"]
 html_title = f"formation {release}"
 html_show_sourcelink = False
 html_copy_source = False
