@@ -9,10 +9,12 @@ import sympy as sp
 from derivations import kinematics as kin
 from derivations import potentials as pot
 from derivations import proximity as prox
+from derivations import tableau
 from derivations.codegen import Kernel, module_source, native_source
 
 OUT_DIR = Path(__file__).resolve().parent.parent / "formation" / "_generated"
 NATIVE_LOOPS = Path(__file__).resolve().parent / "native_loops.c"
+NATIVE_INTEGRATOR = Path(__file__).resolve().parent / "native_integrator.c"
 
 
 def stable(expr: sp.Expr) -> sp.Expr:
@@ -264,7 +266,11 @@ def generated_files() -> dict[str, str]:
             proximity_kernels(),
         ),
         "native.c": native_source(
-            ["potentials.py", "proximity.py"], native_kernels(), NATIVE_LOOPS.read_text()
+            ["potentials.py", "proximity.py", "tableau.py"],
+            native_kernels(),
+            "\n".join(
+                [NATIVE_LOOPS.read_text(), tableau.c_constants(), NATIVE_INTEGRATOR.read_text()]
+            ),
         ),
     }
 

@@ -24,6 +24,7 @@ import subprocess
 import tempfile
 import warnings
 import weakref
+from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
 from pathlib import Path
 
@@ -33,7 +34,7 @@ from formation._generated import potentials as gen
 from formation.errors import NativeUnavailableError, StateError
 from formation.geometry import non_neighbour_pairs
 
-__all__ = ["available", "bind", "build", "cache_dir"]
+__all__ = ["RUN_FAILURES", "CompiledLaw", "available", "bind", "build", "cache_dir"]
 
 SOURCE = Path(__file__).resolve().parent / "_generated" / "native.c"
 # Plain IEEE arithmetic (no -ffast-math); -fno-math-errno lets the compiler treat exp and sqrt
@@ -106,6 +107,36 @@ def build() -> Path:
 _I64, _F64, _PTR = ctypes.c_int64, ctypes.c_double, ctypes.c_void_p
 
 
+class _Law(ctypes.Structure):
+    """``formation_law`` of native.c: one formation and law, everything but the positions."""
+
+    _fields_ = [
+        ("n_robots", _I64),
+        ("n_edges", _I64),
+        ("edges", _PTR),
+        ("k", _PTR),
+        ("alpha", _PTR),
+        ("delta", _F64),
+        ("linear", ctypes.c_int32),
+        ("edge_weight", _F64),
+        ("edge_start", _PTR),
+        ("edge_terms", _PTR),
+        ("n_triplets", _I64),
+        ("triplets", _PTR),
+        ("k_t", _PTR),
+        ("s_star", _PTR),
+        ("triplet_weight", _F64),
+        ("tri_start", _PTR),
+        ("tri_terms", _PTR),
+        ("n_pairs", _I64),
+        ("pairs", _PTR),
+        ("k_p", _F64),
+        ("alpha_p", _F64),
+        ("r_s", _F64),
+        ("pair_weight", _F64),
+    ]
+
+
 @lru_cache(maxsize=1)
 def _library():
     """The loaded library, or None (with one warning) if it cannot be built."""
@@ -118,12 +149,11 @@ def _library():
             f"compiled kernels unavailable, using numpy ({err})", RuntimeWarning, stacklevel=3
         )
         return None
-    law = [_I64, _I64, _PTR, _I64, _PTR, _PTR, _PTR, _F64, ctypes.c_int32, _F64]
-    law += [_PTR, _PTR, _I64, _PTR, _PTR, _PTR, _F64, _PTR, _PTR]
-    lib.formation_control.argtypes = [*law, _PTR]
-    # the non-neighbour pairs, k_p, alpha_p, R_s and the pairs' weight, then the output
-    lib.formation_control_proximity.argtypes = [*law, _I64, _PTR, _F64, _F64, _F64, _F64, _PTR]
-    for fn in (lib.formation_control, lib.formation_control_proximity):
+    law = ctypes.POINTER(_Law)
+    lib.formation_law_velocities.argtypes = [law, _I64, _PTR, _PTR]
+    lib.formation_integrate.argtypes = [law, _I64, _PTR, _I64, _PTR, _F64, _F64, _F64, _I64]
+    lib.formation_integrate.argtypes += [_PTR, _PTR, _PTR]
+    for fn in (lib.formation_law_velocities, lib.formation_integrate):
         fn.restype = ctypes.c_int
     return lib
 
@@ -144,28 +174,175 @@ def available() -> bool:
     return _library() is not None
 
 
-#: Per formation, the bound evaluators by (law, potential).
+#: Per formation, the bound laws by (law, potential, barrier).
 _BOUND: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
+#: Integration outcomes of one run (FORMATION_RUN_* in native.c), as SciPy words them.
+RUN_FAILURES = {
+    1: "Required step size is less than spacing between numbers.",
+    2: "Too many steps.",
+    3: "Could not allocate memory.",
+}
 
-def _pointer(values) -> ctypes.c_void_p:
-    """A C pointer to contiguous ``values``, which it keeps alive."""
-    return np.ascontiguousarray(values).ctypes.data_as(ctypes.c_void_p)
 
-
-def _incidence(items: np.ndarray, n_robots: int) -> list[ctypes.c_void_p]:
+def _incidence(items: np.ndarray, n_robots: int) -> tuple[np.ndarray, np.ndarray]:
     """CSR rows: for every robot, the flat slots ``width * item + vertex`` it appears in."""
     robot = items.ravel()
     start = np.zeros(n_robots + 1, dtype=np.int64)
     np.cumsum(np.bincount(robot, minlength=n_robots), out=start[1:])
-    return [_pointer(start), _pointer(np.argsort(robot, kind="stable").astype(np.int64))]
+    return start, np.argsort(robot, kind="stable").astype(np.int64)
+
+
+class CompiledLaw:
+    """One formation and law in the compiled kernels: evaluate it, or integrate its runs.
+
+    Made by :func:`bind`; every argument but the positions is converted once.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1-designed")
+    >>> law = bind(s.formation, "gradient", "quadratic")
+    >>> law(np.stack([s.initial_poses[:, :2]] * 3)).shape  # velocities, m/s
+    (3, 4, 2)
+    >>> times = np.linspace(0.0, 10.0, 11)
+    >>> positions, evaluations, status = law.integrate(s.initial_poses[None, :, :2], times)
+    >>> positions.shape, status.tolist()
+    ((1, 11, 4, 2), [0])
+    >>> np.linalg.norm(positions[0, -1, 0] - positions[0, -1, 1]).round(6)  # the 1 m side
+    np.float64(1.0)
+    """
+
+    def __init__(self, formation, law: str, potential: str, barrier=None):
+        n = self.n_robots = formation.n_robots
+        edges, triplets = (
+            np.array(v, dtype=np.int64) for v in (formation.edges, formation.triplets)
+        )
+        pairs = np.zeros((0, 2), dtype=np.int64)
+        if barrier is not None:
+            pairs = np.stack(non_neighbour_pairs(formation), axis=-1).astype(np.int64)
+        radius, gain, width = (0.0, 0.0, 1.0) if barrier is None else barrier
+        arrays = dict(
+            edges=edges,
+            k=formation.k,
+            alpha=formation.alpha,
+            triplets=triplets,
+            k_t=formation.k_t,
+            s_star=formation.s_star,
+            pairs=pairs,
+        )
+        arrays["edge_start"], arrays["edge_terms"] = _incidence(edges, n)
+        arrays["tri_start"], arrays["tri_terms"] = _incidence(triplets, n)
+        # the structure holds bare addresses: these arrays must live as long as it does
+        self._arrays = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
+        self._law = _Law(
+            n_robots=n,
+            n_edges=len(edges),
+            delta=formation.delta,
+            linear=int(potential == "linear"),
+            edge_weight=gen.EDGE_WEIGHT[law],
+            n_triplets=len(triplets),
+            triplet_weight=gen.TRIPLET_WEIGHT[law],
+            n_pairs=len(pairs) if barrier is not None else 0,
+            k_p=width,
+            alpha_p=gain,
+            r_s=radius,
+            pair_weight=gen.EDGE_WEIGHT[law],
+            **{k: v.ctypes.data for k, v in self._arrays.items()},
+        )
+        self._lib = _library()
+
+    def _check(self, positions) -> np.ndarray:
+        p = np.ascontiguousarray(positions, dtype=np.float64)
+        if p.shape[-2:] != (self.n_robots, 2):  # the C loops would read past the array
+            raise StateError(f"positions must have shape (..., {self.n_robots}, 2), got {p.shape}")
+        return p
+
+    def __call__(self, positions) -> np.ndarray:
+        """Velocities (..., N, 2), m/s, at ``positions`` (..., N, 2), m."""
+        p = self._check(positions)
+        out = np.empty_like(p)
+        batch = p.size // (2 * self.n_robots)
+        if self._lib.formation_law_velocities(self._law, batch, p.ctypes.data, out.ctypes.data):
+            raise MemoryError(f"formation_control could not allocate scratch for {p.shape}")
+        return out
+
+    def integrate(
+        self,
+        start,
+        times,
+        rtol: float = 1e-10,
+        atol: float = 1e-12,
+        speed_tol: float = 0.0,
+        max_steps: int = 10**7,
+        threads: int = 1,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Integrate P_dot = U for every run of ``start``, each with its own step size.
+
+        Dormand-Prince 5(4) with SciPy RK45's step-size control and dense output
+        (derivations/tableau.py, native_integrator.c). No checks beyond the shapes.
+
+        Parameters
+        ----------
+        start : ndarray (B, N, 2)
+            Initial positions, m.
+        times : ndarray (T,)
+            Increasing recording times, s; integration runs from ``times[0]``.
+        rtol, atol : float
+            Tolerances, as SciPy's.
+        speed_tol : float
+            A run whose robots all move slower than this (m/s) after a step is frozen; 0: never.
+        max_steps : int
+            Accepted steps per run before it is given up.
+        threads : int
+            Runs are shared among this many threads (the C code runs without the GIL).
+
+        Returns
+        -------
+        positions : ndarray (B, T, N, 2)
+            m; rows after a failure are undefined.
+        evaluations : ndarray (B,) of int
+            Law evaluations per run.
+        status : ndarray (B,) of int
+            0, or a key of :data:`RUN_FAILURES`.
+        """
+        p = self._check(start)
+        t = np.ascontiguousarray(times, dtype=np.float64)
+        b = len(p)
+        out = np.empty((b, len(t), self.n_robots, 2))
+        evaluations, status = np.zeros(b, np.int64), np.zeros(b, np.int64)
+
+        def work(lo, hi):
+            self._lib.formation_integrate(
+                self._law,
+                hi - lo,
+                p[lo:].ctypes.data,
+                len(t),
+                t.ctypes.data,
+                rtol,
+                atol,
+                speed_tol,
+                max_steps,
+                out[lo:].ctypes.data,
+                evaluations[lo:].ctypes.data,
+                status[lo:].ctypes.data,
+            )
+
+        bounds = np.linspace(0, b, min(max(threads, 1), max(b, 1)) + 1).astype(int)
+        if len(bounds) <= 2:
+            work(0, b)
+        else:
+            with ThreadPoolExecutor(len(bounds) - 1) as pool:
+                list(pool.map(work, bounds[:-1], bounds[1:]))
+        return out, evaluations, status
 
 
 def bind(formation, law: str, potential: str, barrier: tuple[float, float, float] | None = None):
-    """A callable ``positions (..., N, 2) -> velocities`` for one formation and law, no checks.
+    """The compiled law of one formation: ``positions (..., N, 2) -> velocities``, no checks.
 
-    The fastest way to evaluate Eq. 14 repeatedly (integrators): every argument but the
-    positions is converted once. ``law`` and ``potential`` must be valid names.
+    The fastest way to evaluate Eq. 14 repeatedly (integrators); bound once per formation and
+    arguments. ``law`` and ``potential`` must be valid names.
 
     Parameters
     ----------
@@ -180,8 +357,9 @@ def bind(formation, law: str, potential: str, barrier: tuple[float, float, float
 
     Returns
     -------
-    callable
-        ``f(positions (..., N, 2)) -> velocities (..., N, 2)``, m to m/s.
+    CompiledLaw
+        Callable ``f(positions (..., N, 2)) -> velocities (..., N, 2)``, m to m/s, with
+        :meth:`CompiledLaw.integrate`.
 
     Raises
     ------
@@ -197,53 +375,10 @@ def bind(formation, law: str, potential: str, barrier: tuple[float, float, float
     >>> u(np.stack([s.initial_poses[:, :2]] * 3)).shape
     (3, 4, 2)
     """
-    lib = _library()
-    if lib is None:
+    if _library() is None:
         raise NativeUnavailableError('compiled kernels are not available; use Law(backend="numpy")')
     bound = _BOUND.setdefault(formation, {})
     key = (law, potential, None if barrier is None else tuple(float(v) for v in barrier))
-    if key in bound:
-        return bound[key]
-    n = formation.n_robots
-    edges, triplets = (np.array(v, dtype=np.int64) for v in (formation.edges, formation.triplets))
-    fixed = (  # the arguments of formation_control between the positions and the output
-        ctypes.c_int64(len(edges)),
-        _pointer(edges),
-        _pointer(formation.k),
-        _pointer(formation.alpha),
-        ctypes.c_double(formation.delta),
-        ctypes.c_int32(potential == "linear"),
-        ctypes.c_double(gen.EDGE_WEIGHT[law]),
-        *_incidence(edges, n),
-        ctypes.c_int64(len(triplets)),
-        _pointer(triplets),
-        _pointer(formation.k_t),
-        _pointer(formation.s_star),
-        ctypes.c_double(gen.TRIPLET_WEIGHT[law]),
-        *_incidence(triplets, n),
-    )
-    function = lib.formation_control
-    if barrier is not None:
-        radius, gain, width = key[2]
-        pairs = np.stack(non_neighbour_pairs(formation), axis=-1).astype(np.int64)
-        fixed += (  # formation_control_proximity's extra arguments
-            ctypes.c_int64(len(pairs)),
-            _pointer(pairs),
-            ctypes.c_double(width),
-            ctypes.c_double(gain),
-            ctypes.c_double(radius),
-            ctypes.c_double(gen.EDGE_WEIGHT[law]),
-        )
-        function = lib.formation_control_proximity
-
-    def evaluate(positions):
-        p = np.ascontiguousarray(positions, dtype=np.float64)
-        if p.shape[-2:] != (n, 2):  # the C loops would read past the array
-            raise StateError(f"positions must have shape (..., {n}, 2), got {p.shape}")
-        out = np.empty_like(p)
-        if function(p.size // (2 * n), n, p.ctypes.data, *fixed, out.ctypes.data) != 0:
-            raise MemoryError(f"formation_control could not allocate scratch for {p.shape}")
-        return out
-
-    bound[key] = evaluate
-    return evaluate
+    if key not in bound:
+        bound[key] = CompiledLaw(formation, law, potential, key[2])
+    return bound[key]

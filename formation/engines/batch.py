@@ -1,27 +1,31 @@
-"""The batch engine: many runs of continuous control integrated together by one SciPy solver.
+"""The batch engine: many runs of continuous control integrated together.
 
 The runs' positions form one (B, N, 2) state; the law is evaluated for the whole batch at once
 (:meth:`formation.Law.function`: the compiled kernels, with or without the proximity barrier,
-or numpy without a C compiler) and the solver advances them in windows of one second. After
-each window the runs whose robots all move slower than ``speed_tol`` are frozen (their state is
-an equilibrium to that tolerance, so it stays put within speed_tol * t_final) and leave the
-batch, so a few slow runs do not make the whole batch take small steps.
+or numpy without a C compiler). A run whose robots all move slower than ``speed_tol`` is frozen
+(its state is an equilibrium to that tolerance) and leaves the batch, so a few slow runs do not
+hold up the others.
 
 Which solver (``method``; ``"auto"`` by default):
 
-* ``"DOP853"`` (an explicit 8th-order adaptive Runge-Kutta method) for the paper's law. Its one
-  step size for the whole batch is limited by the stiffest run.
+* ``"DOPRI5"``, the default with the compiled kernels and no barrier: Dormand-Prince 5(4) in
+  C (:meth:`formation.native.CompiledLaw.integrate`), every run with its own step size and
+  SciPy RK45's step-size control, every stage one law evaluation across all active runs, the
+  grid filled by the dense output, runs frozen after any step. With ``speed_tol = 0`` each run
+  is SciPy's ``solve_ivp(method="RK45")`` to rounding (tested). No kept library steps runs
+  separately with a batched law: SciPy's solvers give the batch one step size, which the
+  stiffest run sets, and CVODES through CasADi takes one run per call.
 * ``"LSODA"`` when the law has the proximity barrier between non-neighbours. Runs that rest
   near the steep coth barrier (a small sensing radius R_s) make the batch stiff, and LSODA
   switches from Adams to BDF there. The state is run-major, so the Jacobian is block diagonal,
   passed as a band of half-width 2N - 1 and formed by differences in 2N batch evaluations.
   Measured for 1000 paper-1 starts (K_T = 5, delta = 0.5 m, chunks of 250, CPU seconds
   DOP853 / LSODA): R_s = 0.6 m 15.9 / 4.6, 0.75 m 2.7 / 3.1, 1.0 m 1.8 / 2.2, 1.5 m 1.3 / 1.8,
-  no barrier 1.2 / 1.0 (same outcome counts everywhere). The rule trades 15-40 % on the mild
-  radii for 3.5x on the stiff one, where the time goes. A Jacobian costs 2N evaluations, so
+  no barrier 1.2 / 1.0 (same outcome counts everywhere). A Jacobian costs 2N evaluations, so
   for large formations with a barrier DOP853 may be the faster choice.
-* ``"RK45"``, ``"RK23"`` (explicit, lower order: loose tolerances on large formations) and the
-  two above can always be asked for by name.
+* ``"DOP853"`` (SciPy's explicit 8th-order method; the default without a C compiler),
+  ``"RK45"`` and ``"RK23"``: SciPy over the whole batch, in windows of ``window`` s after
+  each of which the settled runs are frozen.
 
 Without actuators the wheel plant moves the positions exactly like the single integrator
 P_dot = U, and the heading hold keeps every heading at its start, so this engine implements
@@ -33,12 +37,13 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from formation.errors import SimulationError, check_choice, check_number
+from formation.errors import OptionError, SimulationError, check_choice, check_number
+from formation.native import RUN_FAILURES, CompiledLaw
 from formation.trajectory import Trajectory
 
 __all__ = ["METHODS", "SPEED_TOL", "WINDOW", "run"]
 
-METHODS = ("auto", "DOP853", "RK45", "RK23", "LSODA")  # "auto": see the module docstring
+METHODS = ("auto", "DOPRI5", "DOP853", "RK45", "RK23", "LSODA")  # "auto": module docstring
 SPEED_TOL = 1e-10  # m/s: a run whose robots all move slower than this is frozen
 WINDOW = 1.0  # s: how often converged runs are frozen and leave the batch
 
@@ -55,6 +60,7 @@ def run(
     method: str = "auto",
     speed_tol: float = SPEED_TOL,
     window: float = WINDOW,
+    threads: int = 1,
 ) -> Trajectory:
     """Integrate the B runs of ``poses`` (B, N, 3) together on ``time``.
 
@@ -66,13 +72,16 @@ def run(
         Recording grid, s.
     rtol, atol : float
         Tolerances of the solver.
-    method : {"auto", "DOP853", "RK45", "RK23", "LSODA"}
-        A scipy solver; "auto" (default): LSODA with the banded Jacobian when the law has the
-        proximity barrier, else DOP853 (module docstring).
+    method : {"auto", "DOPRI5", "DOP853", "RK45", "RK23", "LSODA"}
+        "auto" (default): LSODA with the banded Jacobian when the law has the proximity
+        barrier, else the compiled DOPRI5, or SciPy's DOP853 without a C compiler (module
+        docstring).
     speed_tol : float
         Freezing threshold, m/s.
     window : float
-        Freezing interval, s.
+        Freezing interval of the SciPy methods, s.
+    threads : int
+        Threads sharing the runs (DOPRI5).
 
     Returns
     -------
@@ -99,17 +108,39 @@ def run(
     [[1.0, 1.0, 1.0, 1.0, 1.0], [1.0, 1.0, 1.0, 1.0, 1.0]]
     """
     check_choice("method", method, METHODS)
+    velocity = law.function(formation)
+    compiled = isinstance(velocity, CompiledLaw)
     if method == "auto":
-        method = "LSODA" if law.avoid_radius is not None else "DOP853"
-    speed_tol = check_number("speed_tol", speed_tol, "m/s")
+        method = "LSODA" if law.avoid_radius is not None else "DOPRI5" if compiled else "DOP853"
+    if method == "DOPRI5" and not compiled:
+        raise OptionError(
+            'method "DOPRI5" needs the compiled kernels (formation.native.available() is False); '
+            'use method "DOP853" or install a C compiler'
+        )
+    speed_tol = check_number("speed_tol", speed_tol, "m/s", strict=False)
     window = check_number("window", window, "s")
+    threads = check_number("threads", threads, "", integer=True, minimum=1, strict=False)
     b, n = poses.shape[:2]
+    headings = np.broadcast_to(poses[:, None, :, 2], (b, len(time), n))
+    if method == "DOPRI5":
+        start = np.ascontiguousarray(poses[..., :2])
+        positions, _, status = velocity.integrate(
+            start, time, rtol, atol, speed_tol, threads=threads
+        )
+        if status.any():
+            r = int(np.flatnonzero(status)[0])
+            raise SimulationError(
+                f"DOPRI5 failed on run {r} (of {b}): {RUN_FAILURES[int(status[r])]} Its robots "
+                "may be meeting inside the safety distance; lower the gains or start them apart."
+            )
+        return Trajectory(
+            formation, law, spec, "batch", time, positions, headings, None, None, np.zeros(b, bool)
+        )
     dt = float(time[1] - time[0])
     store = np.empty((b, n, 2, len(time)))  # time last: windows are written as whole rows
     positions = np.moveaxis(store, -1, 1)  # the (B, T, N, 2) view the Trajectory holds
     state = poses[..., :2].copy()
     store[..., 0] = state
-    velocity = law.function(formation)
     active = np.arange(b)
     start_k = 0
     while start_k < len(time) - 1 and active.size:
@@ -150,7 +181,6 @@ def run(
             store[done, ..., stop_k + 1 :] = state[done][..., None]
         active = active[~settled]
         start_k = stop_k
-    headings = np.broadcast_to(poses[:, None, :, 2], (b, len(time), n))
     return Trajectory(
         formation, law, spec, "batch", time, positions, headings, None, None, np.zeros(b, bool)
     )

@@ -1,0 +1,231 @@
+/* ---- Per-run adaptive integration of many formations (derivations/native_integrator.c) ----
+ *
+ * Hand-written stepping around the generated law: each run of a batch is integrated with its
+ * own step size by the Dormand-Prince 5(4) pair above (DP5_*), the uniform recording grid is
+ * filled by the dense output, and a run whose robots all move slower than speed_tol after an
+ * accepted step is frozen (the rest of its grid is its current state). The step-size control
+ * is SciPy's RK45, line by line (select_initial_step, RungeKutta._step_impl: RMS error norm,
+ * safety 0.9, factors 0.2..10, no growth right after a rejection), so with speed_tol = 0 a run
+ * reproduces solve_ivp(method="RK45", t_eval=grid) to rounding (tests/test_integrator.py).
+ */
+
+/* Everything the law needs besides the positions: formation_control's arguments, plus the
+ * proximity barrier (n_pairs = 0: none). formation/native.py fills it (ctypes.Structure). */
+typedef struct {
+    int64_t n_robots, n_edges;
+    const int64_t *edges;
+    const double *k, *alpha;
+    double delta;
+    int32_t linear;
+    double edge_weight;
+    const int64_t *edge_start, *edge_terms;
+    int64_t n_triplets;
+    const int64_t *triplets;
+    const double *k_t, *s_star;
+    double triplet_weight;
+    const int64_t *tri_start, *tri_terms;
+    int64_t n_pairs;
+    const int64_t *pairs;
+    double k_p, alpha_p, r_s, pair_weight;
+} formation_law;
+
+/* Eq. 14 (plus the barrier) for `batch` formations of `law`. Returns 0, or -1 (no memory). */
+int formation_law_velocities(const formation_law *w, int64_t batch, const double *positions,
+                             double *velocities)
+{
+    if (formation_control(batch, w->n_robots, positions, w->n_edges, w->edges, w->k, w->alpha,
+                          w->delta, w->linear, w->edge_weight, w->edge_start, w->edge_terms,
+                          w->n_triplets, w->triplets, w->k_t, w->s_star, w->triplet_weight,
+                          w->tri_start, w->tri_terms, velocities) != 0)
+        return -1;
+    if (w->n_pairs == 0) return 0;
+    return add_proximity(batch, w->n_robots, positions, w->n_pairs, w->pairs, w->k_p, w->delta,
+                         w->alpha_p, w->r_s, w->pair_weight, velocities);
+}
+
+/* Outcome of one run, in status[run]. */
+#define FORMATION_RUN_OK 0
+#define FORMATION_RUN_STEP_TOO_SMALL 1 /* SciPy's "Required step size is less than spacing" */
+#define FORMATION_RUN_TOO_MANY_STEPS 2
+#define FORMATION_RUN_NO_MEMORY 3
+
+/* The stepping state of the active runs, one slot each. A finished run's slot is refilled by
+ * the last active one, so slots 0 .. active-1 stay contiguous and every stage evaluates the law
+ * on all of them in one call (vectorised across runs by control_across_batch). */
+typedef struct {
+    int64_t m, all, active;
+    int64_t *run, *next, *steps;
+    int *rejected;
+    double *t, *t_new, *h, *h_abs;
+    double *y, *y_new, *arg, *err, *k; /* (slots, m) each; stage j of slot i at k + j all + i m */
+} stepper;
+
+static void move_slot(stepper *S, int64_t from, int64_t to)
+{
+    const int64_t m = S->m;
+    const size_t row = sizeof(double) * (size_t)m;
+    S->run[to] = S->run[from], S->next[to] = S->next[from], S->steps[to] = S->steps[from];
+    S->rejected[to] = S->rejected[from];
+    S->t[to] = S->t[from], S->t_new[to] = S->t_new[from];
+    S->h[to] = S->h[from], S->h_abs[to] = S->h_abs[from];
+    memcpy(S->y + to * m, S->y + from * m, row);
+    memcpy(S->y_new + to * m, S->y_new + from * m, row);
+    for (int j = 0; j < DP5_STAGES; ++j)
+        memcpy(S->k + j * S->all + to * m, S->k + j * S->all + from * m, row);
+}
+
+static double rms(const double *v, int64_t m)
+{
+    double sum = 0.0;
+    for (int64_t i = 0; i < m; ++i) sum += v[i] * v[i];
+    return sqrt(sum / (double)m);
+}
+
+static double min_step(double t) { return 10 * fabs(nextafter(t, INFINITY) - t); }
+
+/* Integrate `batch` runs of `law` from start (batch, n_robots, 2) and record them on times
+ * (n_times, increasing, from the initial time) into positions (batch, n_times, n_robots, 2).
+ * rtol, atol: as SciPy's; speed_tol: freeze threshold in m/s (0: never freeze); max_steps:
+ * accepted steps per run. evaluations[b]: law evaluations of run b; status[b]: its outcome
+ * (FORMATION_RUN_*; a failed run's grid is left partly unwritten). Returns 0, or -1 if memory
+ * ran out (every status is then FORMATION_RUN_NO_MEMORY).
+ */
+int formation_integrate(const formation_law *law, int64_t batch, const double *start,
+                        int64_t n_times, const double *times, double rtol, double atol,
+                        double speed_tol, int64_t max_steps, double *positions,
+                        int64_t *evaluations, int64_t *status)
+{
+    const int64_t m = 2 * law->n_robots, all = batch * m, T = n_times;
+    const size_t row = sizeof(double) * (size_t)m;
+    const double t0 = times[0], t_bound = times[n_times - 1];
+    stepper S = {.m = m, .all = all, .active = batch};
+    S.run = malloc(sizeof(int64_t) * (size_t)(3 * batch));
+    S.rejected = malloc(sizeof(int) * (size_t)batch);
+    S.t = malloc(sizeof(double) * (size_t)(4 * batch + (4 + DP5_STAGES) * all));
+    int failed = !S.run || !S.rejected || !S.t;
+    if (!failed) {
+        S.next = S.run + batch, S.steps = S.next + batch;
+        S.t_new = S.t + batch, S.h = S.t_new + batch, S.h_abs = S.h + batch;
+        S.y = S.h_abs + batch, S.y_new = S.y + all, S.arg = S.y_new + all;
+        S.err = S.arg + all, S.k = S.err + all;
+        for (int64_t b = 0; b < batch; ++b) {
+            S.run[b] = b, S.next[b] = 1, S.steps[b] = 0, S.rejected[b] = 0, S.t[b] = t0;
+            evaluations[b] = 0, status[b] = FORMATION_RUN_OK;
+            memcpy(positions + b * T * m, start + b * m, row);
+        }
+        memcpy(S.y, start, sizeof(double) * (size_t)all);
+    }
+    /* the law at the `count` first slots' rows of p into v, counted per run */
+#define LAW(count, p, v) \
+    do { \
+        if (!failed && formation_law_velocities(law, (count), (p), (v)) != 0) failed = 1; \
+        for (int64_t i_ = 0; i_ < (count); ++i_) ++evaluations[S.run[i_]]; \
+    } while (0)
+    if (!failed) { /* SciPy's select_initial_step (error estimator order 4), all runs at once */
+        LAW(batch, S.y, S.k);
+        for (int64_t b = 0; b < batch; ++b) {
+            const double *y = S.y + b * m, *f = S.k + b * m;
+            double *e = S.err + b * m;
+            for (int64_t c = 0; c < m; ++c) e[c] = y[c] / (atol + fabs(y[c]) * rtol);
+            const double d0 = rms(e, m);
+            for (int64_t c = 0; c < m; ++c) e[c] = f[c] / (atol + fabs(y[c]) * rtol);
+            const double d1 = rms(e, m);
+            const double h0 = fmin((d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1, t_bound - t0);
+            S.h[b] = h0, S.h_abs[b] = d1; /* kept for the second half */
+            for (int64_t c = 0; c < m; ++c) S.arg[b * m + c] = y[c] + h0 * f[c];
+        }
+        LAW(batch, S.arg, S.k + all);
+        for (int64_t b = 0; b < batch; ++b) {
+            const double *y = S.y + b * m, *f0 = S.k + b * m, *f1 = S.k + all + b * m;
+            const double h0 = S.h[b], d1 = S.h_abs[b];
+            double *e = S.err + b * m;
+            for (int64_t c = 0; c < m; ++c) e[c] = (f1[c] - f0[c]) / (atol + fabs(y[c]) * rtol);
+            const double d2 = rms(e, m) / h0;
+            const double h1 = (d1 <= 1e-15 && d2 <= 1e-15) ? fmax(1e-6, h0 * 1e-3)
+                                                            : pow(0.01 / fmax(d1, d2), 1.0 / 5.0);
+            S.h_abs[b] = fmin(fmin(100 * h0, h1), t_bound - t0);
+        }
+    }
+    while (S.active > 0 && !failed) { /* one attempted step of every active run */
+        const int64_t n = S.active;
+        for (int64_t i = 0; i < n; ++i) {
+            if (!S.rejected[i] && S.h_abs[i] < min_step(S.t[i])) S.h_abs[i] = min_step(S.t[i]);
+            S.t_new[i] = fmin(S.t[i] + S.h_abs[i], t_bound);
+            S.h[i] = S.t_new[i] - S.t[i];
+            S.h_abs[i] = fabs(S.h[i]);
+        }
+        for (int s = 1; s < DP5_STAGES; ++s) {
+            for (int64_t i = 0; i < n; ++i) {
+                const double h = S.h[i], *y = S.y + i * m;
+                double *a = S.arg + i * m;
+                for (int64_t c = 0; c < m; ++c) {
+                    double dy = 0.0;
+                    for (int j = 0; j < s; ++j)
+                        dy += S.k[j * all + i * m + c] * DP5_A[s * DP5_STAGES + j];
+                    a[c] = y[c] + dy * h;
+                }
+            }
+            if (s == DP5_STAGES - 1) memcpy(S.y_new, S.arg, row * (size_t)n);
+            LAW(n, S.arg, S.k + s * all); /* the last stage is f(y_new): first same as last */
+        }
+        for (int64_t i = 0; i < S.active;) {
+            const double h = S.h[i], *y = S.y + i * m, *y_new = S.y_new + i * m;
+            double *e = S.err + i * m;
+            const int64_t run = S.run[i];
+            for (int64_t c = 0; c < m; ++c) {
+                double sum = 0.0;
+                for (int j = 0; j < DP5_STAGES; ++j) sum += S.k[j * all + i * m + c] * DP5_E[j];
+                e[c] = sum * h / (atol + fmax(fabs(y[c]), fabs(y_new[c])) * rtol);
+            }
+            const double norm = rms(e, m);
+            int done = 0;
+            if (!(norm < 1)) { /* rejected (a NaN norm too: SciPy's max() then keeps 0.2) */
+                S.h_abs[i] *= fmax(0.2, 0.9 * pow(norm, -0.2));
+                S.rejected[i] = 1;
+                if (S.h_abs[i] < min_step(S.t[i]))
+                    status[run] = FORMATION_RUN_STEP_TOO_SMALL, done = 1;
+            } else {
+                double factor = norm == 0 ? 10.0 : fmin(10.0, 0.9 * pow(norm, -0.2));
+                if (S.rejected[i]) factor = fmin(1.0, factor);
+                S.h_abs[i] *= factor;
+                S.rejected[i] = 0;
+                double *out = positions + run * T * m;
+                for (; S.next[i] < T && times[S.next[i]] <= S.t_new[i]; ++S.next[i]) {
+                    const double x = (times[S.next[i]] - S.t[i]) / h; /* dense output */
+                    double w[DP5_STAGES], *grid = out + S.next[i] * m;
+                    for (int j = 0; j < DP5_STAGES; ++j) {
+                        const double *p = DP5_P + 4 * j;
+                        w[j] = x * (p[0] + x * (p[1] + x * (p[2] + x * p[3])));
+                    }
+                    for (int64_t c = 0; c < m; ++c) {
+                        double q = 0.0;
+                        for (int j = 0; j < DP5_STAGES; ++j) q += S.k[j * all + i * m + c] * w[j];
+                        grid[c] = y[c] + h * q;
+                    }
+                }
+                S.t[i] = S.t_new[i];
+                memcpy(S.y + i * m, y_new, row);
+                memcpy(S.k + i * m, S.k + (DP5_STAGES - 1) * all + i * m, row);
+                double speed = 0.0;
+                for (int64_t c = 0; c < m; ++c) speed = fmax(speed, fabs(S.k[i * m + c]));
+                if (speed < speed_tol) /* frozen: an equilibrium to speed_tol */
+                    for (; S.next[i] < T; ++S.next[i]) memcpy(out + S.next[i] * m, y_new, row);
+                if (S.t[i] >= t_bound || S.next[i] >= T)
+                    done = 1;
+                else if (++S.steps[i] >= max_steps)
+                    status[run] = FORMATION_RUN_TOO_MANY_STEPS, done = 1;
+            }
+            if (!done) {
+                ++i;
+                continue;
+            }
+            if (i != --S.active) /* the last active run takes this slot: look at it again */
+                move_slot(&S, S.active, i);
+        }
+    }
+#undef LAW
+    if (failed)
+        for (int64_t b = 0; b < batch; ++b) status[b] = FORMATION_RUN_NO_MEMORY;
+    free(S.run), free(S.rejected), free(S.t);
+    return failed ? -1 : 0;
+}
