@@ -48,15 +48,13 @@ def simulate_reference(f, poses, t_final, geometry, n_samples, rtol=1e-10, atol=
 
 
 def numpy_control(f, p):
-    """Vectorised printed law with np.add.at, the numpy version a researcher would write."""
+    """Vectorised printed law, scattered with np.bincount (the fastest plain numpy form)."""
+    n = len(p)
     i, j = f.edge_index
     d = p[i] - p[j]
     r = np.hypot(d[:, 0], d[:, 1])
     x = (r - f.delta) / f.k
     pull = (-f.alpha * (-1.0 / (f.k * r) / np.sinh(x) ** 2 + 1.0))[:, None] * d
-    u = np.zeros_like(p)
-    np.add.at(u, i, pull)
-    np.add.at(u, j, -pull)
     a, b, c = f.triplet_index
     pa, pb, pc = p[a], p[b], p[c]
     s = 0.5 * ((pb - pa)[:, 0] * (pc - pa)[:, 1] - (pb - pa)[:, 1] * (pc - pa)[:, 0])
@@ -65,7 +63,6 @@ def numpy_control(f, p):
     def rot(v):  # [[0, 1], [-1, 0]] v
         return np.column_stack([v[:, 1], -v[:, 0]])
 
-    np.add.at(u, a, -g * rot(pb - pc))
-    np.add.at(u, b, -g * rot(pc - pa))
-    np.add.at(u, c, -g * rot(pa - pb))
-    return u
+    rows = np.concatenate([i, j, a, b, c])
+    terms = np.concatenate([pull, -pull, -g * rot(pb - pc), -g * rot(pc - pa), -g * rot(pa - pb)])
+    return np.column_stack([np.bincount(rows, terms[:, 0], n), np.bincount(rows, terms[:, 1], n)])

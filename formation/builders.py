@@ -270,10 +270,14 @@ def triangular_lattice(n_robots: int, spacing: float = 1.0, **design) -> Bluepri
             f"a lattice patch needs an integer n_robots >= 3 (one triangle), got {n_robots!r}"
         )
     spacing = check_number("spacing", spacing, "m")
+    # the disc of radius rho (in spacings) holds more than n_robots lattice points: each point's
+    # hexagonal cell (circumradius 1/sqrt(3) < 1) inside the disc of radius rho - 1 is counted
     rho = int(np.ceil(np.sqrt(n_robots * np.sqrt(3.0) / (2.0 * np.pi)))) + 2
-    half = 2 * rho + 1  # the axial box |q|, |r| <= half: the disc of radius rho, and margin
+    half = int(np.ceil(2.0 * rho / np.sqrt(3.0))) + 1  # the axial box |q|, |r| <= half holds it
     q, r = (a.ravel() for a in np.meshgrid(np.arange(-half, half + 1), np.arange(-half, half + 1)))
     norm = q * q + q * r + r * r  # squared distance in units of spacing^2 (Eisenstein norm)
+    near = norm <= np.partition(norm, n_robots - 1)[n_robots - 1]  # the n nearest, with ties
+    q, r, norm = q[near], r[near], norm[near]
     xy = np.column_stack([q + 0.5 * r, (np.sqrt(3.0) / 2.0) * r])
     order = np.lexsort((np.mod(np.arctan2(xy[:, 1], xy[:, 0]), 2.0 * np.pi), norm))[:n_robots]
     q, r = q[order], r[order]
@@ -453,8 +457,6 @@ def _blueprint(
     if options["delta"] is None:
         options["delta"] = 0.5 * float(geometry.edge_lengths_of(p, edges).min())
     k, s_star = design_from_shape(p, edges, tri, options["delta"], potential, labels=labels)
-    formation = Formation(
-        len(p), edges.tolist(), tri.tolist(), k=k, s_star=s_star, labels=labels, **options
-    )
+    formation = Formation(len(p), edges, tri, k=k, s_star=s_star, labels=labels, **options)
     rigidity.check_rigid(formation, p)
     return Blueprint(formation, p)

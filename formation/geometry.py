@@ -7,6 +7,7 @@ the engines use.
 
 from __future__ import annotations
 
+import math
 import numpy as np
 
 from formation._generated import potentials as gen
@@ -30,6 +31,7 @@ __all__ = [
 
 DENSE_PAIRS_UP_TO = 64  # robots; beyond this the all-pairs minimum uses a k-d tree
 _ROBOT_MAJOR_FROM = 1 << 16  # coordinates; larger batches are gathered robot-major
+_BLOCK = 1 << 15  # values per scratch row of a large batch (256 KiB)
 
 
 def edge_lengths(formation: Formation, positions, *, check: bool = True) -> np.ndarray:
@@ -138,15 +140,23 @@ def _distances(positions, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     samples). The result is a view with the pairs last.
     """
     p = np.asarray(positions, dtype=float)
-    if p.size < _ROBOT_MAJOR_FROM:
+    if p.size < _ROBOT_MAJOR_FROM or p.ndim < 3:
         x, y = p[..., 0], p[..., 1]
         dx, dy = x[..., i] - x[..., j], y[..., i] - y[..., j]
         return np.sqrt(dx * dx + dy * dy)
-    q = np.moveaxis(p, (-2, -1), (0, 1))
+    q = np.moveaxis(p, (-2, -1), (0, 1))  # (N, 2, B, ...)
     out = np.empty((len(i),) + p.shape[:-2])
-    for k, (a, b) in enumerate(zip(i, j)):
-        dx, dy = q[a, 0] - q[b, 0], q[a, 1] - q[b, 1]
-        np.sqrt(dx * dx + dy * dy, out=out[k])
+    rows = max(1, _BLOCK // math.prod(p.shape[1:-2]))  # runs per block: scratch stays in cache
+    for lo in range(0, p.shape[0], rows):
+        block = q[:, :, lo : lo + rows]
+        dx, dy = np.empty(block.shape[2:]), np.empty(block.shape[2:])
+        for k, (a, b) in enumerate(zip(i, j)):  # sqrt(dx * dx + dy * dy), in place
+            np.subtract(block[a, 0], block[b, 0], out=dx)
+            np.subtract(block[a, 1], block[b, 1], out=dy)
+            np.multiply(dx, dx, out=dx)
+            np.multiply(dy, dy, out=dy)
+            np.add(dx, dy, out=dx)
+            np.sqrt(dx, out=out[k, lo : lo + rows])
     return np.moveaxis(out, 0, -1)
 
 

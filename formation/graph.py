@@ -6,16 +6,21 @@ used in every message, table and figure a person reads.
 
 from __future__ import annotations
 
+import gc
 import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from itertools import chain
 
 import numpy as np
 
 from formation.errors import GraphError, check_number, is_number, plain, replace_fields
 
 __all__ = ["Formation"]
+
+#: Graphs with more edges find their connected components with scipy (C), smaller ones in Python.
+_UNION_FIND_MAX_EDGES = 2000
 
 
 def _per_item(name: str, value, count: int, what: str, unit: str, bound: str | None = ">"):
@@ -75,11 +80,13 @@ def _members(item, width: int, kind: str) -> tuple:
     return members
 
 
-def _items(value, kind: str) -> list:
-    """The edges or triplets given, as a list (a numpy array gives its rows)."""
+def _items(value, kind: str) -> list | np.ndarray:
+    """The edges or triplets given, as a list, or an array of rows as it is (no copy)."""
     try:
         if isinstance(value, str | bytes):
             raise TypeError
+        if isinstance(value, np.ndarray) and value.ndim:
+            return value
         return list(value)
     except TypeError:
         raise GraphError(
@@ -92,6 +99,93 @@ def _index_arrays(items) -> tuple[np.ndarray, ...]:
     arr = np.array(items, dtype=np.intp)
     arr.setflags(write=False)
     return tuple(arr.T)
+
+
+#: Entry types that numpy turns into int64 unchanged (not bool, which it would read as 0 or 1,
+#: nor uint64 or a Python int beyond int64, which it could wrap or refuse).
+_PLAIN_INTS = frozenset({int} | {np.dtype(code).type for code in "bhilqpBHI"})
+_ROWS = (tuple, list, np.ndarray)
+
+
+def _int_rows(value, items, width: int) -> np.ndarray | None:
+    """``items`` as an (len, width) int64 array if every entry is a plain integer, else None.
+
+    None sends the caller to its per-item loop, which says what is wrong (or accepts exotic
+    integers such as an IntEnum). Type tests run over the entries at C speed (``map(type)``).
+    """
+    if isinstance(value, np.ndarray):
+        ok = value.ndim == 2 and value.dtype.type in _PLAIN_INTS and value.shape[1] == width
+        return value.astype(np.int64, copy=False) if ok else None
+    if not set(map(type, items)) <= set(_ROWS):
+        return None  # e.g. a generator or a number as an item: the loop handles it
+    try:
+        if not set(map(type, chain.from_iterable(items))) <= _PLAIN_INTS:
+            return None
+        arr = np.array(items, dtype=np.int64)
+    except (TypeError, ValueError, OverflowError):  # ragged rows, nested sequences
+        return None
+    return arr if arr.shape == (len(items), width) else None
+
+
+def _culprits(value, items, bad: np.ndarray, keys: np.ndarray) -> list:
+    """The first flagged item, after the first earlier one it repeats (if any).
+
+    These are all the per-item loop needs to raise what it would raise running over every item
+    up to the first flagged one: the items before it are valid, so only a repeated one matters.
+    """
+    last = int(np.argmax(bad))
+    same = keys[:last] == keys[last]
+    earlier = np.flatnonzero(same if same.ndim == 1 else np.all(same, axis=1))[:1].tolist()
+    rows = earlier + [last]
+    return list(value[rows]) if isinstance(value, np.ndarray) else [items[r] for r in rows]
+
+
+def _repeats(keys: np.ndarray) -> np.ndarray:
+    """Which rows repeat an earlier row: keys (M,) or (M, width) of ints."""
+    order = np.lexsort(keys.T[::-1]) if keys.ndim == 2 else np.argsort(keys, kind="stable")
+    ordered = keys[order]
+    same = ordered[1:] == ordered[:-1]
+    out = np.zeros(len(keys), dtype=bool)
+    out[order[1:][same if same.ndim == 1 else np.all(same, axis=1)]] = True
+    return out
+
+
+def _as_tuples(rows: np.ndarray, n_robots: int) -> tuple[tuple[int, ...], ...]:
+    """Rows of robot indices as tuples of Python ints, each robot's index one shared int.
+
+    Sharing the ints halves the memory of fresh ones (a lattice of 10^5 robots: 21 MB, not
+    37 MB, for its 3 x 10^5 edges); the garbage collector is paused while the tuples are made,
+    as its passes over the growing young generation would double the time.
+    """
+    ints = np.arange(n_robots).astype(object)
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return tuple(zip(*(ints[column].tolist() for column in rows.T)))
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _components(n: int, edges: np.ndarray) -> np.ndarray:
+    """Connected component of every robot (numbers only compared for equality)."""
+    if len(edges) > _UNION_FIND_MAX_EDGES:
+        from scipy.sparse import coo_matrix  # lazily: scipy costs 0.1 s at start-up
+        from scipy.sparse.csgraph import connected_components
+
+        graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        return connected_components(graph, directed=False)[1]
+    parent = list(range(n))  # union-find: small graphs need no scipy import
+
+    def root(v: int) -> int:
+        while parent[v] != v:
+            parent[v] = parent[parent[v]]  # path halving
+            v = parent[v]
+        return v
+
+    for a, b in edges.tolist():
+        parent[root(a)] = root(b)
+    return np.array([root(v) for v in range(n)])
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,11 +260,13 @@ class Formation:
                 f"n_robots must be an integer >= 3 (a triplet needs three robots), got {n!r}"
             )
         set_ = object.__setattr__
-        set_(self, "labels", tuple(self.labels or (str(i + 1) for i in range(n))))
+        set_(self, "labels", tuple(self.labels or map(str, range(1, n + 1))))
         if len(self.labels) != n:
             raise GraphError(f"labels has {len(self.labels)} names for {n} robots")
-        set_(self, "edges", self._check_edges(self.edges))
-        set_(self, "triplets", self._check_triplets(self.triplets))
+        edge_rows = self._check_edges(self.edges)
+        triplet_rows = self._check_triplets(self.triplets, edge_rows)
+        set_(self, "edges", _as_tuples(edge_rows, n))
+        set_(self, "triplets", _as_tuples(triplet_rows, n))
         n_edges, n_triplets = len(self.edges), len(self.triplets)
         set_(self, "k", _per_item("k", self.k, n_edges, "edge", "m"))
         set_(self, "alpha", _per_item("alpha", self.alpha, n_edges, "edge", ""))
@@ -178,12 +274,57 @@ class Formation:
         set_(self, "s_star", _per_item("s_star", self.s_star, n_triplets, "triplet", "m^2", None))
         delta = check_number("delta", self.delta, "m", strict=False, error=GraphError)
         set_(self, "delta", delta)
-        self._check_coverage_and_connectivity()
+        self._check_coverage_and_connectivity(edge_rows, triplet_rows)
+        # the index arrays the law gathers with, from the checked rows (no second conversion)
+        self.__dict__["edge_index"] = _index_arrays(edge_rows)
+        self.__dict__["triplet_index"] = _index_arrays(triplet_rows)
 
     # --- validation ---------------------------------------------------------------------------
-    def _check_edges(self, edges) -> tuple[tuple[int, int], ...]:
+    # Both lists are checked at once with numpy (sorting for duplicates, a sorted edge table for
+    # the triplets' sides), O(E log E) at C speed. Where that flags an item, the per-item loop
+    # runs over the first flagged one (after the earlier item it repeats, if any), so every
+    # message is the loop's and names the same first offending item as checking one by one.
+    # Entries that are not plain integers (floats, bools, IntEnum) go through the loop alone.
+    def _check_edges(self, edges) -> np.ndarray:
+        """The edges as an (E, 2) int array, or the GraphError of the first invalid one."""
+        items = _items(edges, "edges")
+        arr = _int_rows(edges, items, 2)
+        if arr is None:  # not plain integer pairs: the loop says which entry is wrong
+            return np.array(self._check_edges_loop(items), dtype=np.int64).reshape(-1, 2)
+        n, (i, j) = int(self.n_robots), arr.T
+        keys = np.minimum(i, j) * n + np.maximum(i, j)
+        bad = np.any((arr < 0) | (arr >= n), axis=1) | (i == j) | _repeats(keys)
+        if bad.any():
+            self._check_edges_loop(_culprits(edges, items, bad, keys))
+        return arr
+
+    def _check_triplets(self, triplets, edges: np.ndarray) -> np.ndarray:
+        """The triplets as a (T, 3) int array, or the GraphError of the first invalid one."""
+        items = _items(triplets, "triplets")
+        if len(items) == 0:
+            raise GraphError("a formation needs at least one triplet (i, j, k)")
+        arr = _int_rows(triplets, items, 3)
+        n = int(self.n_robots)
+        # sorted keys min * n + max of the edges, closed by n * n, which no edge has
+        table = np.sort(np.append(np.min(edges, axis=1) * n + np.max(edges, axis=1), n * n))
+        if arr is None:
+            checked = self._check_triplets_loop(items, set(table.tolist()))
+            return np.array(checked, dtype=np.int64).reshape(-1, 3)
+        a, b, c = arr.T
+        bad = np.any((arr < 0) | (arr >= n), axis=1) | (a == b) | (b == c) | (a == c)
+        for u, v in ((a, b), (b, c), (c, a)):
+            key = np.minimum(u, v) * n + np.maximum(u, v)
+            bad |= table[np.minimum(np.searchsorted(table, key), len(table) - 1)] != key
+        s = np.sort(arr, axis=1)
+        keys = (s[:, 0] * n + s[:, 1]) * n + s[:, 2] if n < 1 << 20 else s  # one int64 if it fits
+        bad |= _repeats(keys)
+        if bad.any():
+            self._check_triplets_loop(_culprits(triplets, items, bad, keys), set(table.tolist()))
+        return arr
+
+    def _check_edges_loop(self, items: list) -> tuple[tuple[int, int], ...]:
         seen: dict[frozenset, tuple[int, int]] = {}
-        for edge in _items(edges, "edges"):
+        for edge in items:
             i, j = (_robot_index(v, edge, "edge", self.n_robots) for v in _members(edge, 2, "edge"))
             outside = [v for v in (i, j) if not 0 <= v < self.n_robots]
             if outside:
@@ -202,11 +343,9 @@ class Formation:
             seen[key] = (i, j)
         return tuple(seen.values())
 
-    def _check_triplets(self, triplets) -> tuple[tuple[int, int, int], ...]:
-        triplets = _items(triplets, "triplets")
-        if len(triplets) == 0:
-            raise GraphError("a formation needs at least one triplet (i, j, k)")
-        edges = {frozenset(e) for e in self.edges}
+    def _check_triplets_loop(self, triplets, sides: set) -> tuple[tuple[int, int, int], ...]:
+        """The per-item checks; ``sides`` holds min * N + max of every edge (i, j)."""
+        n = int(self.n_robots)
         seen: dict[frozenset, tuple[int, int, int]] = {}
         for tri in triplets:
             t = tuple(
@@ -217,7 +356,7 @@ class Formation:
                     f"triplet {tri!r} needs three distinct robot indices in 0..{self.n_robots - 1}"
                 )
             for a, b in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0])):
-                if frozenset((a, b)) not in edges:
+                if min(a, b) * n + max(a, b) not in sides:
                     raise GraphError(
                         f"triplet {tri!r} uses edge ({a}, {b}) between robots {self.labels[a]} "
                         f"and {self.labels[b]}, which is not in edges; add the edge or drop "
@@ -232,28 +371,18 @@ class Formation:
             seen[key] = t
         return tuple(seen.values())
 
-    def _check_coverage_and_connectivity(self):
+    def _check_coverage_and_connectivity(self, edges: np.ndarray, triplets: np.ndarray):
         n = self.n_robots
-        covered = {v for t in self.triplets for v in t}
-        missing = [self.labels[i] for i in range(n) if i not in covered]
-        if missing:
+        uncovered = np.flatnonzero(np.bincount(triplets.ravel(), minlength=n) == 0)
+        if uncovered.size:
+            missing = [self.labels[i] for i in uncovered.tolist()]
             raise GraphError(
                 f"{'robot' if len(missing) == 1 else 'robots'} {', '.join(missing)} "
                 f"{'is' if len(missing) == 1 else 'are'} in no triplet; every robot "
                 "must belong to at least one triangle (paper, Sec. 3)"
             )
-        # union-find over the edges: scipy.sparse.csgraph would add 0.1 s to every start-up
-        parent = list(range(n))
-
-        def root(v: int) -> int:
-            while parent[v] != v:
-                parent[v] = parent[parent[v]]  # path halving
-                v = parent[v]
-            return v
-
-        for a, b in self.edges:
-            parent[root(a)] = root(b)
-        cut = [self.labels[v] for v in range(n) if root(v) != root(0)]
+        component = _components(n, edges)
+        cut = [self.labels[v] for v in np.flatnonzero(component != component[0]).tolist()]
         if cut:
             raise GraphError(
                 f"the graph is not connected: robots {', '.join(cut)} cannot "

@@ -301,7 +301,8 @@ class CompiledLaw:
         Returns
         -------
         positions : ndarray (B, T, N, 2)
-            m; rows after a failure are undefined.
+            m; samples after a failure are undefined. A view of time-last storage
+            (B, N, 2, T), in which each coordinate's history is contiguous.
         evaluations : ndarray (B,) of int
             Law evaluations per run.
         status : ndarray (B,) of int
@@ -310,7 +311,7 @@ class CompiledLaw:
         p = self._check(start)
         t = np.ascontiguousarray(times, dtype=np.float64)
         b = len(p)
-        out = np.empty((b, len(t), self.n_robots, 2))
+        store = np.empty((b, self.n_robots, 2, len(t)))  # time last, as native.c writes
         evaluations, status = np.zeros(b, np.int64), np.zeros(b, np.int64)
 
         def work(lo, hi):
@@ -324,7 +325,7 @@ class CompiledLaw:
                 atol,
                 speed_tol,
                 max_steps,
-                out[lo:].ctypes.data,
+                store[lo:].ctypes.data,
                 evaluations[lo:].ctypes.data,
                 status[lo:].ctypes.data,
             )
@@ -335,7 +336,7 @@ class CompiledLaw:
         else:
             with ThreadPoolExecutor(len(bounds) - 1) as pool:
                 list(pool.map(work, bounds[:-1], bounds[1:]))
-        return out, evaluations, status
+        return np.moveaxis(store, -1, 1), evaluations, status
 
 
 def bind(formation, law: str, potential: str, barrier: tuple[float, float, float] | None = None):

@@ -99,10 +99,14 @@ def triangle_sides(n_robots: int, triangles) -> tuple[np.ndarray, np.ndarray]:
     >>> side_of.tolist()
     [[0, 3, 1], [1, 4, 2]]
     """
+    key, side_of = np.unique(_side_keys(n_robots, triangles), return_inverse=True)
+    return np.column_stack([key // n_robots, key % n_robots]), side_of.reshape(-1, 3)
+
+
+def _side_keys(n_robots: int, triangles) -> np.ndarray:
+    """i * N + j (i < j) of the sides (0, 1), (1, 2), (0, 2) of every triangle, (T, 3)."""
     t = np.sort(np.asarray(triangles, dtype=np.int64).reshape(-1, 3), axis=1)
-    key = t[:, [0, 1, 0]] * n_robots + t[:, [1, 2, 2]]  # sides (0, 1), (1, 2), (0, 2)
-    key, side_of = np.unique(key, return_inverse=True)
-    return np.column_stack([key // n_robots, key % n_robots]), side_of.reshape(len(t), 3)
+    return t[:, [0, 1, 0]] * n_robots + t[:, [1, 2, 2]]
 
 
 def flat_triangles(points, triangles) -> np.ndarray:
@@ -166,10 +170,11 @@ def triangle_components(n_robots: int, triplets) -> tuple[int, np.ndarray]:
     from scipy.sparse import coo_matrix  # lazily: scipy costs cold start
     from scipy.sparse.csgraph import connected_components
 
-    sides, side_of = triangle_sides(n_robots, triplets)
-    m, size = len(side_of), len(side_of) + len(sides)  # bipartite graph: triangles, then sides
-    rows = np.repeat(np.arange(m), 3)
-    graph = coo_matrix((np.ones(3 * m), (rows, m + side_of.ravel())), shape=(size, size))
+    keys = _side_keys(n_robots, triplets).ravel()
+    m, order = len(keys) // 3, np.argsort(keys, kind="stable")
+    shared = keys[order[1:]] == keys[order[:-1]]  # consecutive sides in sorted order are one
+    a, b = order[:-1][shared] // 3, order[1:][shared] // 3  # triangles sharing that side
+    graph = coo_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(m, m))
     _, label = connected_components(graph, directed=False)
     _, first, piece = np.unique(label[:m], return_index=True, return_inverse=True)
     return len(first), np.argsort(np.argsort(first))[piece.ravel()]  # in order of appearance
@@ -336,7 +341,7 @@ def check_rigid(formation: Formation, positions) -> None:
 
 def _rigidity_problem(formation: Formation, positions) -> str | None:
     """What keeps the triangles from being rigid, as a message, or None."""
-    tri, names = np.asarray(formation.triplets, dtype=np.int64).reshape(-1, 3), formation.labels
+    tri, names = np.column_stack(formation.triplet_index).astype(np.int64), formation.labels
     flat = np.nonzero(flat_triangles(geometry.desired_positions(formation, positions), tri))[0]
     if flat.size:
         return (

@@ -22,7 +22,7 @@ import dataclasses
 import itertools
 import math
 import os
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,7 +30,14 @@ import numpy as np
 
 from formation import geometry, metrics
 from formation.analysis import equilibrium
-from formation.engines import ENGINES, MAX_ARRAY_BYTES, check_array_size, simulate, time_grid
+from formation.engines import (
+    ENGINES,
+    MAX_ARRAY_BYTES,
+    check_array_size,
+    choose_engine,
+    simulate,
+    time_grid,
+)
 from formation.errors import (
     GraphError,
     OptionError,
@@ -42,6 +49,7 @@ from formation.errors import (
 from formation.graph import Formation
 from formation.law import Law
 from formation.loop import LoopSpec
+from formation.native import CompiledLaw
 from formation.scenarios import Scenario, get_scenario
 
 __all__ = [
@@ -696,6 +704,17 @@ def _cell(value):
     return str(value)
 
 
+def _without_gil(study: Study) -> bool:
+    """Whether every chunk runs in the batch engine's compiled DOPRI5, which frees the GIL."""
+    for setting in study.settings():
+        f, law, spec = study.setup(setting)
+        engine = choose_engine(spec, study.chunk_size) if study.engine == "auto" else study.engine
+        compiled = isinstance(law.function(f), CompiledLaw)
+        if engine != "batch" or law.avoid_radius is not None or not compiled:
+            return False
+    return True
+
+
 def run_study(
     study: Study, client=None, workers: int | None = None, progress: bool = False
 ) -> StudyTable:
@@ -707,8 +726,9 @@ def run_study(
     client : dask.distributed.Client, optional
         Run the chunks on this Dask cluster instead of locally.
     workers : int, optional
-        Local processes (>= 1; None, the default: the machine's cores; 1 runs in this
-        process).
+        Local workers (>= 1; None, the default: the machine's cores; 1 runs in this
+        process). They are threads when every chunk runs in the batch engine's compiled
+        DOPRI5, which runs without the GIL (no process start-up, no copies), else processes.
     progress : bool
         Show a progress bar (tqdm, counting runs) on stderr.
 
@@ -751,7 +771,8 @@ def run_study(
         bar = tqdm(total=len(starts) * len(study.settings()), desc=study.name, unit="run")
     with contextlib.ExitStack() as stack:
         if client is None and workers > 1 and len(jobs) > 1:
-            client = stack.enter_context(ProcessPoolExecutor(max_workers=workers))
+            pool = ThreadPoolExecutor if _without_gil(study) else ProcessPoolExecutor
+            client = stack.enter_context(pool(max_workers=workers))
         futures = None if client is None else [client.submit(_run_chunk, study, *j) for j in jobs]
         results = []
         for k, job in enumerate(jobs):  # Dask and pool futures both have .result()

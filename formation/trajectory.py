@@ -23,8 +23,8 @@ __all__ = ["Trajectory"]
 _PER_RUN = (
     "positions",
     "headings",
-    "wheel_commands",
-    "wheel_speeds",
+    "recorded_commands",
+    "recorded_speeds",
     "diverged",
     "measured_twists",
 )
@@ -54,10 +54,9 @@ class Trajectory:
         World positions, m (NaN after a run diverged).
     headings : ndarray (B, T, N)
         Headings theta, rad.
-    wheel_commands : ndarray (B, T, N, 4) or None
-        Commanded wheel speeds after saturation, rad/s, where the engine has them.
-    wheel_speeds : ndarray (B, T, N, 4) or None
-        Wheel speeds the motors deliver, rad/s (= the commands without a motor lag).
+    recorded_commands, recorded_speeds : ndarray (B, T, N, 4) or None
+        Wheel commands and speeds as the engine recorded them (None: not recorded); read
+        :attr:`wheel_commands` and :attr:`wheel_speeds`.
     diverged : ndarray (B,) of bool
         The run left the admissible region or blew up (:func:`formation.metrics.diverging`).
     measured_twists : ndarray (B, T, N, 3) or None
@@ -98,8 +97,8 @@ class Trajectory:
     time: np.ndarray
     positions: np.ndarray
     headings: np.ndarray
-    wheel_commands: np.ndarray | None
-    wheel_speeds: np.ndarray | None
+    recorded_commands: np.ndarray | None
+    recorded_speeds: np.ndarray | None
     diverged: np.ndarray
     measured_twists: np.ndarray | None = None
 
@@ -119,6 +118,33 @@ class Trajectory:
         return self.positions[:, -1]
 
     @cached_property
+    def wheel_commands(self) -> np.ndarray | None:
+        """(B, T, N, 4) commanded wheel speeds after saturation, rad/s, or None.
+
+        As recorded by the engine; for the wheel plant without actuators under continuous
+        control (which the batch engine integrates as P_dot = U, the same motion) the
+        kinematics of the law at every sample, computed on first access: Eq. 7 of the law's
+        world velocity with thetadot = 0, since the heading hold keeps every heading at its
+        start. None where neither applies (the integrator plant).
+        """
+        if self.recorded_commands is not None:
+            return self.recorded_commands
+        spec = self.spec
+        ideal = spec.max_wheel_speed is None and spec.motor_time_constant is None
+        if spec.plant != "wheels" or spec.sampled or not ideal:
+            return None
+        finite = np.isfinite(self.positions).all(axis=(-2, -1))[..., None, None]  # (B, T, 1, 1)
+        start = self.positions[:, :1]  # stands in for the samples of a diverged run (NaN)
+        u = self.law.function(self.formation)(np.where(finite, self.positions, start))
+        rates = np.concatenate([u, np.zeros(u.shape[:-1] + (1,))], axis=-1)
+        return np.where(finite, spec.geometry.inverse_world(self.headings, rates), np.nan)
+
+    @property
+    def wheel_speeds(self) -> np.ndarray | None:
+        """(B, T, N, 4) wheel speeds the motors deliver, rad/s (the commands without a lag)."""
+        return self.recorded_speeds if self.recorded_speeds is not None else self.wheel_commands
+
+    @cached_property
     def twists(self) -> np.ndarray:
         """(B, T, N, 3) achieved body twists vx, vy (m/s), wz (rad/s).
 
@@ -128,9 +154,10 @@ class Trajectory:
         """
         if self.measured_twists is not None:
             return self.measured_twists
-        if self.wheel_speeds is not None:  # NaN after a divergence stays NaN
-            finite = np.isfinite(self.wheel_speeds).all(axis=-1, keepdims=True)
-            twists = self.spec.geometry.forward(np.where(finite, self.wheel_speeds, 0.0))
+        if self.recorded_speeds is not None:  # NaN after a divergence stays NaN
+            speeds = self.recorded_speeds
+            finite = np.isfinite(speeds).all(axis=-1, keepdims=True)
+            twists = self.spec.geometry.forward(np.where(finite, speeds, 0.0))
             return np.where(finite, twists, np.nan)
         u = self.law.function(self.formation)(self.positions)
         rates = np.concatenate([u, np.zeros(u.shape[:-1] + (1,))], axis=-1)

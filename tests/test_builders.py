@@ -113,6 +113,24 @@ def test_lattice_counts_and_nearest_neighbours(n):
     assert len(uses) == len(f.edges) and set(uses.tolist()) <= {1, 2}
 
 
+def test_large_lattice_builds_valid_and_designed():
+    """2 x 10^4 robots: the vectorised build and validation give the same kind of disc."""
+    n = 20_000
+    bp = builders.triangular_lattice(n, spacing=0.9)
+    f = bp.formation
+    assert f.n_robots == n and _euler(bp) == 1 and len(f.labels) == n
+    assert all(type(v) is int for v in f.edges[-1] + f.triplets[-1])
+    np.testing.assert_array_equal(np.column_stack(f.edge_index), np.array(f.edges))
+    np.testing.assert_array_equal(np.column_stack(f.triplet_index), np.array(f.triplets))
+    np.testing.assert_allclose(bp.edge_lengths, 0.9, rtol=1e-12)
+    np.testing.assert_allclose(f.s_star, design.equilateral_area(0.9, False), rtol=1e-12)
+    np.testing.assert_allclose(f.k, design.k_for_length(0.9, 0.45), rtol=1e-12)
+    assert rigidity.is_rigid(f, bp.positions, method="triangles")
+    # the first rings are those of any smaller patch: robot order does not depend on N
+    small = builders.triangular_lattice(500, spacing=0.9)
+    np.testing.assert_array_equal(bp.positions[:500], small.positions)
+
+
 def test_hexagonal_numbers_give_full_hexagons():
     for rings in range(1, 5):
         n = 3 * rings * (rings + 1) + 1

@@ -257,3 +257,16 @@ def test_figure_cli_and_study_share_one_settling_time():
     with contextlib.redirect_stdout(buf):
         assert main(["simulate", "paper-1", "--json"]) == 0
     assert json.loads(buf.getvalue())["settling_time"] == traj.settling_time[0]
+
+
+def test_batch_wheel_commands_are_the_cvodes_ones():
+    """The batch engine records no wheels; its trajectory derives them (Eq. 7 of the law), and
+    they equal the commands CVODES integrates through, for a run with non-zero headings."""
+    poses = SCEN.initial_poses + np.array([0.0, 0.0, 0.4])
+    batch = fm.simulate(SCEN.formation, poses, 3.0, engine="batch", dt=0.05)
+    cvodes = fm.simulate(SCEN.formation, poses, 3.0, engine="cvodes", dt=0.05)
+    assert batch.recorded_commands is None and batch.wheel_commands.shape == (1, 61, 4, 4)
+    np.testing.assert_allclose(batch.wheel_commands, cvodes.wheel_commands, atol=1e-6)
+    np.testing.assert_allclose(batch.twists, cvodes.twists, atol=1e-8)
+    integrator = fm.simulate(SCEN.formation, poses, 1.0, spec=SCEN.spec(plant="integrator"))
+    assert integrator.wheel_commands is None

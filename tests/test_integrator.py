@@ -72,15 +72,22 @@ def test_generated_c_carries_the_tableau():
     ids=["printed", "gradient", "barrier", "linear"],
 )
 def test_each_run_is_scipys_rk45(law):
-    """Without freezing every run of a batch is solve_ivp(RK45) on the same law to 1e-10 m."""
+    """Without freezing a run is solve_ivp(RK45) on the same law to 1e-10 m, alone or in a batch.
+
+    Alone, the law is evaluated for one formation as SciPy's calls do; in a batch it is
+    vectorised across runs, which rounds differently and can flip a step decision, so the
+    batch agrees to the integration error instead.
+    """
     starts = random_starts(SCEN.formation, 24, seed=3, spread=1.4, min_gap=0.7)
     compiled = law.function(SCEN.formation)
-    positions, evaluations, status = compiled.integrate(starts, TIMES, speed_tol=0.0)
+    batch, _, status = compiled.integrate(starts, TIMES, speed_tol=0.0)
     assert not status.any()
     for r in (0, 7, 23):
+        alone, evaluations, _ = compiled.integrate(starts[r : r + 1], TIMES, speed_tol=0.0)
         reference, nfev = _scipy_rk45(compiled, starts[r], TIMES)
-        assert np.abs(positions[r] - reference).max() < 1e-10
-        assert abs(evaluations[r] - nfev) <= 0.02 * nfev  # same steps, up to rounding flips
+        assert np.abs(alone[0] - reference).max() < 1e-10
+        assert abs(evaluations[0] - nfev) <= 0.01 * nfev  # the same steps
+        assert np.abs(batch[r] - reference).max() < 1e-8
 
 
 def test_batch_engine_agrees_with_cvodes():

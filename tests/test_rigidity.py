@@ -98,3 +98,27 @@ def test_rigidity_input_errors():
         rigidity.is_rigid(f, p[:4])
     with pytest.raises(fm.UnknownNameError, match="unknown method 'svd'"):
         rigidity.is_rigid(f, p, method="svd")
+
+
+def test_hinge_planted_in_a_large_lattice_is_named():
+    from formation.builders import triangular_lattice
+
+    f, p = triangular_lattice(20_000)
+    n, v = f.n_robots, int(np.argmax(np.linalg.norm(p, axis=1)))  # a robot on the rim
+    out = p[v] / np.linalg.norm(p[v])
+    ear = np.array([p[v] + out + [-out[1], out[0]], p[v] + out - [-out[1], out[0]]])
+    g = fm.Formation(
+        n + 2,
+        [*f.edges, (v, n), (n, n + 1), (n + 1, v)],
+        [*f.triplets, (v, n, n + 1)],
+        k=1.0,
+        s_star=1.0,
+        delta=0.1,
+    )
+    assert not rigidity.is_rigid(g, np.vstack([p, ear]))
+    with pytest.raises(
+        GraphError,
+        match=rf"\(20000 robots\) and those through robots "
+        rf"{v + 1}, {n + 1}, {n + 2} meet only at robot {v + 1}, a hinge",
+    ):
+        rigidity.check_rigid(g, np.vstack([p, ear]))

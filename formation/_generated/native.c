@@ -493,7 +493,8 @@ static double rms(const double *v, int64_t m)
 static double min_step(double t) { return 10 * fabs(nextafter(t, INFINITY) - t); }
 
 /* Integrate `batch` runs of `law` from start (batch, n_robots, 2) and record them on times
- * (n_times, increasing, from the initial time) into positions (batch, n_times, n_robots, 2).
+ * (n_times, increasing, from the initial time) into positions (batch, n_robots, 2, n_times):
+ * time last, so that every coordinate's history is contiguous (the metrics read it so).
  * rtol, atol: as SciPy's; speed_tol: freeze threshold in m/s (0: never freeze); max_steps:
  * accepted steps per run. evaluations[b]: law evaluations of run b; status[b]: its outcome
  * (FORMATION_RUN_*; a failed run's grid is left partly unwritten). Returns 0, or -1 if memory
@@ -520,7 +521,7 @@ int formation_integrate(const formation_law *law, int64_t batch, const double *s
         for (int64_t b = 0; b < batch; ++b) {
             S.run[b] = b, S.next[b] = 1, S.steps[b] = 0, S.rejected[b] = 0, S.t[b] = t0;
             evaluations[b] = 0, status[b] = FORMATION_RUN_OK;
-            memcpy(positions + b * T * m, start + b * m, row);
+            for (int64_t c = 0; c < m; ++c) positions[(b * m + c) * T] = start[b * m + c];
         }
         memcpy(S.y, start, sizeof(double) * (size_t)all);
     }
@@ -563,29 +564,38 @@ int formation_integrate(const formation_law *law, int64_t batch, const double *s
             S.h[i] = S.t_new[i] - S.t[i];
             S.h_abs[i] = fabs(S.h[i]);
         }
+        const int64_t used = n * m; /* the active slots' coordinates, contiguous */
         for (int s = 1; s < DP5_STAGES; ++s) {
+            /* arg = y + h sum_j a_sj k_j: whole-batch loops over contiguous rows (SIMD) */
+            memset(S.arg, 0, sizeof(double) * (size_t)used);
+            for (int j = 0; j < s; ++j) {
+                const double a = DP5_A[s * DP5_STAGES + j], *kj = S.k + j * all;
+                if (a == 0.0) continue;
+#pragma omp simd
+                for (int64_t c = 0; c < used; ++c) S.arg[c] += a * kj[c];
+            }
             for (int64_t i = 0; i < n; ++i) {
                 const double h = S.h[i], *y = S.y + i * m;
-                double *a = S.arg + i * m;
-                for (int64_t c = 0; c < m; ++c) {
-                    double dy = 0.0;
-                    for (int j = 0; j < s; ++j)
-                        dy += S.k[j * all + i * m + c] * DP5_A[s * DP5_STAGES + j];
-                    a[c] = y[c] + dy * h;
-                }
+                double *arg = S.arg + i * m;
+#pragma omp simd
+                for (int64_t c = 0; c < m; ++c) arg[c] = y[c] + arg[c] * h;
             }
-            if (s == DP5_STAGES - 1) memcpy(S.y_new, S.arg, row * (size_t)n);
+            if (s == DP5_STAGES - 1) memcpy(S.y_new, S.arg, sizeof(double) * (size_t)used);
             LAW(n, S.arg, S.k + s * all); /* the last stage is f(y_new): first same as last */
+        }
+        memset(S.err, 0, sizeof(double) * (size_t)used); /* sum_j E_j k_j, scaled below */
+        for (int j = 0; j < DP5_STAGES; ++j) {
+            const double e = DP5_E[j], *kj = S.k + j * all;
+            if (e == 0.0) continue;
+#pragma omp simd
+            for (int64_t c = 0; c < used; ++c) S.err[c] += e * kj[c];
         }
         for (int64_t i = 0; i < S.active;) {
             const double h = S.h[i], *y = S.y + i * m, *y_new = S.y_new + i * m;
             double *e = S.err + i * m;
             const int64_t run = S.run[i];
-            for (int64_t c = 0; c < m; ++c) {
-                double sum = 0.0;
-                for (int j = 0; j < DP5_STAGES; ++j) sum += S.k[j * all + i * m + c] * DP5_E[j];
-                e[c] = sum * h / (atol + fmax(fabs(y[c]), fabs(y_new[c])) * rtol);
-            }
+            for (int64_t c = 0; c < m; ++c)
+                e[c] = e[c] * h / (atol + fmax(fabs(y[c]), fabs(y_new[c])) * rtol);
             const double norm = rms(e, m);
             int done = 0;
             if (!(norm < 1)) { /* rejected (a NaN norm too: SciPy's max() then keeps 0.2) */
@@ -598,19 +608,22 @@ int formation_integrate(const formation_law *law, int64_t batch, const double *s
                 if (S.rejected[i]) factor = fmin(1.0, factor);
                 S.h_abs[i] *= factor;
                 S.rejected[i] = 0;
-                double *out = positions + run * T * m;
+                double *out = positions + run * m * T; /* (m, T) */
                 for (; S.next[i] < T && times[S.next[i]] <= S.t_new[i]; ++S.next[i]) {
                     const double x = (times[S.next[i]] - S.t[i]) / h; /* dense output */
-                    double w[DP5_STAGES], *grid = out + S.next[i] * m;
+                    double w[DP5_STAGES], *grid = out + S.next[i];
                     for (int j = 0; j < DP5_STAGES; ++j) {
                         const double *p = DP5_P + 4 * j;
                         w[j] = x * (p[0] + x * (p[1] + x * (p[2] + x * p[3])));
                     }
-                    for (int64_t c = 0; c < m; ++c) {
-                        double q = 0.0;
-                        for (int j = 0; j < DP5_STAGES; ++j) q += S.k[j * all + i * m + c] * w[j];
-                        grid[c] = y[c] + h * q;
+                    double q[m];
+                    for (int64_t c = 0; c < m; ++c) q[c] = 0.0;
+                    for (int j = 0; j < DP5_STAGES; ++j) {
+                        const double *kj = S.k + j * all + i * m;
+                        if (w[j] != 0.0)
+                            for (int64_t c = 0; c < m; ++c) q[c] += w[j] * kj[c];
                     }
+                    for (int64_t c = 0; c < m; ++c) grid[c * T] = y[c] + h * q[c];
                 }
                 S.t[i] = S.t_new[i];
                 memcpy(S.y + i * m, y_new, row);
@@ -618,7 +631,9 @@ int formation_integrate(const formation_law *law, int64_t batch, const double *s
                 double speed = 0.0;
                 for (int64_t c = 0; c < m; ++c) speed = fmax(speed, fabs(S.k[i * m + c]));
                 if (speed < speed_tol) /* frozen: an equilibrium to speed_tol */
-                    for (; S.next[i] < T; ++S.next[i]) memcpy(out + S.next[i] * m, y_new, row);
+                    for (int64_t c = 0; c < m; ++c)
+                        for (int64_t k = S.next[i]; k < T; ++k) out[c * T + k] = y_new[c];
+                if (speed < speed_tol) S.next[i] = T;
                 if (S.t[i] >= t_bound || S.next[i] >= T)
                     done = 1;
                 else if (++S.steps[i] >= max_steps)

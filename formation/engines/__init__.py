@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from formation import native
 from formation.errors import OptionError, StateError, UnsupportedError, check_choice, check_number
 from formation.graph import Formation
 from formation.law import Law, check_positions
@@ -144,7 +145,11 @@ def check_support(engine: str, spec: LoopSpec) -> None:
 
 
 def choose_engine(spec: LoopSpec, n_runs: int) -> str:
-    """The engine ``"auto"`` means: cvodes for one run, batch or zoh for many.
+    """The engine ``"auto"`` means: batch for continuous control without actuators, else cvodes
+    for one run and zoh for many.
+
+    The batch engine's compiled DOPRI5 runs one rhombus for 30 s in about a tenth of the
+    time CVODES takes (``make bench``); without a C compiler one run goes to cvodes.
 
     Parameters
     ----------
@@ -160,14 +165,19 @@ def choose_engine(spec: LoopSpec, n_runs: int) -> str:
     >>> from formation.engines import choose_engine
     >>> from formation.loop import LoopSpec
     >>> choose_engine(LoopSpec(), 1), choose_engine(LoopSpec(), 1000)  # continuous control
-    ('cvodes', 'batch')
+    ('batch', 'batch')
+    >>> choose_engine(LoopSpec(motor_time_constant=0.02), 1)  # batch has no actuators
+    'cvodes'
     >>> held = LoopSpec(control_period=0.05, max_wheel_speed=10.0)
     >>> choose_engine(held, 1), choose_engine(held, 1000)  # batch has no zero-order hold
     ('cvodes', 'zoh')
     >>> choose_engine(held.replace(sensor_noise=0.005), 1)  # only zoh has sensor noise
     'zoh'
     """
-    preferred = ("cvodes", "zoh") if n_runs == 1 else ("batch", "zoh", "cvodes")
+    if native.available():  # the batch engine's compiled DOPRI5: fastest for one run too
+        preferred = ("batch", "cvodes", "zoh") if n_runs == 1 else ("batch", "zoh", "cvodes")
+    else:
+        preferred = ("cvodes", "zoh") if n_runs == 1 else ("batch", "zoh", "cvodes")
     able = (engine for engine in preferred if set(spec.parts()) <= SUPPORT[engine])
     return next(able, "cvodes")  # none: check_support then says what is missing
 
@@ -336,8 +346,8 @@ def simulate(
     >>> from formation.scenarios import get_scenario
     >>> s = get_scenario("paper-1-designed")
     >>> traj = simulate(s.formation, s.initial_poses, 10.0, law="gradient")
-    >>> traj.engine, traj.edge_lengths[0, -1].round(6).tolist()
-    ('cvodes', [1.0, 1.0, 1.0, 1.0, 1.0])
+    >>> traj.engine, traj.edge_lengths[0, -1].round(6).tolist()  # compiled DOPRI5
+    ('batch', [1.0, 1.0, 1.0, 1.0, 1.0])
 
     The paper's printed parameters settle at sides of 1.1664 m and a 1.0939 m diagonal instead,
     here under its 50 ms zero-order hold with the wheels limited to 10 rad/s:

@@ -35,7 +35,6 @@ both plants; it records no wheel speeds.
 from __future__ import annotations
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from formation.errors import OptionError, SimulationError, check_choice, check_number
 from formation.native import RUN_FAILURES, CompiledLaw
@@ -44,7 +43,12 @@ from formation.trajectory import Trajectory
 __all__ = ["METHODS", "SPEED_TOL", "WINDOW", "run"]
 
 METHODS = ("auto", "DOPRI5", "DOP853", "RK45", "RK23", "LSODA")  # "auto": module docstring
-SPEED_TOL = 1e-10  # m/s: a run whose robots all move slower than this is frozen
+#: m/s: a run whose robots all move slower than this is frozen. At rtol 1e-10 the explicit
+#: methods' stability-limited steps near an equilibrium keep speeds of ~1e-9 m/s, so a lower
+#: threshold is never reached there. Measured on 40 paper-1 starts against DOP853 at rtol
+#: 1e-13: freezing at 1e-9 m/s moves the final positions by at most 3.3e-10 m (the recorded
+#: grid is 1.7e-9 m off either way) and saves 29 % of the law evaluations; 1e-8 m/s: 4.1e-9 m.
+SPEED_TOL = 1e-9
 WINDOW = 1.0  # s: how often converged runs are frozen and leave the batch
 
 
@@ -86,7 +90,8 @@ def run(
     Returns
     -------
     Trajectory
-        With ``wheel_commands`` and ``wheel_speeds`` None.
+        Records no wheel commands; for the wheel plant they are its kinematics
+        (:attr:`formation.Trajectory.wheel_commands`, computed when read).
 
     Raises
     ------
@@ -137,6 +142,8 @@ def run(
             formation, law, spec, "batch", time, positions, headings, None, None, np.zeros(b, bool)
         )
     dt = float(time[1] - time[0])
+    from scipy.integrate import solve_ivp  # here: the compiled path starts without SciPy
+
     store = np.empty((b, n, 2, len(time)))  # time last: windows are written as whole rows
     positions = np.moveaxis(store, -1, 1)  # the (B, T, N, 2) view the Trajectory holds
     state = poses[..., :2].copy()

@@ -11,9 +11,44 @@ or at every control period, held in between (zero-order hold):
 4. optional first-order motor lag: d omega/dt = (omega_cmd - omega) / motor_time_constant;
 5. the forward kinematics (Eq. 5) of the actual wheel speeds gives the body twist and Eq. 6
    the pose rates.
+
+How it is evaluated (paper-1, 30 s, 601 samples, rtol 1e-10, atol 1e-12, best of 30 on a
+shared 2-core machine; before: 8.3 ms continuous, 131 ms with a 50 ms hold at 10 rad/s):
+
+* One kernel per (formation, law, spec), with the heading reference a parameter, so every run
+  of a study shares its SX functions and integrators whatever its start headings.
+* The SX virtual machine evaluates them. A compiled twin (CasADi C code, gcc) integrated in
+  2.4 ms instead of 4.3 ms, but gcc needs ~0.5 s per kernel and compiled and interpreted runs
+  differ at rounding level, so a result would depend on what a cache held; the batch engine's
+  compiled DOPRI5 is the fast path for continuous runs without actuators instead.
+* Arrays go in and out through CasADi's function buffers (a DM to numpy conversion of 601 x 12
+  values costs 0.3 ms), and the commands at all samples are one call of the mapped command
+  function (1.5 ms). Continuous run: about 5 ms.
+* Zero-order hold: the command is feedback of the sampled state, so one integrator call with a
+  piecewise-constant input cannot do the grid; one call does :data:`CHUNK` periods instead (a
+  CasADi ``mapaccum`` of command + CVODES step), with the divergence check after each chunk and
+  a period-by-period re-run of a chunk where CVODES fails, which says when and where as before:
+  25-36 ms (the states equal the one-call-per-period loop bit for bit). What is left is CVODES
+  re-initialising at every period.
+* Adams-Moulton (Newton iteration) rather than BDF: against CVODES at rtol 1e-13, atol 1e-15,
+  with SX, best of 7 (largest position error over the samples / at 30 s, m):
+
+  - paper-1: BDF 5.1 ms, 577 rhs, 1.3e-10 / 2.2e-11; Adams 4.5 ms, 445 rhs, 2.7e-10 / 6.0e-12
+  - paper-2: BDF 6.0 ms, 716 rhs, 7.4e-10 / 1.5e-10; Adams 5.6 ms, 592 rhs, 7.2e-10 / 4.9e-11
+  - motor lag 0.02 s: BDF 12.3 ms, 1475 rhs, 2.4e-10 / 2.0e-12; Adams 10.1 ms, 902 rhs,
+    2.2e-11 / 4.7e-13
+  - hold 50 ms, 10 rad/s: both 76 ms (one call per period), 1.1e-15 / 8.9e-16
+
+  Adams is faster on these and as accurate (final poses 3-4x better, sampled ones within 2x of
+  BDF's, all far below the tolerance). A fast motor makes the loop stiff and BDF wins
+  (rhs evaluations BDF / Adams: 1332 / 1649 at 2 ms, 1387 / 5412 at 0.2 ms), so a motor lag
+  under :data:`STIFF_LAG` uses BDF.
 """
 
 from __future__ import annotations
+
+import contextlib
+import io
 
 import casadi as ca
 import numpy as np
@@ -89,18 +124,25 @@ class ClosedLoop:
         ref = np.zeros(n) if heading_reference is None else np.asarray(heading_reference, float)
         self.heading_reference = ref
         z = ca.SX.sym("z", self.n_states)
-        command = self._command(z)
+        command = self._command(z, ca.DM(ref))
         self.command_fn = ca.Function("command", [z], [command])
         self.rhs_continuous = ca.Function("rhs", [z], [self.rates(z, command)])
-        self._integrators: dict = {}
+        self._kernel = None
 
-    def _command(self, z):
+    @property
+    def kernel(self) -> _Kernel:
+        """The loop's functions with the heading reference a parameter, shared by all headings."""
+        if self._kernel is None:
+            self._kernel = _kernel(self)
+        return self._kernel
+
+    def _command(self, z, reference):
         n, geometry = self.n, self.spec.geometry
         u = self.law.control(self.formation, ca.horzcat(z[0:n], z[n : 2 * n]))
         if not self.wheels:
             return ca.vec(u)
         theta = z[2 * n : 3 * n]
-        thetadot = -self.spec.heading_gain * (theta - ca.DM(self.heading_reference))
+        thetadot = -self.spec.heading_gain * (theta - reference)
         w = geometry.inverse_world(theta.T, ca.horzcat(u, thetadot).T)  # (4, N)
         if self.spec.max_wheel_speed is not None:
             w = saturate(w, self.spec.max_wheel_speed)
@@ -162,32 +204,6 @@ class ClosedLoop:
         n = self.n
         return np.stack([states[..., :n], states[..., n : 2 * n]], axis=-1)
 
-    def integrator(self, time: np.ndarray, cvodes: dict, held: bool = False) -> ca.Function:
-        """CVODES from 0 to every ``time[1:]``, built once per grid and options.
-
-        Parameters
-        ----------
-        time : ndarray (T,)
-            Output grid, s, starting at 0 (uniform: it is keyed by its end and length).
-        cvodes : dict
-            CVODES options.
-        held : bool
-            The command is a parameter ``p`` held over the grid (zero-order hold), not the law.
-
-        Returns
-        -------
-        casadi.Function
-        """
-        key = (time[-1], len(time), held, tuple(sorted(cvodes.items())))
-        if key not in self._integrators:
-            z, u = ca.SX.sym("z", self.n_states), ca.SX.sym("u", self.n_inputs)
-            if held:
-                dae = {"x": z, "p": u, "ode": self.rates(z, u)}
-            else:
-                dae = {"x": z, "ode": self.rhs_continuous(z)}
-            self._integrators[key] = ca.integrator("loop", "cvodes", dae, 0.0, time[1:], cvodes)
-        return self._integrators[key]
-
 
 _LOOPS: dict = {}
 
@@ -225,6 +241,134 @@ def closed_loop(formation: Formation, law: Law, spec: LoopSpec, heading=None) ->
         if len(_LOOPS) > 64:
             _LOOPS.clear()
         hit = _LOOPS[key] = ClosedLoop(formation, law, spec, heading_reference=ref)
+    return hit
+
+
+#: CVODES's linear multistep method (see the module docstring for the measurements) ...
+METHOD = "adams"
+#: ... and BDF for a motor lag under this time constant, s (a stiff loop).
+STIFF_LAG = 0.005
+#: Control periods per call of the zero-order-hold loop; divergence is checked after
+#: each call, so a diverging run integrates at most this many periods past the 100-fold edge.
+CHUNK = 50
+
+
+class _Kernel:
+    """The closed loop of one formation, law and spec with the heading reference a parameter.
+
+    One per (formation, law, spec), shared by every heading (the runs of a study): its SX
+    functions and the integrators and maps built from them, each built once.
+    """
+
+    def __init__(self, loop: ClosedLoop):
+        self.formation, self.law, self.spec = loop.formation, loop.law, loop.spec
+        z, u = ca.SX.sym("z", loop.n_states), ca.SX.sym("u", loop.n_inputs)
+        ref = ca.SX.sym("ref", loop.n)
+        command = loop._command(z, ref)
+        self.sx = {
+            "formation_ode": ca.Function("formation_ode", [z, ref], [loop.rates(z, command)]),
+            "formation_held": ca.Function("formation_held", [z, u], [loop.rates(z, u)]),
+            "formation_command": ca.Function("formation_command", [z, ref], [command]),
+        }
+        self._built: dict = {}
+
+    def _memo(self, key, make):
+        if key not in self._built:
+            self._built[key] = make()
+        return self._built[key]
+
+    def integrator(self, grid, cvodes: dict, held: bool) -> ca.Function:
+        """CVODES from 0 to every ``grid`` instant; ``p`` is the held command or the heading."""
+        key = ("integrator", float(grid[-1]), len(grid), held, _key(cvodes))
+
+        def make():
+            sym = ca.SX
+            x = sym.sym("z", self.sx["formation_ode"].size1_in(0))
+            if held:
+                p = sym.sym("u", self.sx["formation_held"].size1_in(1))
+                ode = self.sx["formation_held"](x, p)
+            else:
+                p = sym.sym("ref", self.sx["formation_ode"].size1_in(1))
+                ode = self.sx["formation_ode"](x, p)
+            dae = {"x": x, "p": p, "ode": ode}
+            return ca.integrator("loop", "cvodes", dae, 0.0, np.asarray(grid, float), cvodes)
+
+        return self._memo(key, make)
+
+    def solve(self, grid, cvodes: dict) -> _Fast:
+        """:meth:`integrator` (continuous) on arrays: (x0, heading) -> states (T, n_states)."""
+        key = ("solve", float(grid[-1]), len(grid), _key(cvodes))
+        make = lambda: _Fast(self.integrator(grid, cvodes, False), ["x0", "p"], ["xf"])  # noqa: E731
+        return self._memo(key, make)
+
+    def command_map(self, count: int) -> _Fast:
+        """The commands at ``count`` states (rows) in one call: (states, heading) -> (T, m)."""
+
+        def make():
+            f = self.sx["formation_command"]
+            z, ref = ca.MX.sym("z", f.size1_in(0), count), ca.MX.sym("ref", f.size1_in(1))
+            return _Fast(ca.Function("commands", [z, ref], [f.map(count)(z, ref)]))
+
+        return self._memo(("map", count), make)
+
+    def held_steps(self, period: float, cvodes: dict, count: int) -> _Fast:
+        """``count`` control periods in one call: (z_k, ref) -> (z_k+1..z_k+count, commands)."""
+        key = ("steps", period, _key(cvodes), count)
+
+        def make():
+            # quiet: a chunk that fails is re-run period by period, which reports as before
+            step = self.integrator([period], dict(cvodes, disable_internal_warnings=True), True)
+            z = ca.MX.sym("z", self.sx["formation_ode"].size1_in(0))
+            ref = ca.MX.sym("ref", self.sx["formation_ode"].size1_in(1))
+            command = self.sx["formation_command"](z, ref)
+            one = ca.Function("step", [z, ref], [step(x0=z, p=command)["xf"], command])
+            ref = ca.MX.sym("ref", ref.size1())  # one heading for every period
+            steps = one.mapaccum("steps", count)(z, ref)
+            return _Fast(ca.Function("steps", [z, ref], steps))
+
+        return self._memo(key, make)
+
+
+class _Fast:
+    """A CasADi function called on numpy arrays through its buffer, without DM conversions.
+
+    An output (rows, columns) comes back as a C-ordered (columns, rows) array (CasADi stores
+    columns contiguously): states over time come back one row per instant.
+    """
+
+    def __init__(self, function: ca.Function, inputs=None, outputs=None):
+        self.function = function
+        self.buffer, self.evaluate = function.buffer()
+        self.inputs = [function.index_in(i) for i in inputs] if inputs else range(function.n_in())
+        outputs = [function.index_out(o) for o in outputs] if outputs else range(function.n_out())
+        self.outputs = [(i, (function.size2_out(i), function.size1_out(i))) for i in outputs]
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        args = [np.ascontiguousarray(a, dtype=float) for a in args]
+        for i, a in zip(self.inputs, args, strict=True):
+            self.buffer.set_arg(i, memoryview(a))
+        results = []
+        for i, shape in self.outputs:
+            results.append(np.empty(shape))
+            self.buffer.set_res(i, memoryview(results[-1]))
+        self.evaluate()
+        return results
+
+
+def _key(cvodes: dict) -> tuple:
+    return tuple(sorted(cvodes.items()))
+
+
+_KERNELS: dict = {}
+
+
+def _kernel(loop: ClosedLoop) -> _Kernel:
+    key = (id(loop.formation), loop.law, loop.spec)
+    hit = _KERNELS.get(key)
+    if hit is None or hit.formation is not loop.formation:
+        if len(_KERNELS) > 64:
+            _KERNELS.clear()
+        hit = _KERNELS[key] = _Kernel(loop)
     return hit
 
 
@@ -279,6 +423,8 @@ def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
     formation.errors.SimulationError: the closed loop diverged near t = 0.300 s (largest edge ...
     """
     cvodes = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000, "show_eval_warnings": False}
+    lag = spec.motor_time_constant
+    cvodes["linear_multistep_method"] = "bdf" if lag is not None and lag < STIFF_LAG else METHOD
     b, n, t_count = len(poses), formation.n_robots, len(time)
     wheels = spec.plant == "wheels"
     positions, headings = np.empty((b, t_count, n, 2)), np.empty((b, t_count, n))
@@ -286,12 +432,13 @@ def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
     speeds = np.empty((b, t_count, n, 4)) if wheels else None
     for r, pose in enumerate(poses):
         loop = closed_loop(formation, law, spec, pose[:, 2])
-        z0 = loop.initial_state(pose)
+        kernel, z0 = loop.kernel, loop.initial_state(pose)
         if spec.sampled:
             states, cmd = _integrate_held(loop, z0, time, cvodes)
         else:
             states = _integrate(loop, z0, time, cvodes)
-            cmd = np.array(loop.command_fn.map(t_count)(states.T)).T if wheels else None
+            if wheels:
+                (cmd,) = kernel.command_map(t_count)(states, loop.heading_reference)
         positions[r] = loop.positions_of(states)
         headings[r] = states[:, 2 * n : 3 * n] if wheels else pose[None, :, 2]
         if wheels:
@@ -304,36 +451,69 @@ def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
 
 
 def _integrate(loop: ClosedLoop, z0, time, cvodes) -> np.ndarray:
+    solve = loop.kernel.solve(time[1:], cvodes)
     try:
-        xf = np.array(loop.integrator(time, cvodes)(x0=z0)["xf"]).T
+        (xf,) = solve(z0, loop.heading_reference)
     except RuntimeError as err:
         raise _diagnose(loop, z0, time, cvodes, err) from None
     return np.vstack([z0, xf])
 
 
 def _integrate_held(loop: ClosedLoop, z0, time, cvodes):
-    step = loop.integrator(time[:2], cvodes, held=True)
+    """The sampled loop, :data:`CHUNK` periods per call, checked for divergence after each."""
+    kernel, ref, t_count = loop.kernel, loop.heading_reference, len(time)
+    period = float(time[1] - time[0]) if t_count > 1 else 0.0
     limit = metrics.divergence_limit(loop.formation, loop.positions_of(z0))
-    states, commands = [z0], []
-    for k in range(len(time)):
-        if metrics.diverging(loop.formation, loop.positions_of(states[-1]), limit):
-            raise _failure(loop, time[k], states[-1], "edges grew 100-fold", diverged=True)
-        commands.append(np.array(loop.command_fn(states[-1])).ravel())
-        if k == len(time) - 1:
-            break
+    states, commands = np.empty((t_count, loop.n_states)), np.empty((t_count, loop.n_inputs))
+    states[0] = z0
+    k = 0
+    while k < t_count - 1:
+        if _diverging(loop, states[k], limit):
+            raise _failure(loop, time[k], states[k], "edges grew 100-fold", diverged=True)
+        count = min(CHUNK, t_count - 1 - k)
+        try:  # a failing chunk dumps its inputs on sys.stderr: the re-run below reports instead
+            with contextlib.redirect_stderr(io.StringIO()):
+                zs, cs = kernel.held_steps(period, cvodes, count)(states[k], ref)
+        except RuntimeError as err:  # step by step from the chunk's start: when and where
+            _held_steps_one_by_one(loop, states, commands, time, k, count, cvodes, limit)
+            raise _failure(loop, time[k], states[k], err) from None
+        states[k + 1 : k + 1 + count], commands[k : k + count] = zs, cs
+        bad = _diverging(loop, states[k + 1 : k + 1 + count], limit)
+        if bad.any():
+            j = k + 1 + int(np.argmax(bad))
+            raise _failure(loop, time[j], states[j], "edges grew 100-fold", diverged=True)
+        k += count
+    if _diverging(loop, states[-1], limit):
+        raise _failure(loop, time[-1], states[-1], "edges grew 100-fold", diverged=True)
+    commands[-1] = np.array(kernel.sx["formation_command"](states[-1], ref)).ravel()
+    return states, commands
+
+
+def _diverging(loop, states, limit):
+    return metrics.diverging(loop.formation, loop.positions_of(states), limit)
+
+
+def _held_steps_one_by_one(loop, states, commands, time, k0, count, cvodes, limit):
+    """The periods k0..k0+count one call each; raises where the loop diverged or CVODES failed."""
+    step = loop.kernel.integrator([float(time[1] - time[0])], cvodes, held=True)
+    for k in range(k0, k0 + count):
+        t = time[k]
+        if _diverging(loop, states[k], limit):
+            raise _failure(loop, t, states[k], "edges grew 100-fold", diverged=True)
+        command = loop.kernel.sx["formation_command"]
+        commands[k] = np.array(command(states[k], loop.heading_reference)).ravel()
         try:
-            states.append(np.array(step(x0=states[-1], p=commands[-1])["xf"]).ravel())
+            states[k + 1] = np.array(step(x0=states[k], p=commands[k])["xf"]).ravel()
         except RuntimeError as err:
-            raise _failure(loop, time[k], states[-1], err) from None
-    return np.array(states), np.array(commands)
+            raise _failure(loop, t, states[k], err) from None
 
 
 def _diagnose(loop, z0, time, cvodes, err):
     """Re-run interval by interval (the loop is autonomous) to find when and where it broke."""
-    step, z = loop.integrator(time[:2], cvodes), z0
+    step, z = loop.kernel.integrator(time[1:2], cvodes, held=False), z0
     for t0 in time[:-1]:
         try:
-            z = np.array(step(x0=z)["xf"]).ravel()
+            z = np.array(step(x0=z, p=loop.heading_reference)["xf"]).ravel()
         except RuntimeError:
             return _failure(loop, t0, z, err)
     return _failure(loop, time[-1], z, err)
