@@ -18,12 +18,10 @@ typedef struct {
     double delta;
     int32_t linear;
     double edge_weight;
-    const int64_t *edge_start, *edge_terms;
     int64_t n_triplets;
     const int64_t *triplets;
     const double *k_t, *s_star;
     double triplet_weight;
-    const int64_t *tri_start, *tri_terms;
     int64_t n_pairs;
     const int64_t *pairs;
     double k_p, alpha_p, r_s, pair_weight;
@@ -34,9 +32,8 @@ int formation_law_velocities(const formation_law *w, int64_t batch, const double
                              double *velocities)
 {
     if (formation_control(batch, w->n_robots, positions, w->n_edges, w->edges, w->k, w->alpha,
-                          w->delta, w->linear, w->edge_weight, w->edge_start, w->edge_terms,
-                          w->n_triplets, w->triplets, w->k_t, w->s_star, w->triplet_weight,
-                          w->tri_start, w->tri_terms, velocities) != 0)
+                          w->delta, w->linear, w->edge_weight, w->n_triplets, w->triplets,
+                          w->k_t, w->s_star, w->triplet_weight, velocities) != 0)
         return -1;
     if (w->n_pairs == 0) return 0;
     return add_proximity(batch, w->n_robots, positions, w->n_pairs, w->pairs, w->k_p, w->delta,

@@ -6,8 +6,8 @@
  *
  * The kernels run in loops without dependencies, vectorised with `omp simd` (and the C
  * library's vector exp and expm1 where it has them), in one of two layouts:
- *   control_flat          one large formation (or a few): every edge and triangle in one list,
- *                         then each robot sums its terms;
+ *   control_flat          one large formation (or a few): the edges and triangles in blocks
+ *                         that stay in cache, their forces added to the robots;
  *   control_across_batch  many small formations (Monte Carlo batches): one loop over the
  *                         batch per edge and triangle (measured 2x faster for 1000 rhombi).
  * The proximity barrier between non-neighbours (add_proximity) is one flat list of pairs.
@@ -38,83 +38,89 @@ static double *scratch(size_t count)
     return memory;
 }
 
-/* One formation, or a few: every edge and triangle of the batch in one flat list.
+/* Edges and triangles handled per block of one formation: the block's scratch stays in the
+ * L1/L2 cache however large the formation (a 1e5-robot lattice is 3e5 edges). */
+#define FORMATION_BLOCK 1024
+
+/* One formation, or a few: the edges, then the triangles, block by block.
  *
- * The sums are gathered, not scattered: robot r adds the forces listed in its incidence rows
- * edge_start[r] .. edge_start[r+1] of edge_terms (edge e on robot r as 2 e, on its partner as
- * 2 e + 1, which carries the minus sign) and tri_start[r] .. of tri_terms (3 t + vertex).
- * Every robot's sum is then a chain of register additions, not of stores to shared memory.
+ * Each block gathers its edge vectors (triangle corners), evaluates the kernels in one `omp
+ * simd` loop and adds the forces to the robots' edge sums ux, uy and triangle sums tx, ty, in
+ * the order of the edges (triangles); U = edge_weight * u + triplet_weight * t at the end.
+ * Measured on a 1e5-robot lattice: 140 -> ~50 ns per robot and evaluation against a single
+ * pass over all edges, whose scratch (37 MB) left the cache.
  */
 FORMATION_CLONES
 static int control_flat(int64_t batch, int64_t n_robots, const double *positions,
-                      int64_t n_edges, const int64_t *edges, const double *k, const double *alpha,
-                      double delta, int32_t linear, double edge_weight, const int64_t *edge_start,
-                      const int64_t *edge_terms, int64_t n_triplets, const int64_t *triplets,
-                      const double *k_t, const double *s_star, double triplet_weight,
-                      const int64_t *tri_start, const int64_t *tri_terms, double *velocities)
+                        int64_t n_edges, const int64_t *edges, const double *k, const double *alpha,
+                        double delta, int32_t linear, double edge_weight, int64_t n_triplets,
+                        const int64_t *triplets, const double *k_t, const double *s_star,
+                        double triplet_weight, double *velocities)
 {
-    const int64_t ne = batch * n_edges, nt = batch * n_triplets, stride = 2 * n_robots;
-    double *edge_in = scratch((size_t)(6 * ne + 14 * nt));
-    if (!edge_in) return -1;
-    double *edge_out = edge_in + 4 * ne + 8 * nt;
-    double *dx = edge_in, *dy = dx + ne, *ke = dy + ne, *ae = ke + ne, *tri_in = ae + ne;
-    double *fx = edge_out, *fy = fx + ne, *tri_out = fy + ne;
-    for (int64_t b = 0, q = 0; b < batch; ++b) { /* gather the edge vectors */
-        const double *p = positions + stride * b;
-        for (int64_t e = 0; e < n_edges; ++e, ++q) {
-            const int64_t i = edges[2 * e], j = edges[2 * e + 1];
-            dx[q] = p[2 * i] - p[2 * j];
-            dy[q] = p[2 * i + 1] - p[2 * j + 1];
-            ke[q] = k[e];
-            ae[q] = alpha[e];
-        }
-    }
-    if (linear) {
-#pragma omp simd
-        for (int64_t q = 0; q < ne; ++q)
-            edge_force_linear(dx[q], dy[q], ke[q], delta, ae[q], &fx[q], &fy[q]);
-    } else {
-#pragma omp simd
-        for (int64_t q = 0; q < ne; ++q)
-            edge_force_quadratic(dx[q], dy[q], ke[q], delta, ae[q], &fx[q], &fy[q]);
-    }
+    const int64_t stride = 2 * n_robots;
+    double *sums = scratch((size_t)(2 * stride + 20 * FORMATION_BLOCK));
+    if (!sums) return -1;
+    double *u = sums, *tri = sums + stride, *block = tri + stride;
+    double *dx = block, *dy = dx + FORMATION_BLOCK, *ke = dy + FORMATION_BLOCK;
+    double *ae = ke + FORMATION_BLOCK, *fx = ae + FORMATION_BLOCK, *fy = fx + FORMATION_BLOCK;
     double *tv[8], *tf[6];
-    for (int c = 0; c < 8; ++c) tv[c] = tri_in + c * nt;
-    for (int c = 0; c < 6; ++c) tf[c] = tri_out + c * nt;
-    for (int64_t b = 0, q = 0; b < batch; ++b) { /* gather the triangle vertices */
+    for (int c = 0; c < 8; ++c) tv[c] = block + c * FORMATION_BLOCK;
+    for (int c = 0; c < 6; ++c) tf[c] = block + (8 + c) * FORMATION_BLOCK;
+    for (int64_t b = 0; b < batch; ++b) {
         const double *p = positions + stride * b;
-        for (int64_t t = 0; t < n_triplets; ++t, ++q) {
-            for (int c = 0; c < 3; ++c) {
-                tv[2 * c][q] = p[2 * triplets[3 * t + c]];
-                tv[2 * c + 1][q] = p[2 * triplets[3 * t + c] + 1];
+        memset(sums, 0, sizeof(double) * (size_t)(2 * stride));
+        for (int64_t lo = 0; lo < n_edges; lo += FORMATION_BLOCK) {
+            const int64_t count = n_edges - lo < FORMATION_BLOCK ? n_edges - lo : FORMATION_BLOCK;
+            const int64_t *e = edges + 2 * lo;
+            for (int64_t q = 0; q < count; ++q) { /* gather the edge vectors */
+                const int64_t i = e[2 * q], j = e[2 * q + 1];
+                dx[q] = p[2 * i] - p[2 * j];
+                dy[q] = p[2 * i + 1] - p[2 * j + 1];
+                ke[q] = k[lo + q];
+                ae[q] = alpha[lo + q];
             }
-            tv[6][q] = k_t[t];
-            tv[7][q] = s_star[t];
-        }
-    }
+            if (linear) {
 #pragma omp simd
-    for (int64_t q = 0; q < nt; ++q)
-        eq16_triplet_forces(tv[0][q], tv[1][q], tv[2][q], tv[3][q], tv[4][q], tv[5][q], tv[6][q],
-                            tv[7][q], &tf[0][q], &tf[1][q], &tf[2][q], &tf[3][q], &tf[4][q],
-                            &tf[5][q]);
-    for (int64_t b = 0; b < batch; ++b) { /* each robot gathers its terms */
-        const double *bfx = fx + b * n_edges, *bfy = fy + b * n_edges;
-        for (int64_t r = 0; r < n_robots; ++r) {
-            double ux = 0.0, uy = 0.0, tx = 0.0, ty = 0.0;
-            for (int64_t s = edge_start[r]; s < edge_start[r + 1]; ++s) {
-                const int64_t e = edge_terms[s] >> 1;
-                const double sign = (edge_terms[s] & 1) ? -1.0 : 1.0;
-                ux += sign * bfx[e];
-                uy += sign * bfy[e];
+                for (int64_t q = 0; q < count; ++q)
+                    edge_force_linear(dx[q], dy[q], ke[q], delta, ae[q], &fx[q], &fy[q]);
+            } else {
+#pragma omp simd
+                for (int64_t q = 0; q < count; ++q)
+                    edge_force_quadratic(dx[q], dy[q], ke[q], delta, ae[q], &fx[q], &fy[q]);
             }
-            for (int64_t s = tri_start[r]; s < tri_start[r + 1]; ++s) {
-                const int64_t t = tri_terms[s] / 3, c = tri_terms[s] % 3;
-                tx += tf[2 * c][b * n_triplets + t];
-                ty += tf[2 * c + 1][b * n_triplets + t];
+            for (int64_t q = 0; q < count; ++q) { /* + on robot i, - on robot j */
+                const int64_t i = e[2 * q], j = e[2 * q + 1];
+                u[2 * i] += fx[q];
+                u[2 * i + 1] += fy[q];
+                u[2 * j] += -fx[q];
+                u[2 * j + 1] += -fy[q];
             }
-            velocities[stride * b + 2 * r] = edge_weight * ux + triplet_weight * tx;
-            velocities[stride * b + 2 * r + 1] = edge_weight * uy + triplet_weight * ty;
         }
+        for (int64_t lo = 0; lo < n_triplets; lo += FORMATION_BLOCK) {
+            const int64_t count =
+                n_triplets - lo < FORMATION_BLOCK ? n_triplets - lo : FORMATION_BLOCK;
+            const int64_t *t = triplets + 3 * lo;
+            for (int64_t q = 0; q < count; ++q) { /* gather the triangle corners */
+                for (int c = 0; c < 3; ++c) {
+                    tv[2 * c][q] = p[2 * t[3 * q + c]];
+                    tv[2 * c + 1][q] = p[2 * t[3 * q + c] + 1];
+                }
+                tv[6][q] = k_t[lo + q];
+                tv[7][q] = s_star[lo + q];
+            }
+#pragma omp simd
+            for (int64_t q = 0; q < count; ++q)
+                eq16_triplet_forces(tv[0][q], tv[1][q], tv[2][q], tv[3][q], tv[4][q], tv[5][q],
+                                    tv[6][q], tv[7][q], &tf[0][q], &tf[1][q], &tf[2][q],
+                                    &tf[3][q], &tf[4][q], &tf[5][q]);
+            for (int64_t q = 0; q < count; ++q)
+                for (int c = 0; c < 3; ++c) {
+                    tri[2 * t[3 * q + c]] += tf[2 * c][q];
+                    tri[2 * t[3 * q + c] + 1] += tf[2 * c + 1][q];
+                }
+        }
+        double *v = velocities + stride * b;
+        for (int64_t c = 0; c < stride; ++c) v[c] = edge_weight * u[c] + triplet_weight * tri[c];
     }
     return 0;
 }
@@ -195,23 +201,21 @@ static int control_across_batch(int64_t batch, int64_t n_robots, const double *p
  * (n_triplets, 3) with per-triplet k_t and s_star. linear != 0 selects the |l| attraction
  * (edge_force_linear), else 1/2 |l|^2 (edge_force_quadratic). The law is
  * U = edge_weight * sum edge forces + triplet_weight * sum Eq. 16 forces.
- * edge_start/edge_terms and tri_start/tri_terms list each robot's terms (see control_flat).
  * Returns 0, or -1 if scratch memory cannot be allocated.
  */
 int formation_control(int64_t batch, int64_t n_robots, const double *positions,
                       int64_t n_edges, const int64_t *edges, const double *k, const double *alpha,
-                      double delta, int32_t linear, double edge_weight, const int64_t *edge_start,
-                      const int64_t *edge_terms, int64_t n_triplets, const int64_t *triplets,
-                      const double *k_t, const double *s_star, double triplet_weight,
-                      const int64_t *tri_start, const int64_t *tri_terms, double *velocities)
+                      double delta, int32_t linear, double edge_weight, int64_t n_triplets,
+                      const int64_t *triplets, const double *k_t, const double *s_star,
+                      double triplet_weight, double *velocities)
 {
     if (batch >= FORMATION_ACROSS_BATCH)
         return control_across_batch(batch, n_robots, positions, n_edges, edges, k, alpha, delta,
                                     linear, edge_weight, n_triplets, triplets, k_t, s_star,
                                     triplet_weight, velocities);
     return control_flat(batch, n_robots, positions, n_edges, edges, k, alpha, delta, linear,
-                        edge_weight, edge_start, edge_terms, n_triplets, triplets, k_t, s_star,
-                        triplet_weight, tri_start, tri_terms, velocities);
+                        edge_weight, n_triplets, triplets, k_t, s_star, triplet_weight,
+                        velocities);
 }
 
 /* The proximity barrier of derivations/proximity.py, added to `velocities`: for every
@@ -255,28 +259,4 @@ static int add_proximity(int64_t batch, int64_t n_robots, const double *position
         }
     }
     return 0;
-}
-
-/* formation_control plus the proximity barrier between the n_pairs non-neighbour pairs
- * (n_pairs, 2) with width k_p, gain alpha_p and sensing radius r_s, weighted pair_weight
- * (the law's edge weight). The other arguments are formation_control's. Returns 0, or -1 if
- * scratch memory cannot be allocated.
- */
-int formation_control_proximity(int64_t batch, int64_t n_robots, const double *positions,
-                                int64_t n_edges, const int64_t *edges, const double *k,
-                                const double *alpha, double delta, int32_t linear,
-                                double edge_weight, const int64_t *edge_start,
-                                const int64_t *edge_terms, int64_t n_triplets,
-                                const int64_t *triplets, const double *k_t, const double *s_star,
-                                double triplet_weight, const int64_t *tri_start,
-                                const int64_t *tri_terms, int64_t n_pairs, const int64_t *pairs,
-                                double k_p, double alpha_p, double r_s, double pair_weight,
-                                double *velocities)
-{
-    if (formation_control(batch, n_robots, positions, n_edges, edges, k, alpha, delta, linear,
-                          edge_weight, edge_start, edge_terms, n_triplets, triplets, k_t, s_star,
-                          triplet_weight, tri_start, tri_terms, velocities) != 0)
-        return -1;
-    return add_proximity(batch, n_robots, positions, n_pairs, pairs, k_p, delta, alpha_p, r_s,
-                         pair_weight, velocities);
 }

@@ -119,15 +119,11 @@ class _Law(ctypes.Structure):
         ("delta", _F64),
         ("linear", ctypes.c_int32),
         ("edge_weight", _F64),
-        ("edge_start", _PTR),
-        ("edge_terms", _PTR),
         ("n_triplets", _I64),
         ("triplets", _PTR),
         ("k_t", _PTR),
         ("s_star", _PTR),
         ("triplet_weight", _F64),
-        ("tri_start", _PTR),
-        ("tri_terms", _PTR),
         ("n_pairs", _I64),
         ("pairs", _PTR),
         ("k_p", _F64),
@@ -185,14 +181,6 @@ RUN_FAILURES = {
 }
 
 
-def _incidence(items: np.ndarray, n_robots: int) -> tuple[np.ndarray, np.ndarray]:
-    """CSR rows: for every robot, the flat slots ``width * item + vertex`` it appears in."""
-    robot = items.ravel()
-    start = np.zeros(n_robots + 1, dtype=np.int64)
-    np.cumsum(np.bincount(robot, minlength=n_robots), out=start[1:])
-    return start, np.argsort(robot, kind="stable").astype(np.int64)
-
-
 class CompiledLaw:
     """One formation and law in the compiled kernels: evaluate it, or integrate its runs.
 
@@ -232,8 +220,6 @@ class CompiledLaw:
             s_star=formation.s_star,
             pairs=pairs,
         )
-        arrays["edge_start"], arrays["edge_terms"] = _incidence(edges, n)
-        arrays["tri_start"], arrays["tri_terms"] = _incidence(triplets, n)
         # the structure holds bare addresses: these arrays must live as long as it does
         self._arrays = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
         self._law = _Law(
