@@ -15,7 +15,7 @@ help:  ## list the targets
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,docs,physics,cluster]'
+	$(PY) -m pip install --quiet -e '.[dev,docs,physics,cluster,bench]'
 	touch $(STAMP)
 
 venv: $(STAMP)  ## create .venv and install formation with its dev extras
@@ -45,7 +45,7 @@ format: $(STAMP)  ## ruff format and autofix
 	$(PY) -m ruff format .
 	$(PY) -m ruff check --fix .
 
-bench: $(STAMP)  ## benchmarks, printed as ratios against a baseline timed in the same run
+bench: $(STAMP)  ## benchmarks against the strongest alternatives; writes benchmarks/results.json and the README table
 	$(PY) -m benchmarks
 
 clean:  ## remove build output (keeps .venv)

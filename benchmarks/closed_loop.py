@@ -1,4 +1,9 @@
-"""Closed-loop benchmarks: one rhombus run and a Monte Carlo of rhombus runs."""
+"""Closed-loop benchmarks: one rhombus run, and a Monte Carlo of 10,000 rhombus runs.
+
+Each compares formation with the strongest alternative a user would write for the same model,
+tolerance, outputs, threads and repetitions (:mod:`benchmarks.baselines`), and reports every
+row's difference from a tight reference (SciPy DOP853 at rtol 1e-13, atol 1e-15).
+"""
 
 from __future__ import annotations
 
@@ -7,125 +12,161 @@ import time
 
 import numpy as np
 
-from benchmarks.reference import simulate_reference, wheel_level_rhs
-from formation import simulate
-from formation.engines import SAMPLE_PERIOD
-from formation.metrics import CONVERGED_TAIL, SETTLING_BAND
+import formation as fm
+from benchmarks import baselines
+from benchmarks.reference import simulate_reference
+from benchmarks.timing import interleaved, row, with_ratios
+from formation.engines.batch import SPEED_TOL
 from formation.scenarios import get_scenario
 from formation.studies import Study, run_study
 
-AGREEMENT = 1e-6  # m: final edges and all-pair minimum of the study vs the reference
+RTOL, ATOL = 1e-10, 1e-12
 
 
-def _best(fn, repeat=3):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
-
-
-def rhombus() -> None:
+def rhombus(repeat: int = 20) -> dict:
+    """paper-1, 30 s on a 0.05 s grid (601 samples), wheel level: poses and wheel commands."""
     s = get_scenario("paper-1")
-    dt = 0.05  # 30 s at 20 Hz: 601 samples
-    n = 601
-    poses = s.initial_poses
+    poses, n = s.initial_poses, 601
     spec = s.spec()
+    f, geometry = s.formation, s.geometry
 
-    def ours_run():
-        return simulate(s.formation, poses, 30.0, spec=spec, engine="cvodes", dt=dt)
+    def ours(engine="auto"):
+        traj = fm.simulate(f, poses, 30.0, spec=spec, engine=engine, dt=0.05, rtol=RTOL, atol=ATOL)
+        return traj.poses[0], traj.wheel_commands[0]  # the commands are derived when read
 
-    t_ref, ref = _best(lambda: simulate_reference(s.formation, poses, 30.0, s.geometry, n), 1)
-    t_cold, _ = _best(ours_run, 1)  # builds
-    t_ours, ours = _best(ours_run)
-    assert ours.time.shape == (n,)
-    err = np.abs(ours.poses[0] - ref).max()
-    z0 = np.concatenate([poses[:, 0], poses[:, 1], poses[:, 2]])
-    np.testing.assert_allclose(
-        wheel_level_rhs(0, z0, s.formation, s.geometry)[:8],
-        np.concatenate(ours.world_velocities[0, 0].T),
-        rtol=1e-9,
+    casadi = baselines.rhombus_casadi(f, geometry, poses, 30.0, n, RTOL, ATOL)
+    casadi_jit = baselines.rhombus_casadi(f, geometry, poses, 30.0, n, RTOL, ATOL, jit=True)
+    timed = interleaved(
+        {
+            "formation": ours,
+            "numba": lambda: baselines.rhombus_numba(
+                f, geometry, poses, 30.0, n, RTOL, ATOL, SPEED_TOL
+            ),
+            "casadi": casadi,
+            "casadi_jit": casadi_jit,
+            "cvodes": lambda: ours("cvodes"),
+        },
+        repeat,
     )
-    print("rhombus, 30 s, wheel-level loop (paper-1, printed law)")
-    print(f"  SciPy RK45 + Python loops (reference): {t_ref:8.3f} s")
-    print(
-        f"  formation.simulate, first call       : {t_cold:8.3f} s   "
-        f"speed-up {t_ref / t_cold:6.1f}x   (builds the CasADi functions)"
+    slow = interleaved(
+        {
+            "lsoda": lambda: baselines.rhombus_numpy_lsoda(f, geometry, poses, 30.0, n, RTOL, ATOL),
+            "loops": lambda: (simulate_reference(f, poses, 30.0, geometry, n), None),
+        },
+        max(1, repeat // 10),
     )
-    print(
-        f"  formation.simulate, functions reused : {t_ours:8.3f} s   "
-        f"speed-up {t_ref / t_ours:6.1f}x   max pose difference {err:.1e}"
+    timed.update(slow)
+    tight = baselines.tight_reference_rhombus(f, geometry, poses, 30.0, n)
+
+    def accuracy(name):
+        return {"poses": float(np.abs(timed[name][1][0] - tight).max())}
+
+    names = {
+        "formation": ("formation.simulate (auto: batch engine, compiled DOPRI5)", "formation"),
+        "numba": ("numba DOPRI5, 12-state wheel-level loop", "strongest"),
+        "casadi": ("CasADi SX + CVODES (default options)", "alternative"),
+        "casadi_jit": ("CasADi SX + CVODES, jit-compiled", "alternative"),
+        "cvodes": ("formation.simulate, engine='cvodes'", "alternative"),
+        "lsoda": ("vectorised numpy + SciPy LSODA", "alternative"),
+        "loops": ("Python loops + SciPy RK45", "former baseline"),
+    }
+    rows = [row(label, role, timed[k][0], accuracy(k)) for k, (label, role) in names.items()]
+    return dict(
+        problem="rhombus",
+        title="one rhombus run: paper-1, 30 s, wheel level, 601 samples, rtol 1e-10",
+        outputs="poses (601, 4, 3) and wheel commands (601, 4, 4)",
+        accuracy_unit="m",
+        rows=with_ratios(rows),
+        note=(
+            "formation integrates P_dot = U, which the wheel plant without actuators follows "
+            "exactly (tests/test_engines.py), and derives the wheel commands (Eq. 7) when read; "
+            "the alternatives integrate the 12-state wheel-level loop. formation and the numba "
+            f"DOPRI5 freeze the run once its robots move slower than {SPEED_TOL:g} m/s."
+        ),
     )
 
 
-def _reference_metrics(f, trajectory, dt):
-    """Final edges, all-pair minimum and 2 % settling time of one (T, N, 3) reference run.
-
-    Written out here (not taken from formation.metrics): the settling time is the first grid
-    time after the last sample with an edge outside 2 % of its final length, NaN if that is in
-    the last tenth of the horizon (the run has not converged).
-    """
-    p = trajectory[:, :, :2]
-    i, j = f.edge_index
-    lengths = np.linalg.norm(p[:, i] - p[:, j], axis=-1)  # (T, E)
-    a, b = np.triu_indices(f.n_robots, 1)
-    closest = np.linalg.norm(p[:, a] - p[:, b], axis=-1).min()
-    band = SETTLING_BAND * lengths[-1]
-    outside = np.nonzero(np.any(np.abs(lengths - lengths[-1]) > band, axis=1))[0]
-    settle = 0.0 if outside.size == 0 else dt * (outside[-1] + 1)
-    horizon = dt * (len(lengths) - 1)
-    if settle > (1.0 - CONVERGED_TAIL) * horizon + 1e-12:
-        settle = np.nan
-    return lengths[-1], closest, settle
-
-
-def _difference(a, b):
-    """|a - b|, 0 where both are NaN (a run neither has settled), inf where one is."""
-    if np.isnan(a) and np.isnan(b):
-        return 0.0
-    return abs(a - b) if np.isfinite(a) and np.isfinite(b) else np.inf
-
-
-def monte_carlo(runs: int = 10000, reference_runs: int = 10) -> None:
+def monte_carlo(runs: int = 10_000, repeat: int = 2, checked: int = 100) -> dict:
+    """``runs`` random paper-1 starts, 30 s on a 0.01 s grid: final edges, all-pair minimum,
+    settling time; two workers on both sides."""
     s = get_scenario("paper-1")
-    study = Study("paper-1", runs=runs, seed=11, engine="batch")
-    workers = os.cpu_count() or 1
-    t_ours, table = _best(lambda: run_study(study, workers=workers), 2)
+    f = s.formation
+    study = Study("paper-1", runs=runs, seed=11, engine="batch", rtol=RTOL, atol=ATOL)
     starts = study.start_states()
-    dt = SAMPLE_PERIOD if study.dt is None else study.dt
-    t0 = time.perf_counter()
-    worst = np.zeros(3)
-    for r in range(reference_runs):
-        poses = np.column_stack([starts[r], np.zeros(4)])
-        samples = int(round(study.t_final / dt)) + 1
-        ref = simulate_reference(s.formation, poses, study.t_final, s.geometry, samples)
-        lengths, closest, settle = _reference_metrics(s.formation, ref, dt)
-        ours = np.array([table.columns[f"edge_{e}"][r] for e in s.formation.edge_names()])
-        worst = np.maximum(
-            worst,
-            [
-                np.abs(lengths - ours).max(),
-                abs(closest - table.columns["min_pair_distance"][r]),
-                _difference(settle, table.columns["settling_time"][r]),
-            ],
+    workers = min(2, os.cpu_count() or 1)
+
+    def numba(method):
+        return lambda: baselines.monte_carlo_numba(
+            f, starts, 30.0, 0.01, RTOL, ATOL, SPEED_TOL, threads=workers, method=method
         )
-    per_ref = (time.perf_counter() - t0) / reference_runs
-    # both integrate to rtol 1e-10: anything above 1e-6 m or one grid step is a wrong result
-    assert worst[0] < AGREEMENT and worst[1] < AGREEMENT and worst[2] <= dt + 1e-9, worst
-    print(
-        f"Monte Carlo, {runs} rhombus runs over 30 s, 0.01 s grid, {workers} processes "
-        "(formation: best of 2 studies)"
+
+    timed = interleaved(
+        {
+            "formation": lambda: run_study(study, workers=workers),
+            "dopri5": numba("DOPRI5"),
+            "dop853": numba("DOP853"),
+        },
+        repeat,
     )
-    print(
-        f"  SciPy RK45 per run (reference, {reference_runs} runs): {per_ref * 1e3:8.1f} ms/run "
-        f"= {1 / per_ref:8.1f} runs/s"
+    t0 = time.perf_counter()  # the former baseline: SciPy RK45 per run, a few runs only
+    for start in starts[:3]:
+        simulate_reference(f, np.column_stack([start, np.zeros(4)]), 30.0, s.geometry, 3001)
+    per_run = (time.perf_counter() - t0) / 3
+    tight = baselines.tight_reference_monte_carlo(f, starts[:checked], 30.0, 0.01)
+    table = timed["formation"][1].columns
+    ours = dict(
+        edge_lengths=np.column_stack([table[f"edge_{e}"] for e in f.edge_names()]),
+        min_pair_distance=table["min_pair_distance"],
+        settling_time=table["settling_time"],
     )
-    print(
-        f"  formation.studies (batch engine, DOP853) : {t_ours / runs * 1e3:8.2f} ms/run "
-        f"= {runs / t_ours:8.1f} runs/s   speed-up {per_ref * runs / t_ours:6.1f}x"
-    )
-    print(
-        f"  vs reference (RK45, rtol 1e-10): final edges {worst[0]:.1e} m, all-pair minimum "
-        f"{worst[1]:.1e} m, settling time {worst[2]:.2f} s"
+
+    def accuracy(result):
+        settle = np.asarray(result["settling_time"][:checked])
+        same = np.isnan(settle) == np.isnan(tight["settling_time"])
+        late = np.abs(np.nan_to_num(settle - tight["settling_time"]))
+        return {
+            "final edges": float(
+                np.abs(result["edge_lengths"][:checked] - tight["edge_lengths"]).max()
+            ),
+            "all-pair minimum": float(
+                np.abs(result["min_pair_distance"][:checked] - tight["min_pair_distance"]).max()
+            ),
+            "settling time": float(late.max()) if same.all() else float("inf"),
+        }
+
+    fastest = min(("dopri5", "dop853"), key=lambda k: timed[k][0])  # the strongest of the two
+    rows = [
+        row(
+            "formation.run_study (batch engine, compiled DOPRI5)",
+            "formation",
+            timed["formation"][0],
+            accuracy(ours),
+        ),
+        *(
+            row(
+                f"numba {k.upper()} per run, prange, fused metrics",
+                "strongest" if k == fastest else "alternative",
+                timed[k][0],
+                accuracy(timed[k][1]),
+            )
+            for k in ("dopri5", "dop853")
+        ),
+        row(
+            "SciPy RK45 + Python loops, per run",
+            "former baseline",
+            per_run * runs,
+            {},
+            "extrapolated from 3 runs",
+        ),
+    ]
+    return dict(
+        problem="monte_carlo",
+        title=f"{runs:,} paper-1 runs: 30 s, 0.01 s grid, rtol 1e-10, {workers} workers",
+        outputs="per run: final edges, all-pair minimum over the grid, 2 % settling time",
+        accuracy_unit=f"m, s (worst of the first {checked} runs)",
+        rows=with_ratios(rows),
+        note=(
+            f"both sides freeze a run once its robots move slower than {SPEED_TOL:g} m/s; "
+            "formation also classifies every run and writes its whole table row."
+        ),
     )

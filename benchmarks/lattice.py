@@ -1,16 +1,26 @@
-"""Large formations: triangulated lattice patches, 10 s horizon, cost against N."""
+"""Large formations: triangulated lattice patches, 10 s from a perturbed lattice, cost against N.
+
+formation's time includes building and validating the lattice; the alternative is handed the
+built formation. Peak memory is that of a fresh process doing formation's whole run.
+"""
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 import time
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
-from benchmarks.reference import numpy_control
-from formation import native, simulate
+import formation as fm
+from benchmarks import baselines
+from benchmarks.timing import row, with_ratios
 from formation.builders import triangular_lattice
-from formation.law import Law
+
+RTOL, ATOL, T_FINAL = 1e-6, 1e-9, 10.0
+THREADS = min(2, os.cpu_count() or 1)
 
 
 def _start(blueprint, seed=0):
@@ -18,53 +28,98 @@ def _start(blueprint, seed=0):
     return blueprint.positions + rng.uniform(-0.1, 0.1, blueprint.positions.shape)
 
 
-def run(n: int, t_final: float = 10.0):
+def formation_run(n: int) -> tuple[float, float, np.ndarray]:
+    """Build + simulate: (total s, build s, final positions)."""
     t0 = time.perf_counter()
     bp = triangular_lattice(n)
-    f = bp.formation
     start = _start(bp)
     t_build = time.perf_counter() - t0
-    traj = simulate(
-        f,
+    traj = fm.simulate(
+        bp.formation,
         start,
-        t_final,
+        T_FINAL,
         engine="batch",
-        dt=t_final,
-        rtol=1e-6,
-        atol=1e-9,
-        window=t_final,
-        method="RK23",
+        dt=T_FINAL,
+        rtol=RTOL,
+        atol=ATOL,
+        threads=THREADS,
     )
-    final = traj.final_positions
-    t_ours = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    sol = solve_ivp(
-        lambda t, y: numpy_control(f, y.reshape(-1, 2)).ravel(),
-        (0.0, t_final),
-        start.ravel(),
-        method="RK45",
-        rtol=1e-6,
-        atol=1e-9,
-    )
-    t_ref = time.perf_counter() - t0
-    diff = np.abs(sol.y[:, -1].reshape(-1, 2) - final[0]).max()
-    residual = np.abs(Law().control(f, final[0])).max()
-    return t_ours, t_ref, diff, residual, len(f.edges), t_build
+    return time.perf_counter() - t0, t_build, traj.final_positions[0]
 
 
-def main(quick: bool = False) -> None:
-    kernels = "compiled kernels" if native.available() else "numpy kernels (no C compiler)"
-    print(
-        "triangulated lattice, 10 s horizon, from a perturbed lattice (rtol 1e-6; formation: "
-        f"builder + {kernels} + SciPy RK23, reference: hand-written numpy + SciPy RK45)"
+def peak_memory(n: int) -> float:
+    """Peak resident memory (MB) of a fresh process running :func:`formation_run`."""
+    code = (
+        "import resource, sys; from benchmarks.lattice import formation_run; "
+        f"formation_run({n}); "
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
     )
-    print(
-        "       N   edges   formation (s)  of which build   per robot (ms)"
-        "   SciPy RK45 + numpy (s)   ratio   |diff| (m)"
-    )
-    for n in (100, 1000) if quick else (100, 1000, 10000):
-        t_ours, t_ref, diff, residual, edges, t_build = run(n)
-        print(
-            f"  {n:6d}  {edges:6d}   {t_ours:12.3f}   {t_build:14.3f}   {1e3 * t_ours / n:14.3f}"
-            f"   {t_ref:22.3f}   {t_ref / t_ours:5.2f}   {diff:.1e}"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(out.stdout.split()[-1])
+
+
+def problem(sizes=(1_000, 10_000, 100_000), repeat: int = 2, tight_up_to: int = 10_000) -> dict:
+    """One group of rows per lattice size."""
+    groups = []
+    for n in sizes:
+        runs = [formation_run(n) for _ in range(repeat)]
+        total, build, final = min(runs, key=lambda r: r[0])
+        bp = triangular_lattice(n)
+        start = _start(bp)
+        alt_times = {False: [], True: []}  # the numba RHS serial, and on THREADS threads
+        for _ in range(repeat):
+            for parallel, times in alt_times.items():
+                t0 = time.perf_counter()
+                alt = baselines.lattice_numba_rk23(
+                    bp.formation, start, T_FINAL, RTOL, ATOL, parallel
+                )
+                times.append(time.perf_counter() - t0)
+        fastest = min(alt_times, key=lambda k: min(alt_times[k]))
+        if n <= tight_up_to:  # DOP853 at rtol 1e-10 on the numba RHS
+            tight = baselines.lattice_tight_reference(bp.formation, start, T_FINAL)
+            error = {"final positions": float(np.abs(final - tight).max())}
+            alt_error = {"final positions": float(np.abs(alt - tight).max())}
+        else:
+            error = {"final positions vs the alternative": float(np.abs(final - alt).max())}
+            alt_error = {}
+        memory = peak_memory(n)
+        rows = [
+            row(
+                f"formation: triangular_lattice + simulate (compiled DOPRI5, {THREADS} threads)",
+                "formation",
+                total,
+                error,
+                f"build {build:.2f} s, {1e6 * total / n:.1f} us per robot, peak {memory:.0f} MB",
+            ),
+            *(
+                row(
+                    f"numba RHS ({f'prange, {THREADS} threads' if k else 'serial'}) + SciPy RK23",
+                    "strongest" if k == fastest else "alternative",
+                    min(alt_times[k]),
+                    alt_error,
+                    "lattice given",
+                )
+                for k in (False, True)
+            ),
+        ]
+        groups.append(
+            dict(
+                n=n,
+                edges=len(bp.formation.edges),
+                build_seconds=build,
+                peak_mb=memory,
+                rows=with_ratios(rows),
+            )
         )
+    return dict(
+        problem="lattice",
+        title="triangulated lattice, 10 s from a perturbed lattice, rtol 1e-6, atol 1e-9",
+        outputs="final positions",
+        accuracy_unit="m (against DOP853 at rtol 1e-10 where given)",
+        groups=groups,
+        note="formation's time includes building and validating the lattice.",
+    )
+
+
+if __name__ == "__main__":
+    print(json.dumps(problem(sizes=(1000,), repeat=1), indent=1))

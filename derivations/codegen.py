@@ -156,6 +156,7 @@ def native_source(derivations: list[str], kernels: list[Kernel], loops: str) -> 
         f" * with sympy {sp.__version__}. DO NOT EDIT.",
         " */",
         "#include <math.h>",
+        "#include <pthread.h>",
         "#include <stdint.h>",
         "#include <stdlib.h>",
         "#include <string.h>",

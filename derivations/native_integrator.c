@@ -40,6 +40,66 @@ int formation_law_velocities(const formation_law *w, int64_t batch, const double
                          w->alpha_p, w->r_s, w->pair_weight, velocities);
 }
 
+/* A share of one large formation's edges and triangles, for one thread of law_in_threads. */
+typedef struct {
+    const formation_law *w;
+    const double *p;
+    int64_t e0, e1, t0, t1;
+    double *sums; /* edge sums (2 n_robots), triangle sums (2 n_robots), then block scratch */
+} law_share;
+
+static void *add_share(void *arg)
+{
+    law_share *s = arg;
+    const formation_law *w = s->w;
+    const int64_t stride = 2 * w->n_robots;
+    memset(s->sums, 0, sizeof(double) * (size_t)(2 * stride));
+    add_terms(s->p, s->e0, s->e1, w->edges, w->k, w->alpha, w->delta, w->linear, s->t0, s->t1,
+              w->triplets, w->k_t, w->s_star, s->sums, s->sums + stride, s->sums + 2 * stride);
+    return NULL;
+}
+
+#define FORMATION_MAX_THREADS 16
+/* Formations with at least this many edges are shared among threads when a single run is
+ * integrated with threads > 1 (below, starting threads costs more than it saves). */
+#define FORMATION_THREADS_FROM 8192
+
+/* Eq. 14 (plus the barrier) of one large formation, its edges and triangles shared among
+ * `threads` threads (at most FORMATION_MAX_THREADS); work holds threads x (4 n_robots +
+ * FORMATION_BLOCK_SCRATCH) doubles. The shares' sums are added in thread order, so the result
+ * depends on the thread count at rounding level only. Returns 0, or -1 (no memory).
+ */
+static int law_in_threads(const formation_law *w, const double *p, double *v, int threads,
+                          double *work)
+{
+    const int64_t stride = 2 * w->n_robots, size = 2 * stride + FORMATION_BLOCK_SCRATCH;
+    law_share share[FORMATION_MAX_THREADS];
+    pthread_t id[FORMATION_MAX_THREADS];
+    int started[FORMATION_MAX_THREADS] = {0};
+    for (int t = 0; t < threads; ++t)
+        share[t] = (law_share){w, p, w->n_edges * t / threads, w->n_edges * (t + 1) / threads,
+                               w->n_triplets * t / threads, w->n_triplets * (t + 1) / threads,
+                               work + t * size};
+    for (int t = 1; t < threads; ++t)
+        started[t] = pthread_create(&id[t], NULL, add_share, &share[t]) == 0;
+    add_share(&share[0]);
+    for (int t = 1; t < threads; ++t) {
+        if (started[t]) pthread_join(id[t], NULL);
+        else add_share(&share[t]); /* no thread: this one does that share too */
+    }
+    for (int64_t c = 0; c < stride; ++c) {
+        double edge = 0.0, triangle = 0.0;
+        for (int t = 0; t < threads; ++t) {
+            edge += share[t].sums[c];
+            triangle += share[t].sums[stride + c];
+        }
+        v[c] = w->edge_weight * edge + w->triplet_weight * triangle;
+    }
+    if (w->n_pairs == 0) return 0;
+    return add_proximity(1, w->n_robots, p, w->n_pairs, w->pairs, w->k_p, w->delta, w->alpha_p,
+                         w->r_s, w->pair_weight, v);
+}
+
 /* Outcome of one run, in status[run]. */
 #define FORMATION_RUN_OK 0
 #define FORMATION_RUN_STEP_TOO_SMALL 1 /* SciPy's "Required step size is less than spacing" */
@@ -80,27 +140,37 @@ static double rms(const double *v, int64_t m)
 
 static double min_step(double t) { return 10 * fabs(nextafter(t, INFINITY) - t); }
 
+/* fmax / fmin without the libm call (GCC does not inline them); NaN propagates like numpy's
+ * maximum, which is what SciPy uses in the error scale. */
+static inline double larger(double a, double b) { return a > b ? a : b; }
+
 /* Integrate `batch` runs of `law` from start (batch, n_robots, 2) and record them on times
  * (n_times, increasing, from the initial time) into positions (batch, n_robots, 2, n_times):
  * time last, so that every coordinate's history is contiguous (the metrics read it so).
  * rtol, atol: as SciPy's; speed_tol: freeze threshold in m/s (0: never freeze); max_steps:
- * accepted steps per run. evaluations[b]: law evaluations of run b; status[b]: its outcome
- * (FORMATION_RUN_*; a failed run's grid is left partly unwritten). Returns 0, or -1 if memory
- * ran out (every status is then FORMATION_RUN_NO_MEMORY).
+ * accepted steps per run; threads: a single run of a large formation (FORMATION_THREADS_FROM
+ * edges) evaluates its law on this many threads (law_in_threads). evaluations[b]: law
+ * evaluations of run b; status[b]: its outcome (FORMATION_RUN_*; a failed run's grid is left
+ * partly unwritten). Returns 0, or -1 if memory ran out (every status is then
+ * FORMATION_RUN_NO_MEMORY).
  */
 int formation_integrate(const formation_law *law, int64_t batch, const double *start,
                         int64_t n_times, const double *times, double rtol, double atol,
-                        double speed_tol, int64_t max_steps, double *positions,
+                        double speed_tol, int64_t max_steps, int64_t threads, double *positions,
                         int64_t *evaluations, int64_t *status)
 {
     const int64_t m = 2 * law->n_robots, all = batch * m, T = n_times;
+    if (threads > FORMATION_MAX_THREADS) threads = FORMATION_MAX_THREADS;
+    const int parallel = batch == 1 && threads > 1 && law->n_edges >= FORMATION_THREADS_FROM;
+    double *shares = parallel ? malloc(sizeof(double) * (size_t)(threads * (2 * m +
+                                       FORMATION_BLOCK_SCRATCH))) : NULL;
     const size_t row = sizeof(double) * (size_t)m;
     const double t0 = times[0], t_bound = times[n_times - 1];
     stepper S = {.m = m, .all = all, .active = batch};
     S.run = malloc(sizeof(int64_t) * (size_t)(3 * batch));
     S.rejected = malloc(sizeof(int) * (size_t)batch);
     S.t = malloc(sizeof(double) * (size_t)(4 * batch + (4 + DP5_STAGES) * all));
-    int failed = !S.run || !S.rejected || !S.t;
+    int failed = !S.run || !S.rejected || !S.t || (parallel && !shares);
     if (!failed) {
         S.next = S.run + batch, S.steps = S.next + batch;
         S.t_new = S.t + batch, S.h = S.t_new + batch, S.h_abs = S.h + batch;
@@ -116,7 +186,9 @@ int formation_integrate(const formation_law *law, int64_t batch, const double *s
     /* the law at the `count` first slots' rows of p into v, counted per run */
 #define LAW(count, p, v) \
     do { \
-        if (!failed && formation_law_velocities(law, (count), (p), (v)) != 0) failed = 1; \
+        if (!failed && (parallel ? law_in_threads(law, (p), (v), (int)threads, shares) \
+                                 : formation_law_velocities(law, (count), (p), (v))) != 0) \
+            failed = 1; \
         for (int64_t i_ = 0; i_ < (count); ++i_) ++evaluations[S.run[i_]]; \
     } while (0)
     if (!failed) { /* SciPy's select_initial_step (error estimator order 4), all runs at once */
@@ -147,7 +219,8 @@ int formation_integrate(const formation_law *law, int64_t batch, const double *s
     while (S.active > 0 && !failed) { /* one attempted step of every active run */
         const int64_t n = S.active;
         for (int64_t i = 0; i < n; ++i) {
-            if (!S.rejected[i] && S.h_abs[i] < min_step(S.t[i])) S.h_abs[i] = min_step(S.t[i]);
+            const double floor = min_step(S.t[i]);
+            if (!S.rejected[i] && S.h_abs[i] < floor) S.h_abs[i] = floor;
             S.t_new[i] = fmin(S.t[i] + S.h_abs[i], t_bound);
             S.h[i] = S.t_new[i] - S.t[i];
             S.h_abs[i] = fabs(S.h[i]);
@@ -183,7 +256,7 @@ int formation_integrate(const formation_law *law, int64_t batch, const double *s
             double *e = S.err + i * m;
             const int64_t run = S.run[i];
             for (int64_t c = 0; c < m; ++c)
-                e[c] = e[c] * h / (atol + fmax(fabs(y[c]), fabs(y_new[c])) * rtol);
+                e[c] = e[c] * h / (atol + larger(fabs(y[c]), fabs(y_new[c])) * rtol);
             const double norm = rms(e, m);
             int done = 0;
             if (!(norm < 1)) { /* rejected (a NaN norm too: SciPy's max() then keeps 0.2) */
@@ -217,7 +290,7 @@ int formation_integrate(const formation_law *law, int64_t batch, const double *s
                 memcpy(S.y + i * m, y_new, row);
                 memcpy(S.k + i * m, S.k + (DP5_STAGES - 1) * all + i * m, row);
                 double speed = 0.0;
-                for (int64_t c = 0; c < m; ++c) speed = fmax(speed, fabs(S.k[i * m + c]));
+                for (int64_t c = 0; c < m; ++c) speed = larger(speed, fabs(S.k[i * m + c]));
                 if (speed < speed_tol) /* frozen: an equilibrium to speed_tol */
                     for (int64_t c = 0; c < m; ++c)
                         for (int64_t k = S.next[i]; k < T; ++k) out[c * T + k] = y_new[c];
@@ -238,6 +311,6 @@ int formation_integrate(const formation_law *law, int64_t batch, const double *s
 #undef LAW
     if (failed)
         for (int64_t b = 0; b < batch; ++b) status[b] = FORMATION_RUN_NO_MEMORY;
-    free(S.run), free(S.rejected), free(S.t);
+    free(S.run), free(S.rejected), free(S.t), free(shares);
     return failed ? -1 : 0;
 }

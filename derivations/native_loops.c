@@ -42,15 +42,79 @@ static double *scratch(size_t count)
  * L1/L2 cache however large the formation (a 1e5-robot lattice is 3e5 edges). */
 #define FORMATION_BLOCK 1024
 
-/* One formation, or a few: the edges, then the triangles, block by block.
- *
- * Each block gathers its edge vectors (triangle corners), evaluates the kernels in one `omp
- * simd` loop and adds the forces to the robots' edge sums ux, uy and triangle sums tx, ty, in
- * the order of the edges (triangles); U = edge_weight * u + triplet_weight * t at the end.
- * Measured on a 1e5-robot lattice: 140 -> ~50 ns per robot and evaluation against a single
- * pass over all edges, whose scratch (37 MB) left the cache.
+/* Edges [e0, e1) and triangles [t0, t1) of one formation at positions p, block by block:
+ * each block gathers its edge vectors (triangle corners), evaluates the kernels in one `omp
+ * simd` loop and adds the forces to the robots' edge sums u and triangle sums tri, in the order
+ * of the edges (triangles). block: scratch of FORMATION_BLOCK_SCRATCH doubles.
  */
+#define FORMATION_BLOCK_SCRATCH (14 * FORMATION_BLOCK)
 FORMATION_CLONES
+static void add_terms(const double *p, int64_t e0, int64_t e1, const int64_t *edges,
+                      const double *k, const double *alpha, double delta, int32_t linear,
+                      int64_t t0, int64_t t1, const int64_t *triplets, const double *k_t,
+                      const double *s_star, double *u, double *tri, double *block)
+{
+    double *dx = block, *dy = dx + FORMATION_BLOCK, *ke = dy + FORMATION_BLOCK;
+    double *ae = ke + FORMATION_BLOCK, *fx = ae + FORMATION_BLOCK, *fy = fx + FORMATION_BLOCK;
+    double *tv[8], *tf[6];
+    for (int c = 0; c < 8; ++c) tv[c] = block + c * FORMATION_BLOCK;
+    for (int c = 0; c < 6; ++c) tf[c] = block + (8 + c) * FORMATION_BLOCK;
+    for (int64_t lo = e0; lo < e1; lo += FORMATION_BLOCK) {
+        const int64_t count = e1 - lo < FORMATION_BLOCK ? e1 - lo : FORMATION_BLOCK;
+        const int64_t *e = edges + 2 * lo;
+        for (int64_t q = 0; q < count; ++q) { /* gather the edge vectors */
+            const int64_t i = e[2 * q], j = e[2 * q + 1];
+            dx[q] = p[2 * i] - p[2 * j];
+            dy[q] = p[2 * i + 1] - p[2 * j + 1];
+            ke[q] = k[lo + q];
+            ae[q] = alpha[lo + q];
+        }
+        if (linear) {
+#pragma omp simd
+            for (int64_t q = 0; q < count; ++q)
+                edge_force_linear(dx[q], dy[q], ke[q], delta, ae[q], &fx[q], &fy[q]);
+        } else {
+#pragma omp simd
+            for (int64_t q = 0; q < count; ++q)
+                edge_force_quadratic(dx[q], dy[q], ke[q], delta, ae[q], &fx[q], &fy[q]);
+        }
+        for (int64_t q = 0; q < count; ++q) { /* + on robot i, - on robot j */
+            const int64_t i = e[2 * q], j = e[2 * q + 1];
+            u[2 * i] += fx[q];
+            u[2 * i + 1] += fy[q];
+            u[2 * j] += -fx[q];
+            u[2 * j + 1] += -fy[q];
+        }
+    }
+    for (int64_t lo = t0; lo < t1; lo += FORMATION_BLOCK) {
+        const int64_t count = t1 - lo < FORMATION_BLOCK ? t1 - lo : FORMATION_BLOCK;
+        const int64_t *t = triplets + 3 * lo;
+        for (int64_t q = 0; q < count; ++q) { /* gather the triangle corners */
+            for (int c = 0; c < 3; ++c) {
+                tv[2 * c][q] = p[2 * t[3 * q + c]];
+                tv[2 * c + 1][q] = p[2 * t[3 * q + c] + 1];
+            }
+            tv[6][q] = k_t[lo + q];
+            tv[7][q] = s_star[lo + q];
+        }
+#pragma omp simd
+        for (int64_t q = 0; q < count; ++q)
+            eq16_triplet_forces(tv[0][q], tv[1][q], tv[2][q], tv[3][q], tv[4][q], tv[5][q],
+                                tv[6][q], tv[7][q], &tf[0][q], &tf[1][q], &tf[2][q], &tf[3][q],
+                                &tf[4][q], &tf[5][q]);
+        for (int64_t q = 0; q < count; ++q)
+            for (int c = 0; c < 3; ++c) {
+                tri[2 * t[3 * q + c]] += tf[2 * c][q];
+                tri[2 * t[3 * q + c] + 1] += tf[2 * c + 1][q];
+            }
+    }
+}
+
+/* One formation, or a few: every formation's edges, then its triangles (add_terms), then
+ * U = edge_weight * u + triplet_weight * tri. Measured on a 1e5-robot lattice: 140 -> ~55 ns
+ * per robot and evaluation against one pass over all edges, whose scratch (37 MB) left the
+ * cache.
+ */
 static int control_flat(int64_t batch, int64_t n_robots, const double *positions,
                         int64_t n_edges, const int64_t *edges, const double *k, const double *alpha,
                         double delta, int32_t linear, double edge_weight, int64_t n_triplets,
@@ -58,67 +122,13 @@ static int control_flat(int64_t batch, int64_t n_robots, const double *positions
                         double triplet_weight, double *velocities)
 {
     const int64_t stride = 2 * n_robots;
-    double *sums = scratch((size_t)(2 * stride + 20 * FORMATION_BLOCK));
-    if (!sums) return -1;
-    double *u = sums, *tri = sums + stride, *block = tri + stride;
-    double *dx = block, *dy = dx + FORMATION_BLOCK, *ke = dy + FORMATION_BLOCK;
-    double *ae = ke + FORMATION_BLOCK, *fx = ae + FORMATION_BLOCK, *fy = fx + FORMATION_BLOCK;
-    double *tv[8], *tf[6];
-    for (int c = 0; c < 8; ++c) tv[c] = block + c * FORMATION_BLOCK;
-    for (int c = 0; c < 6; ++c) tf[c] = block + (8 + c) * FORMATION_BLOCK;
+    double *u = scratch((size_t)(2 * stride + FORMATION_BLOCK_SCRATCH));
+    if (!u) return -1;
+    double *tri = u + stride, *block = tri + stride;
     for (int64_t b = 0; b < batch; ++b) {
-        const double *p = positions + stride * b;
-        memset(sums, 0, sizeof(double) * (size_t)(2 * stride));
-        for (int64_t lo = 0; lo < n_edges; lo += FORMATION_BLOCK) {
-            const int64_t count = n_edges - lo < FORMATION_BLOCK ? n_edges - lo : FORMATION_BLOCK;
-            const int64_t *e = edges + 2 * lo;
-            for (int64_t q = 0; q < count; ++q) { /* gather the edge vectors */
-                const int64_t i = e[2 * q], j = e[2 * q + 1];
-                dx[q] = p[2 * i] - p[2 * j];
-                dy[q] = p[2 * i + 1] - p[2 * j + 1];
-                ke[q] = k[lo + q];
-                ae[q] = alpha[lo + q];
-            }
-            if (linear) {
-#pragma omp simd
-                for (int64_t q = 0; q < count; ++q)
-                    edge_force_linear(dx[q], dy[q], ke[q], delta, ae[q], &fx[q], &fy[q]);
-            } else {
-#pragma omp simd
-                for (int64_t q = 0; q < count; ++q)
-                    edge_force_quadratic(dx[q], dy[q], ke[q], delta, ae[q], &fx[q], &fy[q]);
-            }
-            for (int64_t q = 0; q < count; ++q) { /* + on robot i, - on robot j */
-                const int64_t i = e[2 * q], j = e[2 * q + 1];
-                u[2 * i] += fx[q];
-                u[2 * i + 1] += fy[q];
-                u[2 * j] += -fx[q];
-                u[2 * j + 1] += -fy[q];
-            }
-        }
-        for (int64_t lo = 0; lo < n_triplets; lo += FORMATION_BLOCK) {
-            const int64_t count =
-                n_triplets - lo < FORMATION_BLOCK ? n_triplets - lo : FORMATION_BLOCK;
-            const int64_t *t = triplets + 3 * lo;
-            for (int64_t q = 0; q < count; ++q) { /* gather the triangle corners */
-                for (int c = 0; c < 3; ++c) {
-                    tv[2 * c][q] = p[2 * t[3 * q + c]];
-                    tv[2 * c + 1][q] = p[2 * t[3 * q + c] + 1];
-                }
-                tv[6][q] = k_t[lo + q];
-                tv[7][q] = s_star[lo + q];
-            }
-#pragma omp simd
-            for (int64_t q = 0; q < count; ++q)
-                eq16_triplet_forces(tv[0][q], tv[1][q], tv[2][q], tv[3][q], tv[4][q], tv[5][q],
-                                    tv[6][q], tv[7][q], &tf[0][q], &tf[1][q], &tf[2][q],
-                                    &tf[3][q], &tf[4][q], &tf[5][q]);
-            for (int64_t q = 0; q < count; ++q)
-                for (int c = 0; c < 3; ++c) {
-                    tri[2 * t[3 * q + c]] += tf[2 * c][q];
-                    tri[2 * t[3 * q + c] + 1] += tf[2 * c + 1][q];
-                }
-        }
+        memset(u, 0, sizeof(double) * (size_t)(2 * stride));
+        add_terms(positions + stride * b, 0, n_edges, edges, k, alpha, delta, linear, 0,
+                  n_triplets, triplets, k_t, s_star, u, tri, block);
         double *v = velocities + stride * b;
         for (int64_t c = 0; c < stride; ++c) v[c] = edge_weight * u[c] + triplet_weight * tri[c];
     }

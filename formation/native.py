@@ -39,7 +39,7 @@ __all__ = ["RUN_FAILURES", "CompiledLaw", "available", "bind", "build", "cache_d
 SOURCE = Path(__file__).resolve().parent / "_generated" / "native.c"
 # Plain IEEE arithmetic (no -ffast-math); -fno-math-errno lets the compiler treat exp and sqrt
 # as pure functions, and -fopenmp-simd honours the `omp simd` loops (no OpenMP runtime).
-FLAGS = ("-O3", "-std=gnu99", "-fPIC", "-shared", "-fno-math-errno", "-fopenmp-simd")
+FLAGS = ("-O3", "-std=gnu99", "-fPIC", "-shared", "-pthread", "-fno-math-errno", "-fopenmp-simd")
 
 
 def cache_dir() -> Path:
@@ -147,7 +147,7 @@ def _library():
         return None
     law = ctypes.POINTER(_Law)
     lib.formation_law_velocities.argtypes = [law, _I64, _PTR, _PTR]
-    lib.formation_integrate.argtypes = [law, _I64, _PTR, _I64, _PTR, _F64, _F64, _F64, _I64]
+    lib.formation_integrate.argtypes = [law, _I64, _PTR, _I64, _PTR, _F64, _F64, _F64, _I64, _I64]
     lib.formation_integrate.argtypes += [_PTR, _PTR, _PTR]
     for fn in (lib.formation_law_velocities, lib.formation_integrate):
         fn.restype = ctypes.c_int
@@ -282,7 +282,8 @@ class CompiledLaw:
         max_steps : int
             Accepted steps per run before it is given up.
         threads : int
-            Runs are shared among this many threads (the C code runs without the GIL).
+            Runs are shared among this many threads (the C code runs without the GIL); a
+            single run of a formation with 8192 edges or more evaluates its law on them.
 
         Returns
         -------
@@ -300,7 +301,7 @@ class CompiledLaw:
         store = np.empty((b, self.n_robots, 2, len(t)))  # time last, as native.c writes
         evaluations, status = np.zeros(b, np.int64), np.zeros(b, np.int64)
 
-        def work(lo, hi):
+        def work(lo, hi, inner=1):
             self._lib.formation_integrate(
                 self._law,
                 hi - lo,
@@ -311,13 +312,16 @@ class CompiledLaw:
                 atol,
                 speed_tol,
                 max_steps,
+                inner,
                 store[lo:].ctypes.data,
                 evaluations[lo:].ctypes.data,
                 status[lo:].ctypes.data,
             )
 
         bounds = np.linspace(0, b, min(max(threads, 1), max(b, 1)) + 1).astype(int)
-        if len(bounds) <= 2:
+        if b == 1:  # one run: a large formation shares its law among the threads in C
+            work(0, 1, max(threads, 1))
+        elif len(bounds) <= 2:
             work(0, b)
         else:
             with ThreadPoolExecutor(len(bounds) - 1) as pool:

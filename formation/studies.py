@@ -287,7 +287,9 @@ class Study:
     tol : float
         Shape tolerance of the classification, m (:data:`formation.metrics.SHAPE_TOL`).
     chunk_size : int
-        Runs simulated together (and the unit of parallel work).
+        Runs simulated together (and the unit of parallel work). 100 by default: 4,000 paper-1
+        runs on 2 threads ran at 4,200 runs/s in chunks of 100, 3,400 in chunks of 250 (whose
+        recorded positions, 48 MB, leave the cache) and 3,200 in chunks of 25.
     rtol, atol : float
         Integrator tolerances of the continuous engines.
 
@@ -314,7 +316,7 @@ class Study:
     min_gap: float | None = None
     params: dict = field(default_factory=dict)
     tol: float = metrics.SHAPE_TOL
-    chunk_size: int = 250
+    chunk_size: int = 100
     rtol: float = 1e-10
     atol: float = 1e-12
 

@@ -37,3 +37,22 @@ def test_baseline_wheel_level_loop_equals_the_casadi_loop(rng):
         rtol=1e-12,
         atol=1e-12,
     )
+
+
+def test_readme_speed_table_is_rendered_from_the_results_file():
+    """`make bench` writes benchmarks/results.json; the README shows exactly its rendering, and
+    every problem has formation's row, a strongest alternative and an accuracy for both."""
+    import json
+
+    from benchmarks import results
+
+    data = json.loads(results.RESULTS.read_text())
+    table = results.readme_table(data)
+    assert f"{results.START}\n{table}\n{results.END}" in results.README.read_text()
+    for problem in data["problems"]:
+        groups = problem.get("groups", [problem])
+        for group in groups:
+            roles = {r["role"]: r for r in group["rows"]}
+            assert {"formation", "strongest"} <= set(roles), problem["problem"]
+            assert roles["formation"]["accuracy"] and roles["formation"]["ratio"] == 1.0
+    assert data["machine"]["cores"] and data["machine"]["date"]

@@ -127,3 +127,19 @@ def test_a_run_out_of_steps_is_reported():
     start = SCEN.initial_poses[None, :, :2]
     _, _, status = compiled.integrate(start, TIMES, max_steps=3)
     assert status.tolist() == [2] and native.RUN_FAILURES[2] == "Too many steps."
+
+
+def test_a_large_single_run_shares_its_law_among_threads():
+    """A formation with >= 8192 edges run alone evaluates its law on the threads (native.c
+    law_in_threads): the same run to rounding."""
+    from formation.builders import triangular_lattice
+
+    bp = triangular_lattice(3200)
+    assert len(bp.formation.edges) >= 8192
+    start = bp.positions + np.random.default_rng(1).uniform(-0.1, 0.1, bp.positions.shape)
+    compiled = fm.Law().function(bp.formation)
+    times = np.array([0.0, 0.5])
+    one, e1, _ = compiled.integrate(start[None], times, 1e-6, 1e-9, threads=1)
+    two, e2, _ = compiled.integrate(start[None], times, 1e-6, 1e-9, threads=2)
+    assert np.abs(one - two).max() < 1e-9 and abs(int(e1[0]) - int(e2[0])) <= 12
+    assert np.abs(one[0, -1] - start).max() > 1e-3  # it moved
