@@ -109,8 +109,10 @@ def monte_carlo(runs: int = 10_000, repeat: int = 2, checked: int = 100) -> dict
         repeat,
     )
     t0 = time.perf_counter()  # the former baseline: SciPy RK45 per run, a few runs only
-    for start in starts[:3]:
+    former = [
         simulate_reference(f, np.column_stack([start, np.zeros(4)]), 30.0, s.geometry, 3001)
+        for start in starts[:3]
+    ]
     per_run = (time.perf_counter() - t0) / 3
     tight = baselines.tight_reference_monte_carlo(f, starts[:checked], 30.0, 0.01)
     table = timed["formation"][1].columns
@@ -120,20 +122,27 @@ def monte_carlo(runs: int = 10_000, repeat: int = 2, checked: int = 100) -> dict
         settling_time=table["settling_time"],
     )
 
-    def accuracy(result):
-        settle = np.asarray(result["settling_time"][:checked])
-        same = np.isnan(settle) == np.isnan(tight["settling_time"])
-        late = np.abs(np.nan_to_num(settle - tight["settling_time"]))
+    def accuracy(result, count=checked):
+        keys = ("edge_lengths", "min_pair_distance", "settling_time")
+        tight_ = {k: np.asarray(tight[k][:count]) for k in keys}
+        result = {k: np.asarray(result[k][:count]) for k in keys}
+        settle = result["settling_time"]
+        same = np.isnan(settle) == np.isnan(tight_["settling_time"])
+        late = np.abs(np.nan_to_num(settle - tight_["settling_time"]))
         return {
-            "final edges": float(
-                np.abs(result["edge_lengths"][:checked] - tight["edge_lengths"]).max()
-            ),
+            "final edges": float(np.abs(result["edge_lengths"] - tight_["edge_lengths"]).max()),
             "all-pair minimum": float(
-                np.abs(result["min_pair_distance"][:checked] - tight["min_pair_distance"]).max()
+                np.abs(result["min_pair_distance"] - tight_["min_pair_distance"]).max()
             ),
             "settling time": float(late.max()) if same.all() else float("inf"),
         }
 
+    metrics = [baselines.reference_metrics(f, run[:, :, :2], 0.01) for run in former]
+    former_result = dict(
+        edge_lengths=np.array([m[0] for m in metrics]),
+        min_pair_distance=np.array([m[1] for m in metrics]),
+        settling_time=np.array([m[2] for m in metrics]),
+    )
     fastest = min(("dopri5", "dop853"), key=lambda k: timed[k][0])  # the strongest of the two
     rows = [
         row(
@@ -155,8 +164,8 @@ def monte_carlo(runs: int = 10_000, repeat: int = 2, checked: int = 100) -> dict
             "SciPy RK45 + Python loops, per run",
             "former baseline",
             per_run * runs,
-            {},
-            "extrapolated from 3 runs",
+            accuracy(former_result, 3),
+            "extrapolated from 3 runs, accuracy of those",
         ),
     ]
     return dict(

@@ -15,7 +15,6 @@ import time
 import numpy as np
 
 import formation as fm
-from benchmarks import baselines
 from benchmarks.timing import row, with_ratios
 from formation.builders import triangular_lattice
 
@@ -48,7 +47,8 @@ def formation_run(n: int) -> tuple[float, float, np.ndarray]:
 
 
 def peak_memory(n: int) -> float:
-    """Peak resident memory (MB) of a fresh process running :func:`formation_run`."""
+    """Peak resident memory (MB) of a fresh process running :func:`formation_run` (it imports
+    formation and this module only)."""
     code = (
         "import resource, sys; from benchmarks.lattice import formation_run; "
         f"formation_run({n}); "
@@ -60,6 +60,8 @@ def peak_memory(n: int) -> float:
 
 def problem(sizes=(1_000, 10_000, 100_000), repeat: int = 2, tight_up_to: int = 10_000) -> dict:
     """One group of rows per lattice size."""
+    from benchmarks import baselines  # here: peak_memory's process imports no numba
+
     groups = []
     for n in sizes:
         runs = [formation_run(n) for _ in range(repeat)]

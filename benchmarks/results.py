@@ -60,6 +60,8 @@ def _rows(rows: list[dict], label: str = "") -> list[str]:
     for r in rows:
         ratio = "1 (formation)" if r["role"] == "formation" else f"{r['ratio']:.2f}x"
         name = f"{label}{r['name']}" + (" **(strongest)**" if r["role"] == "strongest" else "")
+        if r["note"]:
+            name += f" ({r['note']})"
         if r["role"] == "former baseline":
             name += " (former baseline)"
         out.append(f"| {name} | {_seconds(r['seconds'])} | {ratio} | {_accuracy(r['accuracy'])} |")
@@ -79,8 +81,7 @@ def readme_table(results: dict) -> str:
         ]
         if "groups" in p:
             for g in p["groups"]:
-                lines += _rows(g["rows"], f"N = {g['n']:,}: ")
-                lines[-2] += f" {g['rows'][0]['note']}"
+                lines += _rows(g["rows"], f"N = {g['n']:,} ({g['edges']:,} edges): ")
         else:
             lines += _rows(p["rows"])
         lines += ["", p["note"], ""]

@@ -8,6 +8,7 @@ the engines use.
 from __future__ import annotations
 
 import math
+
 import numpy as np
 
 from formation._generated import potentials as gen

@@ -318,12 +318,12 @@ class CompiledLaw:
                 status[lo:].ctypes.data,
             )
 
-        bounds = np.linspace(0, b, min(max(threads, 1), max(b, 1)) + 1).astype(int)
         if b == 1:  # one run: a large formation shares its law among the threads in C
             work(0, 1, max(threads, 1))
-        elif len(bounds) <= 2:
+        elif threads <= 1:
             work(0, b)
         else:
+            bounds = np.linspace(0, b, min(threads, b) + 1).astype(int)
             with ThreadPoolExecutor(len(bounds) - 1) as pool:
                 list(pool.map(work, bounds[:-1], bounds[1:]))
         return np.moveaxis(store, -1, 1), evaluations, status

@@ -125,7 +125,8 @@ class Trajectory:
         control (which the batch engine integrates as P_dot = U, the same motion) the
         kinematics of the law at every sample, computed on first access: Eq. 7 of the law's
         world velocity with thetadot = 0, since the heading hold keeps every heading at its
-        start. None where neither applies (the integrator plant).
+        start (so Eq. 7 is one linear map per robot). None where neither applies (the
+        integrator plant).
         """
         if self.recorded_commands is not None:
             return self.recorded_commands
@@ -133,11 +134,25 @@ class Trajectory:
         ideal = spec.max_wheel_speed is None and spec.motor_time_constant is None
         if spec.plant != "wheels" or spec.sampled or not ideal:
             return None
-        finite = np.isfinite(self.positions).all(axis=(-2, -1))[..., None, None]  # (B, T, 1, 1)
-        start = self.positions[:, :1]  # stands in for the samples of a diverged run (NaN)
-        u = self.law.function(self.formation)(np.where(finite, self.positions, start))
-        rates = np.concatenate([u, np.zeros(u.shape[:-1] + (1,))], axis=-1)
-        return np.where(finite, spec.geometry.inverse_world(self.headings, rates), np.nan)
+        positions = self.positions
+        finite = np.isfinite(positions).all(axis=(-2, -1))  # (B, T): False after a divergence
+        if not finite.all():  # the start stands in for the NaN samples, which stay NaN
+            positions = np.where(finite[..., None, None], positions, positions[:, :1])
+        u = self.law.function(self.formation)(positions)  # (B, T, N, 2)
+        # The headings stay at their start, so Eq. 7 is one linear map per robot: the rows
+        # of its matrix are Eq. 7 of the unit world rates x and y (thetadot = 0). All robots'
+        # maps form one block-diagonal (2N, 4N) matrix per run, applied by one matmul.
+        b, n = u.shape[0], self.formation.n_robots
+        theta = self.headings[:, :1, :, None].repeat(2, axis=-1)  # (B, 1, N, 2)
+        unit = np.broadcast_to(np.eye(3)[:2], theta.shape + (3,))
+        rows = spec.geometry.inverse_world(theta, unit)[:, 0]  # (B, N, 2, 4)
+        blocks = np.zeros((b, n, 2, n, 4))
+        blocks[:, np.arange(n), :, np.arange(n)] = np.moveaxis(rows, 1, 0)
+        wheels = (u.reshape(b, -1, 2 * n) @ blocks.reshape(b, 2 * n, 4 * n)).reshape(
+            u.shape[:-1] + (4,)
+        )
+        wheels[~finite] = np.nan
+        return wheels
 
     @property
     def wheel_speeds(self) -> np.ndarray | None:

@@ -53,7 +53,7 @@ from formation.plots import outcomes as plots
 from formation.scenarios import get_scenario
 from formation.studies import Study, StudyTable, run_study
 
-warnings.filterwarnings("ignore", category=RuntimeWarning)  # rejected DOP853 trial steps
+warnings.filterwarnings("ignore", category=RuntimeWarning)  # rejected trial steps (SciPy)
 FAST = os.environ.get("FORMATION_FAST", "0") == "1"
 OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports")) / "claims"
 OUT.mkdir(parents=True, exist_ok=True)

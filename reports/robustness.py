@@ -102,7 +102,7 @@ def table(what: str, rows: dict) -> Markdown:
 # %% [markdown]
 # ## Baseline, and why it is saturated
 #
-# The continuous-time row is the ideal loop P_dot = U of the `batch` engine (DOP853) on the
+# The continuous-time row is the ideal loop P_dot = U of the `batch` engine (compiled DOPRI5) on the
 # same starts, recorded every control period; `paper-1` (the gains as printed, whose
 # equilibrium is not the 1 m rhombus) is shown for comparison, its outcomes measured against
 # its own equilibrium.

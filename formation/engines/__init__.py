@@ -2,9 +2,10 @@
 
 - ``cvodes``: CasADi/CVODES, one run at a time, to rtol 1e-10. Continuous or zero-order hold,
   wheel or integrator plant, wheel limit, motor lag.
-- ``batch``: SciPy DOP853 (LSODA with the proximity barrier) over a batch of runs with the
-  compiled kernels. Continuous control, no actuators (the wheel plant without actuators moves
-  exactly like the integrator).
+- ``batch``: a compiled Dormand-Prince 5(4) that steps each run of a batch on its own (SciPy
+  LSODA with the proximity barrier, SciPy DOP853 without a C compiler). Continuous control, no
+  actuators (the wheel plant without actuators moves exactly like the integrator; its wheel
+  commands are derived when read). ``"auto"`` takes it for one run too.
 - ``zoh``: the exact batched sampled-data loop. Zero-order hold with wheel limit, motor lag,
   delay, sensor noise and a stopped robot.
 - ``mujoco``: MuJoCo physics (rollers, contacts, friction). Zero-order hold, wheel plant,
@@ -227,7 +228,9 @@ def starting_poses(formation: Formation, initial) -> np.ndarray:
     if not np.all(np.isfinite(p)):
         raise StateError("initial states contain NaN or inf; pass finite x, y and theta")
     check_positions(formation, p[..., :2])
-    return np.pad(p, ((0, 0), (0, 0), (0, 3 - p.shape[2])))  # headings default to 0
+    if p.shape[2] == 3:
+        return p
+    return np.concatenate([p, np.zeros(p.shape[:2] + (1,))], axis=2)  # headings default to 0
 
 
 def time_grid(t_final: float, spec: LoopSpec, dt: float | None) -> np.ndarray:
