@@ -1,7 +1,8 @@
-"""`python -m benchmarks [--quick]`: every benchmark, results.json, and the README's table.
+"""`python -m benchmarks [--quick | --only NAME]`: the benchmarks, results.json, README table.
 
-The full run (``make bench``) takes a few minutes; ``--quick`` runs smaller sizes, prints them
-and writes nothing.
+The full run (``make bench``) takes about five minutes; ``--quick`` runs smaller sizes, prints
+them and writes nothing; ``--only rhombus|monte_carlo|lattice`` re-runs one problem and
+replaces it in results.json and the README.
 """
 
 import json
@@ -11,13 +12,25 @@ from benchmarks import baselines, closed_loop, kernels, lattice, results
 
 if __name__ == "__main__":
     quick = "--quick" in sys.argv
+    only = sys.argv[sys.argv.index("--only") + 1] if "--only" in sys.argv else None
     baselines.warm_up()  # numba compiles (or loads its cache) before anything is timed
-    kernels.main()
-    problems = [
-        closed_loop.rhombus(repeat=5 if quick else 20),
-        closed_loop.monte_carlo(runs=1000 if quick else 10_000, repeat=1 if quick else 2),
-        lattice.problem(sizes=(1000, 10_000) if quick else (1000, 10_000, 100_000)),
-    ]
+    runs = {
+        "rhombus": lambda: closed_loop.rhombus(repeat=5 if quick else 20),
+        "monte_carlo": lambda: closed_loop.monte_carlo(
+            runs=1000 if quick else 10_000, repeat=1 if quick else 2
+        ),
+        "lattice": lambda: lattice.problem(
+            sizes=(1000, 10_000) if quick else (1000, 10_000, 100_000)
+        ),
+    }
+    if only is not None:
+        if only not in runs:
+            sys.exit(f"--only takes one of {', '.join(runs)}, not {only!r}")
+        kept = json.loads(results.RESULTS.read_text())["problems"]
+        problems = [runs[only]() if p["problem"] == only else p for p in kept]
+    else:
+        kernels.main()
+        problems = [run() for run in runs.values()]
     if quick:
         print(json.dumps(problems, indent=1))
     else:

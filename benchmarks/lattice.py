@@ -49,10 +49,11 @@ def formation_run(n: int) -> tuple[float, float, np.ndarray]:
 def peak_memory(n: int) -> float:
     """Peak resident memory (MB) of a fresh process running :func:`formation_run` (it imports
     formation and this module only)."""
-    code = (
-        "import resource, sys; from benchmarks.lattice import formation_run; "
+    code = (  # VmHWM: the process's own peak (ru_maxrss would keep the parent's over exec)
+        "from pathlib import Path; from benchmarks.lattice import formation_run; "
         f"formation_run({n}); "
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
+        "s = Path('/proc/self/status').read_text(); "
+        "print(int(s.split('VmHWM:')[1].split()[0]) / 1024)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(out.stdout.split()[-1])
