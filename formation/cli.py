@@ -683,7 +683,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         "--workers",
         type=_integer(1, " (1 runs in this process)"),
         metavar="N",
-        help="local processes; 1 runs in this process (default: one per core)",
+        help="local workers (threads for the compiled batch engine, else processes); 1 runs "
+        "in this process (default: one per core)",
     )
     p.add_argument(
         "--grid",
@@ -698,7 +699,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         "--scheduler",
         metavar="ADDRESS",
         help="run on this dask.distributed scheduler, e.g. tcp://host:8786 (needs the cluster "
-        "extra; default: local processes)",
+        "extra; default: local workers)",
     )
 
     p = parsers["design"]

@@ -4,10 +4,11 @@ A :class:`Study` names what to run (a scenario name, a :class:`~formation.scenar
 a :class:`~formation.builders.Blueprint`, or a :class:`~formation.graph.Formation` with its
 desired shape), the starts, the :class:`~formation.law.Law`, the
 :class:`~formation.loop.LoopSpec` and the engine. :func:`run_study` cuts the runs into chunks
-of a fixed size, runs each chunk through :func:`formation.simulate` (in this process, a local
-process pool, or on a ``dask.distributed`` cluster) and reduces it with :mod:`formation.metrics`
-to one row per run. Starts come from one ``numpy.random.default_rng(seed)`` stream and the
-chunks are fixed whatever executes them, so the same seed gives the same table on every path.
+of a fixed size, runs each chunk through :func:`formation.simulate` (in this process, local
+threads or processes, or on a ``dask.distributed`` cluster) and reduces it with
+:mod:`formation.metrics` to one row per run. Starts come from one ``numpy.random.default_rng``
+stream and the chunks are fixed whatever executes them, so the same seed gives the same table
+on every path.
 
 Grid keys (``params``) may be fields of the Formation (``k_t``, ``alpha``, ...), of the Law
 (``avoid_radius``, ``name``, ...) or of the LoopSpec (``control_period``, ``sensor_noise``, ...);
@@ -747,7 +748,7 @@ def run_study(
     if workers is None:
         workers = os.cpu_count() or 1
     workers = check_number(
-        "workers (local processes; None: all cores)",
+        "workers (local threads or processes; None: all cores)",
         workers,
         "",
         integer=True,

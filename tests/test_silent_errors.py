@@ -247,7 +247,8 @@ def test_seed_must_be_a_non_negative_integer(build, seed):
 @pytest.mark.parametrize("workers", [0, -3, 1.5])
 def test_workers_must_be_a_positive_count(workers):
     study = Study(SCEN, runs=2, t_final=1.0)
-    with pytest.raises(fm.OptionError, match=r"workers \(local processes; None: all cores\)"):
+    message = r"workers \(local threads or processes; None: all cores\)"
+    with pytest.raises(fm.OptionError, match=message):
         run_study(study, workers=workers)
     assert run_study(study, workers=None).rows == 2  # None: all cores
 
