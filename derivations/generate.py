@@ -10,6 +10,7 @@ from derivations import kinematics as kin
 from derivations import potentials as pot
 from derivations import proximity as prox
 from derivations import tableau
+from derivations import wheels as whl
 from derivations.codegen import Kernel, module_source, native_source
 
 OUT_DIR = Path(__file__).resolve().parent.parent / "formation" / "_generated"
@@ -85,6 +86,85 @@ def kinematics_kernels() -> list[Kernel]:
             theta + WORLD_INPUTS + GEOMETRY_INPUTS,
             [(n, e, d) for (n, _, d), e in zip(wheels, world_inverse)],
             ["Eq. 4 composed with the inverse of Eq. 6; equal to the printed Eq. 7."],
+        ),
+    ]
+
+
+OMNI_GEOMETRY = [
+    (whl.robot_radius, "distance of the wheels' contact points from the centre, m"),
+    (whl.wheel_radius, "wheel radius, m"),
+]
+DIFF_GEOMETRY = [
+    (whl.separation, "distance between the two wheels' contact points, m"),
+    (whl.wheel_radius, "wheel radius, m"),
+]
+
+
+def wheel_kernels() -> list[Kernel]:
+    """Omni-wheel and differential-drive maps, derived from the wheels (derivations/wheels.py)."""
+    whl.checks()  # mecanum = Eq. 4-5, omni and diff drive = ros2_controllers' formulas
+    weights = whl.omni_twist_weights()
+    dd = whl.diff_drive()
+    look_ahead = whl.look_ahead_twist()
+    return [
+        Kernel(
+            "omni_wheel_speed",
+            "Angular speed of the omni wheel at position angle a for a body twist.",
+            TWIST_INPUTS
+            + [(whl.angle, "position angle a_i of the wheel, rad (2 pi i / n + offset)")]
+            + OMNI_GEOMETRY,
+            [("w", whl.omni_wheel_speed(), "wheel angular speed, rad/s")],
+            ["(sin a vx - cos a vy - robot_radius wz) / wheel_radius, ros2_controllers' form."],
+        ),
+        Kernel(
+            "omni_twist_weights",
+            "Column of the forward map of n evenly spaced omni wheels, for the wheel at a.",
+            [
+                (whl.angle, "position angle a_i of the wheel, rad"),
+                (whl.n_wheels, "number of evenly spaced wheels n (>= 3)"),
+            ]
+            + OMNI_GEOMETRY,
+            [
+                ("cx", weights[0], "d vx / d w_i, m/rad"),
+                ("cy", weights[1], "d vy / d w_i, m/rad"),
+                ("cw", weights[2], "d wz / d w_i, dimensionless"),
+            ],
+            ["The body twist is sum_i c_i w_i: the left pseudo-inverse of the inverse map."],
+        ),
+        Kernel(
+            "diff_drive_wheel_speeds",
+            "Left and right wheel speeds of a differential drive for a twist with vy = 0.",
+            [TWIST_INPUTS[0], TWIST_INPUTS[2]] + DIFF_GEOMETRY,
+            [
+                ("w_left", dd["left"], "left wheel angular speed, rad/s"),
+                ("w_right", dd["right"], "right wheel angular speed, rad/s"),
+            ],
+            ["ros2_controllers' diff_drive_controller form; the axle forbids vy != 0."],
+        ),
+        Kernel(
+            "look_ahead_twist",
+            "Forward speed and yaw rate that move the point b ahead of the axle at (ux, uy).",
+            [
+                (whl.heading, "heading theta of the body x axis in the world frame, rad"),
+                (whl.ux, "world x velocity asked of the look-ahead point, m/s"),
+                (whl.uy, "world y velocity asked of the look-ahead point, m/s"),
+                (whl.offset_b, "look-ahead distance b ahead of the axle (> 0), m"),
+            ],
+            [
+                ("vx", look_ahead[0], "body-frame forward velocity, m/s"),
+                ("wz", look_ahead[1], "yaw rate, rad/s"),
+            ],
+            ["Exact: the point P + b (cos theta, sin theta) then moves at (ux, uy) (checked)."],
+        ),
+        Kernel(
+            "diff_drive_twist",
+            "Forward speed and yaw rate of a differential drive from its wheel speeds (vy = 0).",
+            [(whl.w_left, "left wheel angular speed, rad/s"), (whl.w_right, "right, rad/s")]
+            + DIFF_GEOMETRY,
+            [
+                ("vx", dd["twist"][0], "body-frame forward velocity, m/s"),
+                ("wz", dd["twist"][2], "yaw rate, rad/s"),
+            ],
         ),
     ]
 
@@ -259,6 +339,11 @@ def generated_files() -> dict[str, str]:
             "Potentials and control-law terms, paper Eq. 8-17.",
             potential_kernels(),
             constants(),
+        ),
+        "wheels.py": module_source(
+            "wheels.py",
+            "Omni-wheel and differential-drive kinematics (extension of paper Eq. 1-7).",
+            wheel_kernels(),
         ),
         "proximity.py": module_source(
             "proximity.py",

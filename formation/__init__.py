@@ -44,8 +44,10 @@ _WHERE = {
     ),
     **dict.fromkeys(("edge_lengths", "min_pair_distance", "signed_areas"), "formation.geometry"),
     "Formation": "formation.graph",
-    "DEFAULT_GEOMETRY": "formation.kinematics",
-    "MecanumGeometry": "formation.kinematics",
+    **dict.fromkeys(
+        ("DEFAULT_GEOMETRY", "DifferentialDriveGeometry", "MecanumGeometry", "OmniGeometry"),
+        "formation.kinematics",
+    ),
     **dict.fromkeys(("ATTRACTIONS", "LAWS", "Law", "control", "potential"), "formation.law"),
     "LoopSpec": "formation.loop",
     "Trajectory": "formation.trajectory",
@@ -55,6 +57,7 @@ __all__ = [
     "ATTRACTIONS",
     "DEFAULT_GEOMETRY",
     "LAWS",
+    "DifferentialDriveGeometry",
     "Equilibrium",
     "EquilibriumError",
     "Formation",
@@ -63,6 +66,7 @@ __all__ = [
     "Law",
     "LoopSpec",
     "MecanumGeometry",
+    "OmniGeometry",
     "OptionError",
     "SafetyDistanceError",
     "SimulationError",
@@ -133,7 +137,12 @@ if TYPE_CHECKING:  # for type checkers and editors: the same names, imported eag
     )
     from formation.geometry import edge_lengths, min_pair_distance, signed_areas
     from formation.graph import Formation
-    from formation.kinematics import DEFAULT_GEOMETRY, MecanumGeometry
+    from formation.kinematics import (
+        DEFAULT_GEOMETRY,
+        DifferentialDriveGeometry,
+        MecanumGeometry,
+        OmniGeometry,
+    )
     from formation.law import ATTRACTIONS, LAWS, Law, control, potential
     from formation.loop import LoopSpec
     from formation.trajectory import Trajectory

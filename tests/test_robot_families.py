@@ -1,0 +1,126 @@
+"""Omni-wheel and differential-drive robots: the maps derived from the wheels
+(derivations/wheels.py) against ros2_controllers' formulas, typed here, and the mecanum case."""
+
+import casadi as ca
+import numpy as np
+import pytest
+import sympy as sp
+
+import formation as fm
+from derivations import kinematics as kin
+from derivations import wheels
+
+
+def ros2_omni(twist, n, robot_radius, wheel_radius, offset):
+    """omni_wheel_drive_controller: w_i = (sin a_i vx - cos a_i vy - R_robot wz) / r."""
+    a = 2 * np.pi * np.arange(n) / n + offset
+    vx, vy, wz = twist
+    return (np.sin(a) * vx - np.cos(a) * vy - robot_radius * wz) / wheel_radius
+
+
+def ros2_diff(v, wz, separation, radius):
+    """diff_drive_controller: left = (v - wz s / 2) / r, right = (v + wz s / 2) / r."""
+    return np.array([(v - wz * separation / 2) / radius, (v + wz * separation / 2) / radius])
+
+
+def test_omni_maps_are_ros2_controllers_and_invert(rng):
+    for _ in range(40):
+        n = int(rng.integers(3, 8))
+        geometry = dict(robot_radius=rng.uniform(0.05, 0.5), wheel_radius=rng.uniform(0.02, 0.1))
+        offset = rng.uniform(-np.pi, np.pi)
+        robot = fm.OmniGeometry(n, wheel_offset=offset, **geometry)
+        twist = rng.normal(size=3)
+        wheels_ = robot.inverse(twist)
+        np.testing.assert_allclose(wheels_, ros2_omni(twist, n, *geometry.values(), offset))
+        np.testing.assert_allclose(robot.forward(wheels_), twist, atol=1e-12)
+        z = ca.DM(twist)  # the CasADi path gives the same numbers
+        np.testing.assert_allclose(np.array(robot.inverse(z)).ravel(), wheels_, rtol=1e-14)
+        np.testing.assert_allclose(
+            np.array(robot.forward(robot.inverse(z))).ravel(), twist, atol=1e-12
+        )
+
+
+def test_omni_forward_is_the_least_squares_twist(rng):
+    """With wheels that disagree (slip) the forward map is the least-squares twist."""
+    robot = fm.OmniGeometry(4, robot_radius=0.2, wheel_radius=0.05)
+    j = np.stack([robot.inverse(e) for e in np.eye(3)], axis=-1)  # (4, 3)
+    measured = rng.normal(size=4)
+    np.testing.assert_allclose(
+        robot.forward(measured), np.linalg.lstsq(j, measured, rcond=None)[0], atol=1e-12
+    )
+
+
+def test_differential_drive_is_ros2_controllers_and_refuses_sideways_twists(rng):
+    for _ in range(40):
+        separation, radius = rng.uniform(0.1, 0.6), rng.uniform(0.02, 0.1)
+        robot = fm.DifferentialDriveGeometry(wheel_separation=separation, wheel_radius=radius)
+        v, wz = rng.normal(size=2)
+        wheels_ = robot.inverse([v, 0.0, wz])
+        np.testing.assert_allclose(wheels_, ros2_diff(v, wz, separation, radius))
+        np.testing.assert_allclose(robot.forward(wheels_), [v, 0.0, wz], atol=1e-12)
+    with pytest.raises(fm.StateError, match="cannot move sideways"):
+        robot.inverse([[0.1, 0.0, 0.0], [0.1, 1e-3, 0.0]])
+    # facing +y, a world velocity along +y is forward driving; along +x it is sideways
+    np.testing.assert_allclose(
+        robot.inverse_world(np.pi / 2, [0.0, 0.3, 0.0]), robot.inverse([0.3, 0.0, 0.0])
+    )
+    with pytest.raises(fm.StateError, match="cannot move sideways"):
+        robot.inverse_world(np.pi / 2, [0.3, 0.0, 0.0])
+
+
+def test_mecanum_from_its_wheels_is_eq4_and_eq5():
+    """The general derivation (rollers at -+45 deg, drive along x) gives the paper's robot."""
+    j = wheels.mecanum_inverse()
+    assert kin.is_zero(j - kin.eq4_wheel_speed_matrix())
+    assert kin.is_zero(wheels.left_pseudo_inverse(j) - kin.eq5_derived())
+    # and numerically the package's MecanumGeometry (generated from Eq. 4-5)
+    numeric = sp.lambdify([kin.R, kin.L1, kin.L2], j)(0.05, 0.15, 0.2)
+    robot = fm.MecanumGeometry(wheel_radius=0.05, l1=0.15, l2=0.2)
+    twist = np.array([0.3, -0.2, 0.7])
+    np.testing.assert_allclose(robot.inverse(twist), numeric @ twist, rtol=1e-14)
+
+
+def test_a_wrong_roller_angle_is_caught():
+    """The derivation can fail: rollers of the wrong hand do not give Eq. 4."""
+    flipped = {**wheels.MECANUM_ROLLERS, 1: sp.pi / 4}
+    rows = [
+        wheels.roller_wheel_speed(*kin.WHEEL_POSITIONS[i], sp.Matrix([1, 0]), flipped[i], kin.R)
+        for i in range(1, 5)
+    ]
+    assert not kin.is_zero(wheels.inverse_matrix(rows) - kin.eq4_wheel_speed_matrix())
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: fm.OmniGeometry(2, 0.2, 0.05), "n_wheels must be >= 3"),
+        (lambda: fm.OmniGeometry(3, 0.0, 0.05), "robot_radius must be > 0"),
+        (lambda: fm.DifferentialDriveGeometry(0.16, -0.03), "wheel_radius must be > 0"),
+    ],
+)
+def test_bad_geometry_is_refused(make, message):
+    with pytest.raises(fm.OptionError, match=message):
+        make()
+
+
+def _look_ahead_point(pose, v, wz, b, t):
+    """The point b ahead of a unicycle at pose (x, y, theta) after t s at constant (v, wz)."""
+    x, y, theta = pose
+    th = theta + wz * t
+    x += (v / wz) * (np.sin(th) - np.sin(theta))
+    y -= (v / wz) * (np.cos(th) - np.cos(theta))
+    return np.array([x + b * np.cos(th), y + b * np.sin(th)])
+
+
+def test_the_look_ahead_point_moves_with_the_commanded_velocity(rng):
+    """Drive a differential-drive robot by its look-ahead point: moving the unicycle exactly
+    with the wheel speeds it is given, the point's velocity (central differences) is the
+    command."""
+    robot = fm.DifferentialDriveGeometry(wheel_separation=0.16, wheel_radius=0.033)
+    b, dt = 0.1, 1e-6
+    for _ in range(20):
+        pose = rng.normal(size=3)
+        u = rng.normal(size=2) * 0.3
+        v, _, wz = robot.forward(robot.look_ahead_wheel_speeds(pose[2], u, b))
+        moved = _look_ahead_point(pose, v, wz, b, dt) - _look_ahead_point(pose, v, wz, b, -dt)
+        np.testing.assert_allclose(moved / (2 * dt), u, atol=1e-8)
