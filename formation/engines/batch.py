@@ -11,10 +11,10 @@ Which solver (``method``; ``"auto"`` by default):
 * ``"DOPRI5"``, the default with the compiled kernels and no barrier: Dormand-Prince 5(4) in
   C (:meth:`formation.native.CompiledLaw.integrate`), every run with its own step size and
   SciPy RK45's step-size control, every stage one law evaluation across all active runs, the
-  grid filled by the dense output, runs frozen after any step. With ``speed_tol = 0`` each run
-  is SciPy's ``solve_ivp(method="RK45")`` to rounding (tested). No kept library steps runs
-  separately with a batched law: SciPy's solvers give the batch one step size, which the
-  stiffest run sets, and CVODES through CasADi takes one run per call.
+  grid filled by the dense output, runs frozen after any step. With ``speed_tol = 0`` a run
+  alone is SciPy's ``solve_ivp(method="RK45")`` on the same law to 1e-10 m (tested). No kept
+  library steps runs separately with a batched law: SciPy's solvers give the batch one step
+  size, which the stiffest run sets, and CVODES through CasADi takes one run per call.
 * ``"LSODA"`` when the law has the proximity barrier between non-neighbours. Runs that rest
   near the steep coth barrier (a small sensing radius R_s) make the batch stiff, and LSODA
   switches from Adams to BDF there. The state is run-major, so the Jacobian is block diagonal,
@@ -85,7 +85,8 @@ def run(
     window : float
         Freezing interval of the SciPy methods, s.
     threads : int
-        Threads sharing the runs (DOPRI5).
+        Threads sharing the runs (DOPRI5); a single run of a formation with 8192 edges or
+        more evaluates its law on them.
 
     Returns
     -------
