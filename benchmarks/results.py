@@ -52,7 +52,8 @@ def _seconds(s: float) -> str:
 
 
 def _accuracy(acc: dict) -> str:
-    return "; ".join(f"{k} {v:.1e}" for k, v in acc.items()) if acc else "not checked"
+    parts = (f"{k} {v:.1e}" if v else f"{k} 0 (equal)" for k, v in acc.items())
+    return "; ".join(parts) if acc else "not checked"
 
 
 def _rows(rows: list[dict], label: str = "") -> list[str]:
