@@ -149,8 +149,9 @@ def choose_engine(spec: LoopSpec, n_runs: int) -> str:
     """The engine ``"auto"`` means: batch for continuous control without actuators, else cvodes
     for one run and zoh for many.
 
-    The batch engine's compiled DOPRI5 runs one rhombus for 30 s in about a tenth of the
-    time CVODES takes (``make bench``); without a C compiler one run goes to cvodes.
+    The batch engine's compiled DOPRI5 runs one rhombus for 30 s, wheel commands included,
+    in about a fifth of the time the cvodes engine takes (0.92 against 5.18 ms in ``make
+    bench``); without a C compiler one run goes to cvodes.
 
     Parameters
     ----------
