@@ -163,6 +163,11 @@ class MecanumGeometry(_Planar):
     def _geometry(self):
         return (self.wheel_radius, self.l1, self.l2)
 
+    @property
+    def n_wheels(self) -> int:
+        """4: FL, FR, RL, RR."""
+        return 4
+
     def inverse(self, twist):
         """Eq. 4 / R: wheel angular speeds (..., 4) in rad/s from body twists (..., 3).
 
@@ -494,18 +499,18 @@ class DifferentialDriveGeometry(_Planar):
 def saturate(wheel_speeds, limit: float):
     """Scale each robot's wheel speeds by one factor so that the largest is at most ``limit``.
 
-    The direction of motion is kept (all four wheels of a robot are scaled alike).
+    The direction of motion is kept (all wheels of a robot are scaled alike).
 
     Parameters
     ----------
-    wheel_speeds : array_like (..., 4), or CasADi (4, n)
-        Wheel angular speeds, rad/s.
+    wheel_speeds : array_like (..., W), or CasADi (W, n)
+        Wheel angular speeds of robots with W wheels each, rad/s.
     limit : float
         Largest wheel speed, rad/s (> 0).
 
     Returns
     -------
-    ndarray (..., 4) or CasADi (4, n)
+    ndarray (..., W) or CasADi (W, n)
         Saturated wheel speeds, rad/s.
 
     Examples
@@ -519,8 +524,11 @@ def saturate(wheel_speeds, limit: float):
     """
     if is_casadi(wheel_speeds):
         size = ca.fabs(wheel_speeds)
-        peak = ca.fmax(ca.fmax(size[0, :], size[1, :]), ca.fmax(size[2, :], size[3, :]))
-        return wheel_speeds * ca.repmat(ca.fmin(1.0, limit / ca.fmax(peak, 1e-300)), 4, 1)
+        peak = size[0, :]
+        for row in range(1, size.shape[0]):
+            peak = ca.fmax(peak, size[row, :])
+        factor = ca.fmin(1.0, limit / ca.fmax(peak, 1e-300))
+        return wheel_speeds * ca.repmat(factor, size.shape[0], 1)
     w = np.asarray(wheel_speeds, dtype=float)
     peak = np.abs(w).max(axis=-1, keepdims=True)
     return w * np.minimum(1.0, limit / np.maximum(peak, 1e-300))

@@ -27,7 +27,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from formation.errors import OptionError, check_choice, check_number, check_seed, replace_fields
-from formation.kinematics import DEFAULT_GEOMETRY, MecanumGeometry
+from formation.kinematics import (
+    DEFAULT_GEOMETRY,
+    DifferentialDriveGeometry,
+    MecanumGeometry,
+    OmniGeometry,
+)
 
 __all__ = ["PARTS", "PLANTS", "LoopSpec"]
 
@@ -35,6 +40,7 @@ PLANTS = ("wheels", "integrator")
 
 #: The parts of a spec an engine may or may not implement, in the words of its error messages.
 PARTS = (
+    "omni wheels",
     "continuous control",
     "zero-order hold",
     "wheel plant",
@@ -55,8 +61,10 @@ class LoopSpec:
     ----------
     plant : {"wheels", "integrator"}
         Wheel-level mecanum robots, or the single integrator P_dot = U.
-    geometry : MecanumGeometry
+    geometry : MecanumGeometry or OmniGeometry
         The robots' platform (wheel plant); default :data:`formation.kinematics.DEFAULT_GEOMETRY`.
+        An OmniGeometry adds the part "omni wheels", which the cvodes, batch and zoh engines
+        implement.
     heading_gain : float
         Proportional heading hold, 1/s (>= 0).
     control_period : float or None
@@ -101,7 +109,7 @@ class LoopSpec:
     """
 
     plant: str = "wheels"
-    geometry: MecanumGeometry = DEFAULT_GEOMETRY
+    geometry: MecanumGeometry | OmniGeometry = DEFAULT_GEOMETRY
     heading_gain: float = 2.0
     control_period: float | None = None
     delay_steps: int = 0
@@ -114,8 +122,16 @@ class LoopSpec:
 
     def __post_init__(self):
         check_choice("plant", self.plant, PLANTS)
-        if not isinstance(self.geometry, MecanumGeometry):
-            raise OptionError(f"geometry must be a MecanumGeometry, got {self.geometry!r}")
+        if isinstance(self.geometry, DifferentialDriveGeometry):
+            raise OptionError(
+                "a differential drive cannot follow the law's world velocity (it cannot move "
+                "sideways) and the engines have no look-ahead plant yet; use a MecanumGeometry "
+                "or an OmniGeometry"
+            )
+        if not isinstance(self.geometry, MecanumGeometry | OmniGeometry):
+            raise OptionError(
+                f"geometry must be a MecanumGeometry or an OmniGeometry, got {self.geometry!r}"
+            )
         for name, unit, bounds in (
             ("heading_gain", "1/s", {"strict": False}),
             ("control_period", "s", {"optional": True}),
@@ -160,8 +176,10 @@ class LoopSpec:
             ("sensor noise", self.sensor_noise > 0),
             ("stopped robot", self.stopped_robot is not None),
         )
+        omni = self.plant == "wheels" and isinstance(self.geometry, OmniGeometry)
         return (
             "wheel plant" if self.plant == "wheels" else "integrator plant",
+            *(("omni wheels",) if omni else ()),
             "zero-order hold" if self.sampled else "continuous control",
             *(part for part, used in optional if used),
         )

@@ -54,7 +54,7 @@ class Trajectory:
         World positions, m (NaN after a run diverged).
     headings : ndarray (B, T, N)
         Headings theta, rad.
-    recorded_commands, recorded_speeds : ndarray (B, T, N, 4) or None
+    recorded_commands, recorded_speeds : ndarray (B, T, N, W) or None
         Wheel commands and speeds as the engine recorded them (None: not recorded); read
         :attr:`wheel_commands` and :attr:`wheel_speeds`.
     diverged : ndarray (B,) of bool
@@ -119,7 +119,7 @@ class Trajectory:
 
     @cached_property
     def wheel_commands(self) -> np.ndarray | None:
-        """(B, T, N, 4) commanded wheel speeds after saturation, rad/s, or None.
+        """(B, T, N, W) commanded wheel speeds after saturation (W per robot), rad/s, or None.
 
         As recorded by the engine; for the wheel plant without actuators under continuous
         control (which the batch engine integrates as P_dot = U, the same motion) the
@@ -141,22 +141,23 @@ class Trajectory:
         u = self.law.function(self.formation)(positions)  # (B, T, N, 2)
         # The headings stay at their start, so Eq. 7 is one linear map per robot: the rows
         # of its matrix are Eq. 7 of the unit world rates x and y (thetadot = 0). All robots'
-        # maps form one block-diagonal (2N, 4N) matrix per run, applied by one matmul.
+        # maps form one block-diagonal (2N, W N) matrix per run, applied by one matmul.
         b, n = u.shape[0], self.formation.n_robots
         theta = self.headings[:, :1, :, None].repeat(2, axis=-1)  # (B, 1, N, 2)
         unit = np.broadcast_to(np.eye(3)[:2], theta.shape + (3,))
-        rows = spec.geometry.inverse_world(theta, unit)[:, 0]  # (B, N, 2, 4)
-        blocks = np.zeros((b, n, 2, n, 4))
+        rows = spec.geometry.inverse_world(theta, unit)[:, 0]  # (B, N, 2, W)
+        w = rows.shape[-1]
+        blocks = np.zeros((b, n, 2, n, w))
         blocks[:, np.arange(n), :, np.arange(n)] = np.moveaxis(rows, 1, 0)
-        wheels = (u.reshape(b, -1, 2 * n) @ blocks.reshape(b, 2 * n, 4 * n)).reshape(
-            u.shape[:-1] + (4,)
+        wheels = (u.reshape(b, -1, 2 * n) @ blocks.reshape(b, 2 * n, w * n)).reshape(
+            u.shape[:-1] + (w,)
         )
         wheels[~finite] = np.nan
         return wheels
 
     @property
     def wheel_speeds(self) -> np.ndarray | None:
-        """(B, T, N, 4) wheel speeds the motors deliver, rad/s (the commands without a lag)."""
+        """(B, T, N, W) wheel speeds the motors deliver, rad/s (the commands without a lag)."""
         return self.recorded_speeds if self.recorded_speeds is not None else self.wheel_commands
 
     @cached_property

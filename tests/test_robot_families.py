@@ -124,3 +124,52 @@ def test_the_look_ahead_point_moves_with_the_commanded_velocity(rng):
         v, _, wz = robot.forward(robot.look_ahead_wheel_speeds(pose[2], u, b))
         moved = _look_ahead_point(pose, v, wz, b, dt) - _look_ahead_point(pose, v, wz, b, -dt)
         np.testing.assert_allclose(moved / (2 * dt), u, atol=1e-8)
+
+
+KIWI = fm.OmniGeometry(3, robot_radius=0.2, wheel_radius=0.05)
+
+
+def test_an_omni_team_runs_the_paper_loop():
+    """Three-wheel omni robots under the paper's law: without actuators the wheel plant is the
+    single integrator (the same run as the batch engine's), and the wheel commands are the
+    ros2_controllers omni map of the law's velocity in each robot's body frame."""
+    from formation.scenarios import get_scenario
+
+    s = get_scenario("paper-1-designed")
+    spec = s.spec().replace(geometry=KIWI)
+    assert spec.parts() == ("wheel plant", "omni wheels", "continuous control")
+    poses = s.initial_poses + np.array([0.0, 0.0, 0.3])
+    cvodes = fm.simulate(s.formation, poses, 8.0, spec=spec, engine="cvodes", dt=0.05)
+    batch = fm.simulate(s.formation, poses, 8.0, spec=spec, engine="batch", dt=0.05)
+    np.testing.assert_allclose(cvodes.positions, batch.positions, atol=1e-7)
+    assert cvodes.wheel_commands.shape == (1, 161, 4, 3)
+    np.testing.assert_allclose(batch.wheel_commands, cvodes.wheel_commands, atol=1e-6)
+    k = 40
+    u = fm.Law().control(s.formation, cvodes.positions[0, k])
+    theta = cvodes.headings[0, k]
+    body = np.stack(
+        [
+            np.cos(theta) * u[:, 0] + np.sin(theta) * u[:, 1],
+            -np.sin(theta) * u[:, 0] + np.cos(theta) * u[:, 1],
+        ],
+        axis=-1,
+    )
+    for r in range(4):
+        expected = ros2_omni([*body[r], 0.0], 3, 0.2, 0.05, 0.0)
+        np.testing.assert_allclose(cvodes.wheel_commands[0, k, r], expected, atol=1e-8)
+    np.testing.assert_allclose(cvodes.edge_lengths[0, -1], 1.0, atol=1e-4)
+
+
+def test_omni_wheel_limit_and_engines_that_lack_omni_wheels():
+    from formation.scenarios import get_scenario
+
+    s = get_scenario("paper-1")
+    held = s.spec(control_period=0.05, max_wheel_speed=10.0).replace(geometry=KIWI)
+    zoh = fm.simulate(s.formation, s.initial_poses, 3.0, spec=held, engine="zoh")
+    cvodes = fm.simulate(s.formation, s.initial_poses, 3.0, spec=held, engine="cvodes")
+    assert np.abs(zoh.wheel_commands).max() <= 10.0 + 1e-9
+    np.testing.assert_allclose(zoh.positions, cvodes.positions, atol=1e-6)
+    with pytest.raises(fm.UnsupportedError, match="cannot simulate the omni wheels"):
+        fm.simulate(s.formation, s.initial_poses, 1.0, spec=held, engine="mujoco")
+    with pytest.raises(fm.OptionError, match="differential drive cannot follow"):
+        fm.LoopSpec(geometry=fm.DifferentialDriveGeometry(0.16, 0.033))

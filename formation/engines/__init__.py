@@ -49,7 +49,7 @@ ENGINES = ("cvodes", "batch", "zoh", "mujoco")
 #: The parts of :data:`formation.loop.PARTS` each engine implements.
 SUPPORT = {
     "cvodes": set(PARTS) - {"delay", "sensor noise", "stopped robot"},
-    "batch": {"continuous control", "wheel plant", "integrator plant"},
+    "batch": {"continuous control", "wheel plant", "integrator plant", "omni wheels"},
     "zoh": set(PARTS) - {"continuous control"},
     "mujoco": {"zero-order hold", "wheel plant", "wheel limit"},
 }

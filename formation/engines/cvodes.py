@@ -78,10 +78,11 @@ class ClosedLoop:
     Attributes
     ----------
     n_states : int
-        2N (integrator plant), 3N (poses) or 7N (poses and wheel speeds with a motor lag).
+        2N (integrator plant), 3N (poses) or (3 + W) N (poses and the W wheel speeds of each
+        robot with a motor lag).
         Layout: [x_1..x_N, y_1..y_N, theta_1..theta_N, (wheel speeds, robot-major)].
     n_inputs : int
-        Size of the held command: 4N wheel speeds, or 2N velocities (integrator plant).
+        Size of the held command: W N wheel speeds, or 2N velocities (integrator plant).
     command_fn : casadi.Function
         State -> command (wheel speeds after saturation, robot-major, or velocities).
     rhs_continuous : casadi.Function
@@ -119,8 +120,9 @@ class ClosedLoop:
         n = self.n = formation.n_robots
         self.wheels = spec.plant == "wheels"
         self.lag = spec.motor_time_constant is not None
-        self.n_states = (7 if self.lag else 3) * n if self.wheels else 2 * n
-        self.n_inputs = 4 * n if self.wheels else 2 * n
+        w = self.n_wheels = spec.geometry.n_wheels  # per robot
+        self.n_states = (3 + w if self.lag else 3) * n if self.wheels else 2 * n
+        self.n_inputs = w * n if self.wheels else 2 * n
         ref = np.zeros(n) if heading_reference is None else np.asarray(heading_reference, float)
         self.heading_reference = ref
         z = ca.SX.sym("z", self.n_states)
@@ -143,10 +145,10 @@ class ClosedLoop:
             return ca.vec(u)
         theta = z[2 * n : 3 * n]
         thetadot = -self.spec.heading_gain * (theta - reference)
-        w = geometry.inverse_world(theta.T, ca.horzcat(u, thetadot).T)  # (4, N)
+        w = geometry.inverse_world(theta.T, ca.horzcat(u, thetadot).T)  # (wheels, N)
         if self.spec.max_wheel_speed is not None:
             w = saturate(w, self.spec.max_wheel_speed)
-        return ca.reshape(w, 4 * n, 1)
+        return ca.reshape(w, self.n_wheels * n, 1)
 
     def rates(self, z, command):
         """State rates (symbolic) with ``command`` applied; the motors track it with their lag.
@@ -165,7 +167,7 @@ class ClosedLoop:
             return command
         n = self.n
         actual = z[3 * n :] if self.lag else command
-        twist = self.spec.geometry.forward(ca.reshape(actual, 4, n))  # (3, N)
+        twist = self.spec.geometry.forward(ca.reshape(actual, self.n_wheels, n))  # (3, N)
         world = MecanumGeometry.body_to_world(z[2 * n : 3 * n].T, twist)  # (3, N)
         rates = [world[0, :].T, world[1, :].T, world[2, :].T]
         if self.lag:
@@ -428,8 +430,9 @@ def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
     b, n, t_count = len(poses), formation.n_robots, len(time)
     wheels = spec.plant == "wheels"
     positions, headings = np.empty((b, t_count, n, 2)), np.empty((b, t_count, n))
-    commands = np.empty((b, t_count, n, 4)) if wheels else None
-    speeds = np.empty((b, t_count, n, 4)) if wheels else None
+    per_robot = spec.geometry.n_wheels
+    commands = np.empty((b, t_count, n, per_robot)) if wheels else None
+    speeds = np.empty((b, t_count, n, per_robot)) if wheels else None
     for r, pose in enumerate(poses):
         loop = closed_loop(formation, law, spec, pose[:, 2])
         kernel, z0 = loop.kernel, loop.initial_state(pose)
@@ -442,8 +445,8 @@ def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
         positions[r] = loop.positions_of(states)
         headings[r] = states[:, 2 * n : 3 * n] if wheels else pose[None, :, 2]
         if wheels:
-            commands[r] = cmd.reshape(t_count, n, 4)
-            speeds[r] = (states[:, 3 * n :] if loop.lag else cmd).reshape(t_count, n, 4)
+            commands[r] = cmd.reshape(t_count, n, per_robot)
+            speeds[r] = (states[:, 3 * n :] if loop.lag else cmd).reshape(t_count, n, per_robot)
     diverged = np.zeros(b, bool)
     return Trajectory(
         formation, law, spec, "cvodes", time, positions, headings, commands, speeds, diverged

@@ -120,8 +120,9 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
     velocity = law.function(formation)
 
     positions = np.full((b, steps + 1, n, 2), np.nan)
-    commands = np.full((b, steps + 1, n, 4), np.nan) if wheels else None
-    speeds = np.full((b, steps + 1, n, 4), np.nan) if wheels else None
+    per_robot = geometry.n_wheels
+    commands = np.full((b, steps + 1, n, per_robot), np.nan) if wheels else None
+    speeds = np.full((b, steps + 1, n, per_robot), np.nan) if wheels else None
     diverged = np.zeros(b, bool)
     history = deque([p.copy() for _ in range(delay + 1)], maxlen=delay + 1)
     omega = None
