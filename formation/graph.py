@@ -167,7 +167,7 @@ def _as_tuples(rows: np.ndarray, n_robots: int) -> tuple[tuple[int, ...], ...]:
             gc.enable()
 
 
-def _components(n: int, edges: np.ndarray) -> np.ndarray:
+def _connected_components(n: int, edges: np.ndarray) -> np.ndarray:
     """Connected component of every robot (numbers only compared for equality)."""
     if len(edges) > _UNION_FIND_MAX_EDGES:
         from scipy.sparse import coo_matrix  # lazily: scipy costs 0.1 s at start-up
@@ -381,7 +381,7 @@ class Formation:
                 f"{'is' if len(missing) == 1 else 'are'} in no triplet; every robot "
                 "must belong to at least one triangle (paper, Sec. 3)"
             )
-        component = _components(n, edges)
+        component = _connected_components(n, edges)
         cut = [self.labels[v] for v in np.flatnonzero(component != component[0]).tolist()]
         if cut:
             raise GraphError(

@@ -23,12 +23,13 @@ shared 2-core machine; before: 8.3 ms continuous, 131 ms with a 50 ms hold at 10
   compiled DOPRI5 is the fast path for continuous runs without actuators instead.
 * Arrays go in and out through CasADi's function buffers (a DM to numpy conversion of 601 x 12
   values costs 0.3 ms), and the commands at all samples are one call of the mapped command
-  function (1.5 ms). Continuous run: about 5 ms.
+  function (1.5 ms). Continuous run: 5.7 ms (best of 100).
 * Zero-order hold: the command is feedback of the sampled state, so one integrator call with a
   piecewise-constant input cannot do the grid; one call does :data:`CHUNK` periods instead (a
   CasADi ``mapaccum`` of command + CVODES step), with the divergence check after each chunk and
   a period-by-period re-run of a chunk where CVODES fails, which says when and where as before:
-  25-36 ms (the states equal the one-call-per-period loop bit for bit). What is left is CVODES
+  25 ms (measured again after the compiled path was removed: 24.9 ms, best of 25; the states
+  equal the one-call-per-period loop bit for bit). What is left is CVODES
   re-initialising at every period.
 * Adams-Moulton (Newton iteration) rather than BDF: against CVODES at rtol 1e-13, atol 1e-15,
   with SX, best of 7 (largest position error over the samples / at 30 s, m):
