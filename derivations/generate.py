@@ -106,6 +106,8 @@ def wheel_kernels() -> list[Kernel]:
     weights = whl.omni_twist_weights()
     dd = whl.diff_drive()
     look_ahead = whl.look_ahead_twist()
+    point = whl.offset_point_twist()
+    alignment = whl.heading_alignment_twist()
     return [
         Kernel(
             "omni_wheel_speed",
@@ -155,6 +157,32 @@ def wheel_kernels() -> list[Kernel]:
                 ("wz", look_ahead[1], "yaw rate, rad/s"),
             ],
             ["Exact: the point P + b (cos theta, sin theta) then moves at (ux, uy) (checked)."],
+        ),
+        Kernel(
+            "offset_point_twist",
+            "Body-frame velocity of the chassis point (b, 0), and the yaw rate, for a twist.",
+            TWIST_INPUTS + [(whl.offset_b, "distance b of the point ahead of the centre, m")],
+            [
+                ("px", point[0], "body-frame x velocity of the point, m/s"),
+                ("py", point[1], "body-frame y velocity of the point, m/s"),
+                ("wz", point[2], "yaw rate, rad/s"),
+            ],
+            ["Rotated by Eq. 6: the world velocity of a look-ahead point (checked with vy = 0)."],
+        ),
+        Kernel(
+            "heading_alignment_twist",
+            "Unicycle mapping of a world velocity asked of the axle: turn towards it, drive along.",
+            [
+                (whl.heading, "heading theta of the body x axis in the world frame, rad"),
+                (whl.ux, "world x velocity asked of the axle centre, m/s"),
+                (whl.uy, "world y velocity asked of the axle centre, m/s"),
+                (whl.alignment_gain, "turning gain k, 1/s"),
+            ],
+            [
+                ("vx", alignment[0], "body-frame forward velocity h . u, m/s"),
+                ("wz", alignment[1], "yaw rate k atan2(h x u, h . u), rad/s"),
+            ],
+            ["Not exact: the axle moves along u only once it faces u (derivations/wheels.py)."],
         ),
         Kernel(
             "diff_drive_twist",

@@ -189,3 +189,44 @@ def look_ahead_twist() -> sp.Matrix:
     moved = look_ahead_point_velocity().subs({vx: twist[0], wz: twist[1]})
     assert sp.simplify(moved - sp.Matrix([ux, uy])) == sp.zeros(2, 1)
     return twist
+
+
+def offset_point_twist() -> sp.Matrix:
+    """Body-frame velocity of the chassis point (b, 0) and the yaw rate, for a twist
+    (vx, vy, wz): the rigid-body velocity v + wz x r = (vx, vy + b wz), and wz.
+
+    Rotated by Eq. 6 it is the world velocity of a differential drive's look-ahead point; with
+    vy = 0 that is :func:`look_ahead_point_velocity` (checked)."""
+    rotation = sp.Matrix([[sp.cos(heading), -sp.sin(heading)], [sp.sin(heading), sp.cos(heading)]])
+    point = rotation * sp.Matrix([offset_b, 0])
+    world = rotation * sp.Matrix([vx, vy]) + sp.diff(point, heading) * wz
+    body = sp.simplify(rotation.T * world)
+    assert sp.simplify(rotation * body.subs(vy, 0) - look_ahead_point_velocity()) == sp.zeros(2, 1)
+    return sp.Matrix([body[0], body[1], wz])
+
+
+alignment_gain = sp.Symbol("heading_gain", positive=True)
+
+
+def heading_alignment_twist() -> sp.Matrix:
+    """The plain unicycle mapping of a world velocity u asked of the axle centre: drive the
+    component of u along the heading, turn towards u at a rate proportional to the angle
+    between them, v = h . u, wz = k atan2(h x u, h . u) (h the heading's unit vector).
+
+    Not exact: the axle moves along u only once the robot faces it (the look-ahead point of
+    :func:`look_ahead_twist` is). Checks: facing u gives (|u|, 0); u at +90 deg gives
+    (0, k pi / 2); the forward speed is |u| cos(e) for u at the angle e from the heading."""
+    h = sp.Matrix([sp.cos(heading), sp.sin(heading)])
+    along = sp.simplify(h[0] * ux + h[1] * uy)
+    across = sp.simplify(h[0] * uy - h[1] * ux)
+    twist = sp.Matrix([along, alignment_gain * sp.atan2(across, along)])
+    speed, e = sp.symbols("speed e", positive=True)
+    facing = {ux: speed * sp.cos(heading), uy: speed * sp.sin(heading)}
+    assert sp.simplify(twist.subs(facing) - sp.Matrix([speed, 0])) == sp.zeros(2, 1)
+    side = {ux: -speed * sp.sin(heading), uy: speed * sp.cos(heading)}
+    assert sp.simplify(twist.subs(side) - sp.Matrix([0, alignment_gain * sp.pi / 2])) == sp.zeros(
+        2, 1
+    )
+    at_e = {ux: speed * sp.cos(heading + e), uy: speed * sp.sin(heading + e)}
+    assert sp.simplify(twist[0].subs(at_e) - speed * sp.cos(e)) == 0
+    return twist

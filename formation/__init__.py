@@ -45,7 +45,7 @@ _WHERE = {
     **dict.fromkeys(("edge_lengths", "min_pair_distance", "signed_areas"), "formation.geometry"),
     "Formation": "formation.graph",
     **dict.fromkeys(
-        ("DEFAULT_GEOMETRY", "DifferentialDriveGeometry", "MecanumGeometry", "OmniGeometry"),
+        ("DEFAULT_GEOMETRY", "DifferentialDriveGeometry", "MecanumGeometry", "OmniGeometry", "Team"),
         "formation.kinematics",
     ),
     **dict.fromkeys(("ATTRACTIONS", "LAWS", "Law", "control", "potential"), "formation.law"),
@@ -71,6 +71,7 @@ __all__ = [
     "SafetyDistanceError",
     "SimulationError",
     "StateError",
+    "Team",
     "Trajectory",
     "UnknownNameError",
     "UnsupportedError",
@@ -142,6 +143,7 @@ if TYPE_CHECKING:  # for type checkers and editors: the same names, imported eag
         DifferentialDriveGeometry,
         MecanumGeometry,
         OmniGeometry,
+        Team,
     )
     from formation.law import ATTRACTIONS, LAWS, Law, control, potential
     from formation.loop import LoopSpec

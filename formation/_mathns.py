@@ -27,6 +27,7 @@ def _namespace(lib, asinh) -> SimpleNamespace:
         sqrt=lib.sqrt,
         sin=lib.sin,
         cos=lib.cos,
+        atan2=lib.arctan2 if lib is np else lib.atan2,
         exp=lib.exp,
         asinh=asinh,
         coth=lambda x: 1.0 / lib.tanh(x),

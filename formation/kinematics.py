@@ -1,4 +1,7 @@
-"""Four-wheel mecanum kinematics (paper Eq. 4-7), thin wrappers over the generated maps.
+"""Robot kinematics: the paper's four-wheel mecanum (Eq. 4-7), omni wheels, differential drive.
+
+Thin wrappers over the generated maps (``derivations/kinematics.py``, ``derivations/wheels.py``);
+a :class:`Team` holds one geometry per robot. Mecanum conventions:
 
 Body frame: x forward, y left. Wheels: 1 front-left at (+l2, +l1), 2 front-right (+l2, -l1),
 3 rear-left (-l2, +l1), 4 rear-right (-l2, -l1); positive wheel speed drives the robot forward.
@@ -25,7 +28,9 @@ __all__ = [
     "DEFAULT_GEOMETRY",
     "DifferentialDriveGeometry",
     "MecanumGeometry",
+    "GEOMETRIES",
     "OmniGeometry",
+    "Team",
     "saturate",
 ]
 
@@ -111,6 +116,151 @@ class _Planar:
             vx, vy (m/s), wz (rad/s) in the body frame.
         """
         return _rotated(gen.eq6_body_twist, theta, world_rates, "world_rates")
+
+    #: The robot can follow any planar twist (False: a differential drive).
+    holonomic = True
+
+    @property
+    def point_offset(self) -> float:
+        """Distance of the robot's formation point ahead of the chassis centre, m (0 here)."""
+        return 0.0
+
+    def command(self, theta, velocity, heading_error, heading_gain: float):
+        """Wheel commands that move the robot's formation point with the law's velocity.
+
+        A holonomic robot moves its centre with ``velocity`` and holds its heading, thetadot =
+        -heading_gain * heading_error (Eq. 7 / R).
+
+        Parameters
+        ----------
+        theta : array_like, shape (...), or CasADi (1, m)
+            Heading, rad.
+        velocity : array_like, shape (..., 2), or CasADi (2, m)
+            World velocity the law asks of the formation point, m/s.
+        heading_error : array_like, shape (...), or CasADi (1, m)
+            theta - theta_0 of the heading hold, rad.
+        heading_gain : float
+            1/s.
+
+        Returns
+        -------
+        ndarray (..., W) or CasADi (W, m)
+            Wheel angular speeds, rad/s.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from formation.kinematics import DEFAULT_GEOMETRY as robot
+        >>> np.round(robot.command(0.0, [0.5, 0.0], 0.0, 2.0), 6).tolist()  # Eq. 7 / R
+        [10.0, 10.0, 10.0, 10.0]
+        """
+        m, (ux, uy) = _components(velocity, 2, "velocity")
+        rate = -heading_gain * heading_error
+        return self.inverse_world(theta, _stack(m, (ux, uy, rate + 0.0 * ux)))
+
+    def point_rates(self, theta, wheel_speeds):
+        """World rates of the formation point and the heading from wheel speeds (Eq. 5, 6).
+
+        Parameters
+        ----------
+        theta : array_like, shape (...), or CasADi (1, m)
+            Heading, rad.
+        wheel_speeds : array_like, shape (..., W), or CasADi (W, m)
+            rad/s.
+
+        Returns
+        -------
+        ndarray (..., 3) or CasADi (3, m)
+            xdot, ydot (m/s) of the formation point, thetadot (rad/s).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from formation.kinematics import DEFAULT_GEOMETRY as robot
+        >>> np.round(robot.point_rates(np.pi / 2, [10.0, 10.0, 10.0, 10.0]), 6).tolist()
+        [0.0, 0.5, 0.0]
+        """
+        return self.twist_rates(theta, self.forward(wheel_speeds))
+
+    def twist_rates(self, theta, twist):
+        """World rates of the formation point and the heading from body twists.
+
+        Parameters
+        ----------
+        theta : array_like, shape (...), or CasADi (1, m)
+            Heading, rad.
+        twist : array_like, shape (..., 3), or CasADi (3, m)
+            vx, vy (m/s), wz (rad/s) of the chassis in the body frame.
+
+        Returns
+        -------
+        ndarray (..., 3) or CasADi (3, m)
+            xdot, ydot (m/s) of the point :attr:`point_offset` ahead, thetadot (rad/s): Eq. 6
+            of the point's body velocity (``offset_point_twist``, derivations/wheels.py).
+
+        Examples
+        --------
+        >>> from formation.kinematics import DEFAULT_GEOMETRY as robot
+        >>> robot.twist_rates(0.0, [0.5, 0.0, 1.0]).tolist()  # the centre itself
+        [0.5, 0.0, 1.0]
+        """
+        m, parts = _components(twist, 3, "twist")
+        point = _stack(m, gen_wheels.offset_point_twist(m, *parts, self.point_offset))
+        return self.body_to_world(theta, point)
+
+    def _forward_at(self, _theta, wheel_speeds):  # forward() in the signature Team._each calls
+        return self.forward(wheel_speeds)
+
+    def point_pose(self, body_pose) -> np.ndarray:
+        """Formation-point poses (..., 3) from chassis poses (..., 3): x, y (m), theta (rad).
+
+        Parameters
+        ----------
+        body_pose : array_like, shape (..., 3)
+            Pose of the chassis centre (the axle centre of a differential drive).
+
+        Returns
+        -------
+        ndarray (..., 3)
+            The point :attr:`point_offset` m ahead of the centre, and the heading.
+
+        Examples
+        --------
+        >>> from formation.kinematics import DEFAULT_GEOMETRY as robot
+        >>> robot.point_pose([1.0, 2.0, 0.5]).tolist()  # a holonomic robot: its centre
+        [1.0, 2.0, 0.5]
+        """
+        return _shifted(body_pose, self.point_offset)
+
+    def body_pose(self, point_pose) -> np.ndarray:
+        """Chassis poses (..., 3) from formation-point poses (..., 3); inverse of
+        :meth:`point_pose`.
+
+        Parameters
+        ----------
+        point_pose : array_like, shape (..., 3)
+
+        Returns
+        -------
+        ndarray (..., 3)
+
+        Examples
+        --------
+        >>> from formation.kinematics import DEFAULT_GEOMETRY as robot
+        >>> robot.body_pose([1.0, 2.0, 0.5]).tolist()
+        [1.0, 2.0, 0.5]
+        """
+        return _shifted(point_pose, -self.point_offset)
+
+
+def _shifted(pose, offset: float) -> np.ndarray:
+    """Poses moved ``offset`` m along their own heading."""
+    p = np.array(pose, dtype=float)
+    if p.shape[-1:] != (3,) or not np.all(np.isfinite(p)):
+        raise StateError(f"poses must be finite with shape (..., 3) (x, y, theta), got {p.shape}")
+    p[..., 0] += offset * np.cos(p[..., 2])
+    p[..., 1] += offset * np.sin(p[..., 2])
+    return p
 
 
 @dataclass(frozen=True)
@@ -354,12 +504,20 @@ class DifferentialDriveGeometry(_Planar):
     The wheels cannot slip sideways, so the body cannot move along its y axis: a twist with
     vy != 0 has no wheel speeds (``derivations/wheels.py`` derives the constraint vy = 0).
 
+    In a formation the robot's position is its *formation point*, ``look_ahead`` b ahead of the
+    axle centre (:meth:`point_pose`), which the robot can move with any velocity; the axle
+    trails it. With b = 0 the point is the axle centre and the robot turns towards the law's
+    velocity instead (heading alignment, :meth:`command`).
+
     Parameters
     ----------
     wheel_separation : float
         Distance s between the wheels' contact points, m.
     wheel_radius : float
         Wheel radius r, m.
+    look_ahead : float
+        Distance b of the formation point ahead of the axle centre, m (>= 0; 0: heading
+        alignment).
 
     Examples
     --------
@@ -376,15 +534,23 @@ class DifferentialDriveGeometry(_Planar):
     formation.errors.StateError: a differential drive cannot move sideways: the twist asks
     for vy = 0.1 m/s, which no wheel speeds give; command a point ahead of the axle instead,
     or use an omnidirectional geometry
+
+    Turning on the spot at 2 rad/s, the formation point 0.1 m ahead moves sideways at 0.2 m/s:
+
+    >>> robot.point_rates(0.0, robot.inverse([0.0, 0.0, 2.0])).round(9).tolist()
+    [0.0, 0.2, 2.0]
     """
 
     wheel_separation: float
     wheel_radius: float
+    look_ahead: float = 0.1
 
     def __post_init__(self):
         for name in ("wheel_separation", "wheel_radius"):
             value = check_number(f"DifferentialDriveGeometry.{name}", getattr(self, name), "m")
             object.__setattr__(self, name, value)
+        b = check_number("DifferentialDriveGeometry.look_ahead", self.look_ahead, "m", strict=False)
+        object.__setattr__(self, "look_ahead", b)
 
     @property
     def n_wheels(self) -> int:
@@ -438,45 +604,62 @@ class DifferentialDriveGeometry(_Planar):
         )
         return _stack(m, (vx, 0.0 * vx, wz))
 
-    def look_ahead_wheel_speeds(self, theta, velocity, look_ahead: float):
-        """Wheel speeds (..., 2) that move the point ``look_ahead`` m ahead of the axle with the
-        world ``velocity`` (..., 2): exactly, for any velocity (``derivations/wheels.py``).
+    holonomic = False
 
-        How a formation law drives a nonholonomic robot: the law's positions are the look-ahead
-        points, which move like single integrators; the axle follows, turning as it must.
+    @property
+    def point_offset(self) -> float:
+        """The look-ahead distance b, m: the formation point is b ahead of the axle centre."""
+        return self.look_ahead
+
+    def command(self, theta, velocity, heading_error, heading_gain: float):
+        """Wheel commands (left, right) for the law's velocity of the formation point.
+
+        ``look_ahead`` b > 0: the exact look-ahead map (``derivations/wheels.py``), so the point
+        b ahead of the axle moves with ``velocity`` and the heading turns as it must (the
+        heading hold does not apply). b = 0: the plain unicycle mapping, v = h . u and
+        wz = heading_gain atan2(h x u, h . u) (heading alignment; not exact).
 
         Parameters
         ----------
-        theta : array_like, shape (...)
+        theta : array_like, shape (...), or CasADi (1, m)
             Heading, rad.
-        velocity : array_like, shape (..., 2)
-            World velocity asked of the look-ahead point, m/s.
-        look_ahead : float
-            Distance b > 0 ahead of the axle, m.
+        velocity : array_like, shape (..., 2), or CasADi (2, m)
+            World velocity asked of the formation point, m/s.
+        heading_error : array_like or CasADi
+            Unused (a differential drive cannot hold its heading while it moves sideways).
+        heading_gain : float
+            Turning gain of the heading alignment (b = 0), 1/s.
 
         Returns
         -------
-        ndarray (..., 2)
+        ndarray (..., 2) or CasADi (2, m)
             left, right, rad/s.
 
         Examples
         --------
-        Facing +x, a point 0.1 m ahead asked to move along +y makes the robot turn on the spot
-        (v = 0, wz = 0.2 / 0.1 = 2 rad/s), left wheel back, right wheel forward:
+        Facing +x, the point 0.1 m ahead asked to move along +y makes the robot turn on the
+        spot (v = 0, wz = 0.2 / 0.1 = 2 rad/s), left wheel back, right wheel forward:
 
         >>> from formation.kinematics import DifferentialDriveGeometry
-        >>> robot = DifferentialDriveGeometry(wheel_separation=0.16, wheel_radius=0.033)
-        >>> robot.look_ahead_wheel_speeds(0.0, [0.0, 0.2], 0.1).round(4).tolist()
+        >>> robot = DifferentialDriveGeometry(0.16, 0.033, look_ahead=0.1)
+        >>> robot.command(0.0, [0.0, 0.2], 0.0, 2.0).round(4).tolist()
         [-4.8485, 4.8485]
+
+        Without a look-ahead it turns towards the velocity at 2 rad/s x pi / 2:
+
+        >>> DifferentialDriveGeometry(0.16, 0.033, look_ahead=0.0).command(
+        ...     0.0, [0.0, 0.2], 0.0, 2.0).round(4).tolist()
+        [-7.6160, 7.6160]
         """
-        b = check_number("look_ahead", look_ahead, "m")
-        u = np.asarray(velocity, dtype=float)
-        if u.shape[-1:] != (2,) or not np.all(np.isfinite(u)):
-            raise StateError(f"velocity must be finite with shape (..., 2), got {u.shape}")
-        vx, wz = gen_wheels.look_ahead_twist(
-            NUMPY, np.asarray(theta, float), u[..., 0], u[..., 1], b
-        )
-        return self.inverse(np.stack(np.broadcast_arrays(vx, 0.0 * vx, wz), axis=-1))
+        m, (ux, uy) = _components(velocity, 2, "velocity")
+        if m is NUMPY:
+            theta = np.asarray(theta, dtype=float)
+        if self.look_ahead > 0:
+            vx, wz = gen_wheels.look_ahead_twist(m, theta, ux, uy, self.look_ahead)
+        else:
+            vx, wz = gen_wheels.heading_alignment_twist(m, theta, ux, uy, heading_gain)
+        geometry = (self.wheel_separation, self.wheel_radius)
+        return _stack(m, gen_wheels.diff_drive_wheel_speeds(m, vx, wz, *geometry))
 
     def inverse_world(self, theta, world_rates):
         """Wheel angular speeds from world rates at heading theta; the world velocity must be
@@ -494,6 +677,282 @@ class DifferentialDriveGeometry(_Planar):
         ndarray (..., 2) or CasADi (2, m)
         """
         return self.inverse(self.world_to_body(theta, world_rates))
+
+
+#: The robot platforms, one type each (a :class:`Team` holds one per robot).
+GEOMETRIES = (MecanumGeometry, OmniGeometry, DifferentialDriveGeometry)
+
+
+@dataclass(frozen=True)
+class Team:
+    """The platforms of a formation's robots, one geometry per robot (a mixed team).
+
+    A team has the numpy methods of a geometry (:meth:`command`, :meth:`point_rates`,
+    :meth:`inverse_world`, :meth:`forward`, :meth:`point_pose`), with the robots on the axis
+    before the components: theta (..., N), velocities (..., N, 2), wheel speeds (..., N, W).
+    W is the largest number of wheels in the team; a robot with fewer wheels has NaN in the
+    columns it lacks.
+
+    Parameters
+    ----------
+    geometries : sequence of MecanumGeometry, OmniGeometry or DifferentialDriveGeometry
+        One per robot, in robot order.
+
+    Examples
+    --------
+    The paper's next step: two mecanum robots, a kiwi and a differential drive.
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> kiwi = fm.OmniGeometry(3, robot_radius=0.2, wheel_radius=0.05)
+    >>> diff = fm.DifferentialDriveGeometry(wheel_separation=0.3, wheel_radius=0.05)
+    >>> team = fm.Team([fm.DEFAULT_GEOMETRY, fm.DEFAULT_GEOMETRY, kiwi, diff])
+    >>> team.wheel_counts, team.n_wheels, team.holonomic
+    ((4, 4, 3, 2), 4, False)
+    >>> w = team.command(np.zeros(4), np.tile([0.5, 0.0], (4, 1)), np.zeros(4), 2.0)
+    >>> np.round(w, 4).tolist()  # rad/s; NaN where a robot has no such wheel
+    [[10.0, 10.0, 10.0, 10.0], [10.0, 10.0, 10.0, 10.0], [0.0, 8.6603, -8.6603, nan], [10.0, 10.0, nan, nan]]
+    >>> np.round(team.point_rates(np.zeros(4), w), 12).tolist()[2:]  # every robot at 0.5 m/s
+    [[0.5, 0.0, 0.0], [0.5, 0.0, 0.0]]
+    """
+
+    geometries: tuple
+
+    def __post_init__(self):
+        if isinstance(self.geometries, GEOMETRIES):
+            raise OptionError("Team takes one geometry per robot: pass a list of geometries")
+        robots = tuple(self.geometries)
+        if not robots:
+            raise OptionError("a Team needs at least one robot geometry")
+        for i, g in enumerate(robots):
+            if not isinstance(g, GEOMETRIES):
+                names = ", ".join(t.__name__ for t in GEOMETRIES)
+                raise OptionError(f"Team robot index {i} is {g!r}, not a geometry ({names})")
+        object.__setattr__(self, "geometries", robots)
+
+    @classmethod
+    def of(cls, geometry, n_robots: int) -> Team:
+        """The team of ``n_robots``: a Team (checked against n_robots), or one geometry for all.
+
+        Parameters
+        ----------
+        geometry : Team or a geometry
+        n_robots : int
+
+        Returns
+        -------
+        Team
+
+        Raises
+        ------
+        OptionError
+            A team of a different size.
+
+        Examples
+        --------
+        >>> from formation.kinematics import DEFAULT_GEOMETRY, Team
+        >>> Team.of(DEFAULT_GEOMETRY, 3).wheel_counts
+        (4, 4, 4)
+        """
+        if isinstance(geometry, Team):
+            if geometry.n_robots != n_robots:
+                raise OptionError(
+                    f"the team has {geometry.n_robots} robot geometries but the formation has "
+                    f"{n_robots} robots; give one geometry per robot"
+                )
+            return geometry
+        return cls((geometry,) * n_robots)
+
+    @property
+    def n_robots(self) -> int:
+        """Number of robots N."""
+        return len(self.geometries)
+
+    @property
+    def wheel_counts(self) -> tuple[int, ...]:
+        """Wheels of each robot."""
+        return tuple(g.n_wheels for g in self.geometries)
+
+    @property
+    def n_wheels(self) -> int:
+        """W, the width of the team's wheel arrays: the most wheels of any robot."""
+        return max(self.wheel_counts)
+
+    @property
+    def holonomic(self) -> bool:
+        """True when every robot is holonomic (no differential drive)."""
+        return all(g.holonomic for g in self.geometries)
+
+    @property
+    def groups(self) -> tuple[tuple, ...]:
+        """(geometry, robot indices) of each distinct geometry, in order of first appearance."""
+        found: dict = {}
+        for i, g in enumerate(self.geometries):
+            found.setdefault(g, []).append(i)
+        return tuple((g, np.array(idx)) for g, idx in found.items())
+
+    def _each(self, method: str, theta, rows, *args, wheels_in=False, wheels_out=False):
+        """``method`` of each group on its robots' rows (wheel rows cut to the robot's
+        wheels), the results NaN-padded to :attr:`n_wheels` columns if they are wheels."""
+        rows = np.asarray(rows, dtype=float)
+        theta = np.broadcast_to(np.asarray(theta, dtype=float), rows.shape[:-1])
+        groups = self.groups
+        if len(groups) == 1:
+            g = groups[0][0]
+            return getattr(g, method)(theta, rows[..., : g.n_wheels] if wheels_in else rows, *args)
+        out = None
+        for g, idx in groups:
+            cut = rows[..., idx, : g.n_wheels] if wheels_in else rows[..., idx, :]
+            extra = [np.broadcast_to(a, theta.shape)[..., idx] for a in args[:1]] + list(args[1:])
+            result = getattr(g, method)(theta[..., idx], cut, *extra)
+            if out is None:
+                width = self.n_wheels if wheels_out else result.shape[-1]
+                out = np.full(rows.shape[:-1] + (width,), np.nan)
+            out[..., idx, : result.shape[-1]] = result
+        return out
+
+    def command(self, theta, velocity, heading_error, heading_gain: float) -> np.ndarray:
+        """Each robot's :meth:`MecanumGeometry.command`: (..., N, W) wheel speeds, rad/s.
+
+        Parameters
+        ----------
+        theta : array_like (..., N)
+        velocity : array_like (..., N, 2)
+        heading_error : array_like (..., N)
+        heading_gain : float
+
+        Returns
+        -------
+        ndarray (..., N, W)
+
+        Examples
+        --------
+        >>> from formation.kinematics import DEFAULT_GEOMETRY, Team
+        >>> Team.of(DEFAULT_GEOMETRY, 1).command([0.0], [[0.5, 0.0]], [0.0], 2.0).tolist()
+        [[10.0, 10.0, 10.0, 10.0]]
+        """
+        return self._each("command", theta, velocity, heading_error, heading_gain, wheels_out=True)
+
+    def point_rates(self, theta, wheel_speeds) -> np.ndarray:
+        """Each robot's :meth:`MecanumGeometry.point_rates`: (..., N, 3).
+
+        Parameters
+        ----------
+        theta : array_like (..., N)
+        wheel_speeds : array_like (..., N, W)
+
+        Returns
+        -------
+        ndarray (..., N, 3)
+
+        Examples
+        --------
+        >>> from formation.kinematics import DEFAULT_GEOMETRY, Team
+        >>> Team.of(DEFAULT_GEOMETRY, 1).point_rates([0.0], [[10.0] * 4]).round(9).tolist()
+        [[0.5, 0.0, 0.0]]
+        """
+        return self._each("point_rates", theta, wheel_speeds, wheels_in=True)
+
+    def twist_rates(self, theta, twists) -> np.ndarray:
+        """Each robot's :meth:`MecanumGeometry.twist_rates`: (..., N, 3).
+
+        Parameters
+        ----------
+        theta : array_like (..., N)
+        twists : array_like (..., N, 3)
+
+        Returns
+        -------
+        ndarray (..., N, 3)
+
+        Examples
+        --------
+        >>> from formation.kinematics import DifferentialDriveGeometry, Team
+        >>> team = Team([DifferentialDriveGeometry(0.3, 0.05, look_ahead=0.1)])
+        >>> team.twist_rates([0.0], [[0.0, 0.0, 2.0]]).round(9).tolist()
+        [[0.0, 0.2, 2.0]]
+        """
+        return self._each("twist_rates", theta, twists)
+
+    def inverse_world(self, theta, world_rates) -> np.ndarray:
+        """Each robot's ``inverse_world``: (..., N, W) wheel speeds from (..., N, 3) rates.
+
+        Parameters
+        ----------
+        theta : array_like (..., N)
+        world_rates : array_like (..., N, 3)
+
+        Returns
+        -------
+        ndarray (..., N, W)
+
+        Examples
+        --------
+        >>> from formation.kinematics import DEFAULT_GEOMETRY, Team
+        >>> Team.of(DEFAULT_GEOMETRY, 1).inverse_world([0.0], [[0.5, 0.0, 0.0]]).tolist()
+        [[10.0, 10.0, 10.0, 10.0]]
+        """
+        return self._each("inverse_world", theta, world_rates, wheels_out=True)
+
+    def forward(self, wheel_speeds) -> np.ndarray:
+        """Each robot's ``forward``: (..., N, 3) body twists from (..., N, W) wheel speeds.
+
+        Parameters
+        ----------
+        wheel_speeds : array_like (..., N, W)
+
+        Returns
+        -------
+        ndarray (..., N, 3)
+
+        Examples
+        --------
+        >>> from formation.kinematics import DEFAULT_GEOMETRY, Team
+        >>> Team.of(DEFAULT_GEOMETRY, 1).forward([[10.0] * 4]).round(9).tolist()
+        [[0.5, 0.0, 0.0]]
+        """
+        w = np.asarray(wheel_speeds, dtype=float)
+        return self._each("_forward_at", np.zeros(w.shape[:-1]), w, wheels_in=True)
+
+    def point_pose(self, body_pose) -> np.ndarray:
+        """Each robot's formation-point pose (..., N, 3) from its chassis pose.
+
+        Parameters
+        ----------
+        body_pose : array_like (..., N, 3)
+
+        Returns
+        -------
+        ndarray (..., N, 3)
+
+        Examples
+        --------
+        >>> from formation.kinematics import DifferentialDriveGeometry, Team
+        >>> team = Team([DifferentialDriveGeometry(0.3, 0.05, look_ahead=0.1)] * 2)
+        >>> team.point_pose([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]).round(9).tolist()
+        [[0.1, 0.0, 0.0], [1.1, 0.0, 0.0]]
+        """
+        return _shifted(body_pose, np.array([g.point_offset for g in self.geometries]))
+
+    def body_pose(self, point_pose) -> np.ndarray:
+        """Each robot's chassis pose (..., N, 3) from its formation-point pose.
+
+        Parameters
+        ----------
+        point_pose : array_like (..., N, 3)
+
+        Returns
+        -------
+        ndarray (..., N, 3)
+
+        Examples
+        --------
+        >>> from formation.kinematics import DifferentialDriveGeometry, Team
+        >>> team = Team([DifferentialDriveGeometry(0.3, 0.05, look_ahead=0.1)])
+        >>> team.body_pose([[0.1, 0.0, 0.0]]).round(9).tolist()
+        [[0.0, 0.0, 0.0]]
+        """
+        return _shifted(point_pose, -np.array([g.point_offset for g in self.geometries]))
 
 
 def saturate(wheel_speeds, limit: float):
@@ -530,7 +989,7 @@ def saturate(wheel_speeds, limit: float):
         factor = ca.fmin(1.0, limit / ca.fmax(peak, 1e-300))
         return wheel_speeds * ca.repmat(factor, size.shape[0], 1)
     w = np.asarray(wheel_speeds, dtype=float)
-    peak = np.abs(w).max(axis=-1, keepdims=True)
+    peak = np.fmax.reduce(np.abs(w), axis=-1, keepdims=True)  # a team's NaN columns: no wheel
     return w * np.minimum(1.0, limit / np.maximum(peak, 1e-300))
 
 

@@ -4,10 +4,13 @@ A :class:`LoopSpec` names four parts; every engine (:mod:`formation.engines`) im
 parts it can and refuses the others with an error that names an engine that can:
 
 plant
-    ``"wheels"`` (default): each robot is a mecanum platform of ``geometry``; the law's world
-    velocity goes through Eq. 7 to wheel commands, the wheels through Eq. 5 and 6 back to pose
-    rates, and a proportional term holds the heading, thetadot = -heading_gain (theta -
-    theta_0). ``"integrator"``: the paper's P_dot = U, positions only.
+    ``"wheels"`` (default): each robot is a platform of ``geometry`` (one for all robots, or a
+    :class:`~formation.kinematics.Team` of one per robot). The law's world velocity of the
+    robot's formation point goes through the robot's ``command`` to wheel commands (Eq. 7 for
+    a mecanum robot, with a proportional term that holds the heading, thetadot =
+    -heading_gain (theta - theta_0); the look-ahead map for a differential drive), and the
+    wheels through ``point_rates`` (Eq. 5 and 6) back to pose rates. ``"integrator"``: the
+    paper's P_dot = U, positions only.
 timing
     continuous control (``control_period=None``, default), or a zero-order hold: the law is
     evaluated every ``control_period`` s on positions ``delay_steps`` periods old.
@@ -29,9 +32,11 @@ from dataclasses import dataclass
 from formation.errors import OptionError, check_choice, check_number, check_seed, replace_fields
 from formation.kinematics import (
     DEFAULT_GEOMETRY,
+    GEOMETRIES,
     DifferentialDriveGeometry,
     MecanumGeometry,
     OmniGeometry,
+    Team,
 )
 
 __all__ = ["PARTS", "PLANTS", "LoopSpec"]
@@ -41,6 +46,8 @@ PLANTS = ("wheels", "integrator")
 #: The parts of a spec an engine may or may not implement, in the words of its error messages.
 PARTS = (
     "omni wheels",
+    "differential drive",
+    "mixed team",
     "continuous control",
     "zero-order hold",
     "wheel plant",
@@ -61,10 +68,12 @@ class LoopSpec:
     ----------
     plant : {"wheels", "integrator"}
         Wheel-level mecanum robots, or the single integrator P_dot = U.
-    geometry : MecanumGeometry or OmniGeometry
-        The robots' platform (wheel plant); default :data:`formation.kinematics.DEFAULT_GEOMETRY`.
-        An OmniGeometry adds the part "omni wheels", which the cvodes, batch and zoh engines
-        implement.
+    geometry : MecanumGeometry, OmniGeometry, DifferentialDriveGeometry, Team or sequence
+        The robots' platform (wheel plant), or one per robot (a sequence becomes a
+        :class:`~formation.kinematics.Team`); default
+        :data:`formation.kinematics.DEFAULT_GEOMETRY`. Omni wheels add the part "omni wheels",
+        a differential drive "differential drive" and different robots "mixed team" (see
+        :data:`formation.engines.SUPPORT` for the engines that implement them).
     heading_gain : float
         Proportional heading hold, 1/s (>= 0).
     control_period : float or None
@@ -109,7 +118,7 @@ class LoopSpec:
     """
 
     plant: str = "wheels"
-    geometry: MecanumGeometry | OmniGeometry = DEFAULT_GEOMETRY
+    geometry: MecanumGeometry | OmniGeometry | DifferentialDriveGeometry | Team = DEFAULT_GEOMETRY
     heading_gain: float = 2.0
     control_period: float | None = None
     delay_steps: int = 0
@@ -122,15 +131,16 @@ class LoopSpec:
 
     def __post_init__(self):
         check_choice("plant", self.plant, PLANTS)
-        if isinstance(self.geometry, DifferentialDriveGeometry):
+        geometry = self.geometry
+        if isinstance(geometry, list | tuple):
+            geometry = Team(geometry)
+        if isinstance(geometry, Team) and len(set(geometry.geometries)) == 1:
+            geometry = geometry.geometries[0]  # one platform for all robots: no mixed team
+        object.__setattr__(self, "geometry", geometry)
+        if not isinstance(geometry, GEOMETRIES + (Team,)):
+            names = ", ".join(t.__name__ for t in GEOMETRIES)
             raise OptionError(
-                "a differential drive cannot follow the law's world velocity (it cannot move "
-                "sideways) and the engines have no look-ahead plant yet; use a MecanumGeometry "
-                "or an OmniGeometry"
-            )
-        if not isinstance(self.geometry, MecanumGeometry | OmniGeometry):
-            raise OptionError(
-                f"geometry must be a MecanumGeometry or an OmniGeometry, got {self.geometry!r}"
+                f"geometry must be a robot geometry ({names}) or a Team of them, got {geometry!r}"
             )
         for name, unit, bounds in (
             ("heading_gain", "1/s", {"strict": False}),
@@ -156,6 +166,39 @@ class LoopSpec:
             raise OptionError(
                 "max_wheel_speed and motor_time_constant act on wheels: use plant='wheels'"
             )
+        robots = geometry.geometries if isinstance(geometry, Team) else (geometry,)
+        aligning = [g for g in robots if not g.holonomic and g.look_ahead == 0]
+        if self.plant == "wheels" and aligning and self.heading_gain == 0:
+            raise OptionError(
+                "a differential drive with look_ahead = 0 turns towards the law's velocity at "
+                "heading_gain: set heading_gain > 0 (or a look-ahead distance)"
+            )
+        if self.plant == "wheels" and aligning and not self.sampled:
+            # measured: CVODES stalls (too much work) at the rhombus, where u -> 0 turns freely
+            raise OptionError(
+                "a differential drive with look_ahead = 0 (heading alignment) turns at a rate "
+                "that jumps where the law's velocity vanishes or reverses, which continuous "
+                "control cannot integrate: set control_period (e.g. 0.05 s) or a look-ahead "
+                "distance"
+            )
+
+    def team(self, n_robots: int) -> Team:
+        """The robots' geometries as a :class:`~formation.kinematics.Team` of ``n_robots``.
+
+        Parameters
+        ----------
+        n_robots : int
+
+        Returns
+        -------
+        Team
+
+        Raises
+        ------
+        OptionError
+            The spec's team has another number of robots.
+        """
+        return Team.of(self.geometry, n_robots)
 
     @property
     def sampled(self) -> bool:
@@ -176,10 +219,17 @@ class LoopSpec:
             ("sensor noise", self.sensor_noise > 0),
             ("stopped robot", self.stopped_robot is not None),
         )
-        omni = self.plant == "wheels" and isinstance(self.geometry, OmniGeometry)
+        g = self.geometry
+        robots = set(g.geometries) if isinstance(g, Team) else {g}
+        families = (
+            ("omni wheels", any(isinstance(r, OmniGeometry) for r in robots)),
+            ("differential drive", any(isinstance(r, DifferentialDriveGeometry) for r in robots)),
+            ("mixed team", len(robots) > 1),
+        )
+        wheels = self.plant == "wheels"
         return (
-            "wheel plant" if self.plant == "wheels" else "integrator plant",
-            *(("omni wheels",) if omni else ()),
+            "wheel plant" if wheels else "integrator plant",
+            *(part for part, used in families if used and wheels),
             "zero-order hold" if self.sampled else "continuous control",
             *(part for part, used in optional if used),
         )
@@ -214,6 +264,7 @@ class LoopSpec:
         OptionError
             ``stopped_robot`` is not a robot of the formation.
         """
+        self.team(n_robots)  # a team of another size raises
         if self.stopped_robot is not None and self.stopped_robot >= n_robots:
             raise OptionError(
                 f"stopped_robot {self.stopped_robot} is not a robot of this formation; use a "

@@ -14,6 +14,7 @@ import numpy as np
 
 from formation import metrics
 from formation.graph import Formation
+from formation.kinematics import MecanumGeometry
 from formation.law import Law
 from formation.loop import LoopSpec
 
@@ -139,19 +140,14 @@ class Trajectory:
         if not finite.all():  # the start stands in for the NaN samples, which stay NaN
             positions = np.where(finite[..., None, None], positions, positions[:, :1])
         u = self.law.function(self.formation)(positions)  # (B, T, N, 2)
-        # The headings stay at their start, so Eq. 7 is one linear map per robot: the rows
-        # of its matrix are Eq. 7 of the unit world rates x and y (thetadot = 0). All robots'
-        # maps form one block-diagonal (2N, W N) matrix per run, applied by one matmul.
-        b, n = u.shape[0], self.formation.n_robots
-        theta = self.headings[:, :1, :, None].repeat(2, axis=-1)  # (B, 1, N, 2)
-        unit = np.broadcast_to(np.eye(3)[:2], theta.shape + (3,))
-        rows = spec.geometry.inverse_world(theta, unit)[:, 0]  # (B, N, 2, W)
-        w = rows.shape[-1]
-        blocks = np.zeros((b, n, 2, n, w))
-        blocks[:, np.arange(n), :, np.arange(n)] = np.moveaxis(rows, 1, 0)
-        wheels = (u.reshape(b, -1, 2 * n) @ blocks.reshape(b, 2 * n, w * n)).reshape(
-            u.shape[:-1] + (w,)
-        )
+        # The headings stay at their start, so Eq. 7 is one linear map per robot, applied as
+        # u_x times the wheel speeds of the unit velocity along x, plus u_y times those along y.
+        team, theta = spec.team(self.formation.n_robots), self.headings[:, 0]  # (B, N)
+        along_x, along_y = (
+            team.command(theta, np.broadcast_to(unit, theta.shape + (2,)), 0.0, spec.heading_gain)
+            for unit in np.eye(2)
+        )  # (B, N, W) each, rad/s per m/s
+        wheels = u[..., :1] * along_x[:, None] + u[..., 1:] * along_y[:, None]
         wheels[~finite] = np.nan
         return wheels
 
@@ -172,17 +168,20 @@ class Trajectory:
             return self.measured_twists
         if self.recorded_speeds is not None:  # NaN after a divergence stays NaN
             speeds = self.recorded_speeds
-            finite = np.isfinite(speeds).all(axis=-1, keepdims=True)
-            twists = self.spec.geometry.forward(np.where(finite, speeds, 0.0))
+            team = self.spec.team(self.formation.n_robots)  # NaN columns: a smaller robot's
+            finite = np.isfinite(speeds[..., : min(team.wheel_counts)]).all(-1, keepdims=True)
+            twists = team.forward(np.where(finite, speeds, 0.0))
             return np.where(finite, twists, np.nan)
         u = self.law.function(self.formation)(self.positions)
         rates = np.concatenate([u, np.zeros(u.shape[:-1] + (1,))], axis=-1)
-        return self.spec.geometry.world_to_body(self.headings, rates)
+        return MecanumGeometry.world_to_body(self.headings, rates)  # Eq. 6, any platform
 
     @cached_property
     def world_velocities(self) -> np.ndarray:
-        """(B, T, N, 2) achieved world velocities, m/s (Eq. 6 of :attr:`twists`)."""
-        return self.spec.geometry.body_to_world(self.headings, self.twists)[..., :2]
+        """(B, T, N, 2) achieved world velocities of the formation points, m/s (Eq. 6 of the
+        points' body velocities in :attr:`twists`)."""
+        team = self.spec.team(self.formation.n_robots)
+        return team.twist_rates(self.headings, self.twists)[..., :2]
 
     def run(self, index: int) -> Trajectory:
         """Run ``index`` of the batch as a batch of one.

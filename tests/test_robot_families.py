@@ -116,12 +116,12 @@ def test_the_look_ahead_point_moves_with_the_commanded_velocity(rng):
     """Drive a differential-drive robot by its look-ahead point: moving the unicycle exactly
     with the wheel speeds it is given, the point's velocity (central differences) is the
     command."""
-    robot = fm.DifferentialDriveGeometry(wheel_separation=0.16, wheel_radius=0.033)
     b, dt = 0.1, 1e-6
+    robot = fm.DifferentialDriveGeometry(wheel_separation=0.16, wheel_radius=0.033, look_ahead=b)
     for _ in range(20):
         pose = rng.normal(size=3)
         u = rng.normal(size=2) * 0.3
-        v, _, wz = robot.forward(robot.look_ahead_wheel_speeds(pose[2], u, b))
+        v, _, wz = robot.forward(robot.command(pose[2], u, 0.0, 0.0))
         moved = _look_ahead_point(pose, v, wz, b, dt) - _look_ahead_point(pose, v, wz, b, -dt)
         np.testing.assert_allclose(moved / (2 * dt), u, atol=1e-8)
 
@@ -171,5 +171,3 @@ def test_omni_wheel_limit_and_engines_that_lack_omni_wheels():
     np.testing.assert_allclose(zoh.positions, cvodes.positions, atol=1e-6)
     with pytest.raises(fm.UnsupportedError, match="cannot simulate the omni wheels"):
         fm.simulate(s.formation, s.initial_poses, 1.0, spec=held, engine="mujoco")
-    with pytest.raises(fm.OptionError, match="differential drive cannot follow"):
-        fm.LoopSpec(geometry=fm.DifferentialDriveGeometry(0.16, 0.033))

@@ -130,6 +130,67 @@ def look_ahead_twist(m, theta, ux, uy, look_ahead):
     return (_t0*ux + _t1*uy, (_t0*uy - _t1*ux)/look_ahead)
 
 
+def offset_point_twist(m, vx, vy, wz, look_ahead):
+    """Body-frame velocity of the chassis point (b, 0), and the yaw rate, for a twist.
+
+    Rotated by Eq. 6: the world velocity of a look-ahead point (checked with vy = 0).
+
+    Parameters
+    ----------
+    m : namespace
+        formation._mathns.NUMPY or formation._mathns.CASADI (elementwise over arrays / CasADi matrices).
+    vx : array_like or casadi
+        body-frame forward velocity, m/s
+    vy : array_like or casadi
+        body-frame leftward velocity, m/s
+    wz : array_like or casadi
+        yaw rate, rad/s
+    look_ahead : array_like or casadi
+        distance b of the point ahead of the centre, m
+
+    Returns
+    -------
+    px : array or casadi
+        body-frame x velocity of the point, m/s
+    py : array or casadi
+        body-frame y velocity of the point, m/s
+    wz : array or casadi
+        yaw rate, rad/s
+    """
+    return (vx, look_ahead*wz + vy, wz)
+
+
+def heading_alignment_twist(m, theta, ux, uy, heading_gain):
+    """Unicycle mapping of a world velocity asked of the axle: turn towards it, drive along.
+
+    Not exact: the axle moves along u only once it faces u (derivations/wheels.py).
+
+    Parameters
+    ----------
+    m : namespace
+        formation._mathns.NUMPY or formation._mathns.CASADI (elementwise over arrays / CasADi matrices).
+    theta : array_like or casadi
+        heading theta of the body x axis in the world frame, rad
+    ux : array_like or casadi
+        world x velocity asked of the axle centre, m/s
+    uy : array_like or casadi
+        world y velocity asked of the axle centre, m/s
+    heading_gain : array_like or casadi
+        turning gain k, 1/s
+
+    Returns
+    -------
+    vx : array or casadi
+        body-frame forward velocity h . u, m/s
+    wz : array or casadi
+        yaw rate k atan2(h x u, h . u), rad/s
+    """
+    _t0 = m.cos(theta)
+    _t1 = m.sin(theta)
+    _t2 = _t0*ux + _t1*uy
+    return (_t2, heading_gain*m.atan2(_t0*uy - _t1*ux, _t2))
+
+
 def diff_drive_twist(m, w_left, w_right, wheel_separation, wheel_radius):
     """Forward speed and yaw rate of a differential drive from its wheel speeds (vy = 0).
 

@@ -49,8 +49,8 @@ ENGINES = ("cvodes", "batch", "zoh", "mujoco")
 #: The parts of :data:`formation.loop.PARTS` each engine implements.
 SUPPORT = {
     "cvodes": set(PARTS) - {"delay", "sensor noise", "stopped robot"},
-    "batch": {"continuous control", "wheel plant", "integrator plant", "omni wheels"},
-    "zoh": set(PARTS) - {"continuous control"},
+    "batch": {"continuous control", "wheel plant", "integrator plant", "omni wheels", "mixed team"},
+    "zoh": set(PARTS) - {"continuous control", "differential drive"},
     "mujoco": {"zero-order hold", "wheel plant", "wheel limit"},
 }
 #: Recording grid of continuous control, s (a zero-order hold records at its control instants).

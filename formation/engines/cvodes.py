@@ -1,16 +1,22 @@
 """The cvodes engine: the closed loop in CasADi, integrated by CVODES, one run at a time.
 
-Per robot the state is the world pose (x, y, theta), plus four wheel speeds with a motor lag
-(wheel plant), or the position only (integrator plant). At every instant (continuous control)
-or at every control period, held in between (zero-order hold):
+Per robot the state is the pose (x, y, theta) of its formation point (the chassis centre; a
+differential drive's look-ahead point), plus its W wheel speeds with a motor lag (wheel plant),
+or the position only (integrator plant). At every instant (continuous control) or at every
+control period, held in between (zero-order hold):
 
-1. the law (Eq. 14) gives the desired world velocity of each robot from all positions, and a
-   proportional term holds the heading, thetadot = -heading_gain (theta - theta_0);
-2. the world-frame inverse kinematics (Eq. 7 / R) turns that into wheel speed commands (rad/s);
+1. the law (Eq. 14) gives the desired world velocity of each robot from all positions;
+2. the robot's ``command`` turns it into wheel speed commands (rad/s): for a holonomic robot
+   the world-frame inverse kinematics (Eq. 7 / R) of that velocity with a proportional heading
+   hold, thetadot = -heading_gain (theta - theta_0); for a differential drive the look-ahead
+   map (or heading alignment);
 3. optional saturation (:func:`formation.kinematics.saturate`);
 4. optional first-order motor lag: d omega/dt = (omega_cmd - omega) / motor_time_constant;
-5. the forward kinematics (Eq. 5) of the actual wheel speeds gives the body twist and Eq. 6
-   the pose rates.
+5. the robot's ``point_rates`` of the actual wheel speeds (Eq. 5, then Eq. 6 of the formation
+   point's body velocity) give the pose rates.
+
+A mixed team (:class:`formation.kinematics.Team`) builds steps 2-5 once per distinct geometry,
+on that geometry's robots.
 
 How it is evaluated (paper-1, 30 s, 601 samples, rtol 1e-10, atol 1e-12, best of 30 on a
 shared 2-core machine; before: 8.3 ms continuous, 131 ms with a 50 ms hold at 10 rad/s):
@@ -57,7 +63,7 @@ import numpy as np
 from formation import geometry, metrics
 from formation.errors import SimulationError
 from formation.graph import Formation
-from formation.kinematics import MecanumGeometry, saturate
+from formation.kinematics import saturate
 from formation.law import Law
 from formation.loop import LoopSpec
 from formation.trajectory import Trajectory
@@ -79,13 +85,15 @@ class ClosedLoop:
     Attributes
     ----------
     n_states : int
-        2N (integrator plant), 3N (poses) or (3 + W) N (poses and the W wheel speeds of each
-        robot with a motor lag).
+        2N (integrator plant), 3N (poses) or 3N + sum W_i (poses and the W_i wheel speeds of
+        robot i, with a motor lag).
         Layout: [x_1..x_N, y_1..y_N, theta_1..theta_N, (wheel speeds, robot-major)].
     n_inputs : int
-        Size of the held command: W N wheel speeds, or 2N velocities (integrator plant).
+        Size of the held command: sum W_i wheel speeds, or 2N velocities (integrator plant).
     command_fn : casadi.Function
         State -> command (wheel speeds after saturation, robot-major, or velocities).
+    team : Team
+        The robots' geometries.
     rhs_continuous : casadi.Function
         State -> state rate under continuous control.
 
@@ -121,9 +129,14 @@ class ClosedLoop:
         n = self.n = formation.n_robots
         self.wheels = spec.plant == "wheels"
         self.lag = spec.motor_time_constant is not None
-        w = self.n_wheels = spec.geometry.n_wheels  # per robot
-        self.n_states = (3 + w if self.lag else 3) * n if self.wheels else 2 * n
-        self.n_inputs = w * n if self.wheels else 2 * n
+        self.team = spec.team(n)
+        counts = np.array(self.team.wheel_counts)
+        self._first_wheel = np.concatenate(
+            [[0], np.cumsum(counts)]
+        )  # robot i: [first[i], first[i+1])
+        n_wheels = int(counts.sum())
+        self.n_states = (3 * n + (n_wheels if self.lag else 0)) if self.wheels else 2 * n
+        self.n_inputs = n_wheels if self.wheels else 2 * n
         ref = np.zeros(n) if heading_reference is None else np.asarray(heading_reference, float)
         self.heading_reference = ref
         z = ca.SX.sym("z", self.n_states)
@@ -140,16 +153,22 @@ class ClosedLoop:
         return self._kernel
 
     def _command(self, z, reference):
-        n, geometry = self.n, self.spec.geometry
+        n, spec = self.n, self.spec
         u = self.law.control(self.formation, ca.horzcat(z[0:n], z[n : 2 * n]))
         if not self.wheels:
             return ca.vec(u)
         theta = z[2 * n : 3 * n]
-        thetadot = -self.spec.heading_gain * (theta - reference)
-        w = geometry.inverse_world(theta.T, ca.horzcat(u, thetadot).T)  # (wheels, N)
-        if self.spec.max_wheel_speed is not None:
-            w = saturate(w, self.spec.max_wheel_speed)
-        return ca.reshape(w, self.n_wheels * n, 1)
+        wheels = [None] * n
+        for geometry, robots in self.team.groups:
+            robots = robots.tolist()
+            th = theta[robots].T
+            error = (theta[robots] - reference[robots]).T
+            w = geometry.command(th, u[robots, :].T, error, spec.heading_gain)  # (W, robots)
+            if spec.max_wheel_speed is not None:
+                w = saturate(w, spec.max_wheel_speed)
+            for column, i in enumerate(robots):
+                wheels[i] = w[:, column]
+        return ca.vertcat(*wheels)
 
     def rates(self, z, command):
         """State rates (symbolic) with ``command`` applied; the motors track it with their lag.
@@ -166,10 +185,17 @@ class ClosedLoop:
         """
         if not self.wheels:
             return command
-        n = self.n
+        n, first = self.n, self._first_wheel
         actual = z[3 * n :] if self.lag else command
-        twist = self.spec.geometry.forward(ca.reshape(actual, self.n_wheels, n))  # (3, N)
-        world = MecanumGeometry.body_to_world(z[2 * n : 3 * n].T, twist)  # (3, N)
+        theta = z[2 * n : 3 * n]
+        columns = [None] * n
+        for geometry, robots in self.team.groups:
+            robots = robots.tolist()
+            w = ca.horzcat(*(actual[first[i] : first[i + 1]] for i in robots))  # (W, robots)
+            world = geometry.point_rates(theta[robots].T, w)  # (3, robots)
+            for column, i in enumerate(robots):
+                columns[i] = world[:, column]
+        world = ca.horzcat(*columns)  # (3, N)
         rates = [world[0, :].T, world[1, :].T, world[2, :].T]
         if self.lag:
             rates.append((command - actual) / self.spec.motor_time_constant)
@@ -188,7 +214,7 @@ class ClosedLoop:
         """
         z = pose[:, :2].T.ravel() if not self.wheels else pose.T.ravel()
         if self.lag:  # commands depend on the poses only
-            w0 = np.array(self.command_fn(np.concatenate([z, np.zeros(4 * self.n)]))).ravel()
+            w0 = np.array(self.command_fn(np.concatenate([z, np.zeros(self.n_inputs)]))).ravel()
             z = np.concatenate([z, w0])
         return z
 
@@ -206,6 +232,28 @@ class ClosedLoop:
         """
         n = self.n
         return np.stack([states[..., :n], states[..., n : 2 * n]], axis=-1)
+
+    def wheel_array(self, flat: np.ndarray) -> np.ndarray:
+        """Robot-major wheel vectors (..., sum W_i) as (..., N, W), NaN where a robot of a mixed
+        team has fewer than W wheels.
+
+        Parameters
+        ----------
+        flat : ndarray (..., sum W_i)
+            rad/s.
+
+        Returns
+        -------
+        ndarray (..., N, W)
+        """
+        counts, w = self.team.wheel_counts, self.team.n_wheels
+        if len(set(counts)) == 1:
+            return flat.reshape(flat.shape[:-1] + (self.n, w))
+        out = np.full(flat.shape[:-1] + (self.n, w), np.nan)
+        first = self._first_wheel
+        for i, count in enumerate(counts):
+            out[..., i, :count] = flat[..., first[i] : first[i + 1]]
+        return out
 
 
 _LOOPS: dict = {}
@@ -431,7 +479,7 @@ def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
     b, n, t_count = len(poses), formation.n_robots, len(time)
     wheels = spec.plant == "wheels"
     positions, headings = np.empty((b, t_count, n, 2)), np.empty((b, t_count, n))
-    per_robot = spec.geometry.n_wheels
+    per_robot = spec.team(n).n_wheels
     commands = np.empty((b, t_count, n, per_robot)) if wheels else None
     speeds = np.empty((b, t_count, n, per_robot)) if wheels else None
     for r, pose in enumerate(poses):
@@ -446,8 +494,8 @@ def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
         positions[r] = loop.positions_of(states)
         headings[r] = states[:, 2 * n : 3 * n] if wheels else pose[None, :, 2]
         if wheels:
-            commands[r] = cmd.reshape(t_count, n, per_robot)
-            speeds[r] = (states[:, 3 * n :] if loop.lag else cmd).reshape(t_count, n, per_robot)
+            commands[r] = loop.wheel_array(cmd)
+            speeds[r] = loop.wheel_array(states[:, 3 * n :] if loop.lag else cmd)
     diverged = np.zeros(b, bool)
     return Trajectory(
         formation, law, spec, "cvodes", time, positions, headings, commands, speeds, diverged

@@ -5,10 +5,13 @@ formation, holds the result for one period and drives its wheels:
 
 1. world velocity command u_k (m/s) from the law, heading rate 0 (the heading hold at the
    start heading commands none);
-2. Eq. 7 / R (``MecanumGeometry.inverse_world``): wheel speed commands omega_cmd (rad/s);
+2. Eq. 7 / R (the robot's ``command``): wheel speed commands omega_cmd (rad/s);
 3. optional saturation (:func:`formation.kinematics.saturate`);
 4. optional first-order motor lag with time constant tau (s);
 5. Eq. 5 (``forward``) and Eq. 6 (``body_to_world``): the achieved world velocity.
+
+Holonomic robots only (mecanum and omni wheels, also mixed): a differential drive turns while
+it moves, so its update is not this exact one (the cvodes engine integrates it).
 
 Exactness. The headings stay at their start values (the command has no heading rate, and every
 wheel-speed vector reached by saturation or the lag is a combination of such commands), so the
@@ -108,7 +111,7 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
     b, n = poses.shape[:2]
     steps = len(time) - 1
     period = float(spec.control_period)
-    geometry, wheels = spec.geometry, spec.plant == "wheels"
+    team, wheels = spec.team(poses.shape[1]), spec.plant == "wheels"
     p = poses[..., :2].copy()
     theta = poses[..., 2].copy()
     rng = np.random.default_rng(spec.seed)
@@ -120,16 +123,15 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
     velocity = law.function(formation)
 
     positions = np.full((b, steps + 1, n, 2), np.nan)
-    per_robot = geometry.n_wheels
+    per_robot = team.n_wheels
     commands = np.full((b, steps + 1, n, per_robot), np.nan) if wheels else None
     speeds = np.full((b, steps + 1, n, per_robot), np.nan) if wheels else None
     diverged = np.zeros(b, bool)
     history = deque([p.copy() for _ in range(delay + 1)], maxlen=delay + 1)
     omega = None
-    zero_rate = np.zeros((b, n, 1))
 
     def world_velocity(w):  # Eq. 5 then Eq. 6 at the (constant) headings
-        return geometry.body_to_world(theta, geometry.forward(w))[..., :2]
+        return team.point_rates(theta, w)[..., :2]
 
     for k in range(steps + 1):
         positions[~diverged, k] = p[~diverged]
@@ -146,15 +148,15 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
         u[diverged] = 0.0
         stopped = spec.stopped_robot is not None and time[k] >= spec.stop_time - 1e-12
         if wheels:
-            w_cmd = geometry.inverse_world(theta, np.concatenate([u, zero_rate], axis=-1))
+            w_cmd = team.command(theta, u, 0.0, spec.heading_gain)
             if w_max is not None:
                 w_cmd = saturate(w_cmd, w_max)
-            if stopped:
-                w_cmd[:, spec.stopped_robot] = 0.0
+            if stopped:  # times 0: the NaN columns of a mixed team's smaller robots stay NaN
+                w_cmd[:, spec.stopped_robot] *= 0.0
             if omega is None:
                 omega = w_cmd.copy()  # motors start at the first command
             if stopped:
-                omega[:, spec.stopped_robot] = 0.0
+                omega[:, spec.stopped_robot] *= 0.0
             live = ~diverged
             commands[live, k] = w_cmd[live]
             speeds[live, k] = (omega if tau is not None else w_cmd)[live]
@@ -175,7 +177,7 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
         diverged |= metrics.diverging(formation, new, limit)
         p = np.where(diverged[:, None, None], p, new)  # diverged runs freeze (recorded as NaN)
         if omega is not None:
-            omega[diverged] = 0.0
+            omega[diverged] *= 0.0
         history.append(p.copy())
 
     headings = np.broadcast_to(theta[:, None], (b, steps + 1, n))
