@@ -45,7 +45,13 @@ _WHERE = {
     **dict.fromkeys(("edge_lengths", "min_pair_distance", "signed_areas"), "formation.geometry"),
     "Formation": "formation.graph",
     **dict.fromkeys(
-        ("DEFAULT_GEOMETRY", "DifferentialDriveGeometry", "MecanumGeometry", "OmniGeometry", "Team"),
+        (
+            "DEFAULT_GEOMETRY",
+            "DifferentialDriveGeometry",
+            "MecanumGeometry",
+            "OmniGeometry",
+            "Team",
+        ),
         "formation.kinematics",
     ),
     **dict.fromkeys(("ATTRACTIONS", "LAWS", "Law", "control", "potential"), "formation.law"),

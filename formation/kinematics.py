@@ -155,7 +155,7 @@ class _Planar:
         [10.0, 10.0, 10.0, 10.0]
         """
         m, (ux, uy) = _components(velocity, 2, "velocity")
-        rate = -heading_gain * heading_error
+        rate = -heading_gain * (np.asarray(heading_error, float) if m is NUMPY else heading_error)
         return self.inverse_world(theta, _stack(m, (ux, uy, rate + 0.0 * ux)))
 
     def point_rates(self, theta, wheel_speeds):
@@ -711,7 +711,8 @@ class Team:
     ((4, 4, 3, 2), 4, False)
     >>> w = team.command(np.zeros(4), np.tile([0.5, 0.0], (4, 1)), np.zeros(4), 2.0)
     >>> np.round(w, 4).tolist()  # rad/s; NaN where a robot has no such wheel
-    [[10.0, 10.0, 10.0, 10.0], [10.0, 10.0, 10.0, 10.0], [0.0, 8.6603, -8.6603, nan], [10.0, 10.0, nan, nan]]
+    [[10.0, 10.0, 10.0, 10.0], [10.0, 10.0, 10.0, 10.0], [0.0, 8.6603, -8.6603, nan],
+     [10.0, 10.0, nan, nan]]
     >>> np.round(team.point_rates(np.zeros(4), w), 12).tolist()[2:]  # every robot at 0.5 m/s
     [[0.5, 0.0, 0.0], [0.5, 0.0, 0.0]]
     """

@@ -159,11 +159,11 @@ class ClosedLoop:
             return ca.vec(u)
         theta = z[2 * n : 3 * n]
         wheels = [None] * n
-        for geometry, robots in self.team.groups:
+        for robot, robots in self.team.groups:
             robots = robots.tolist()
             th = theta[robots].T
             error = (theta[robots] - reference[robots]).T
-            w = geometry.command(th, u[robots, :].T, error, spec.heading_gain)  # (W, robots)
+            w = robot.command(th, u[robots, :].T, error, spec.heading_gain)  # (W, robots)
             if spec.max_wheel_speed is not None:
                 w = saturate(w, spec.max_wheel_speed)
             for column, i in enumerate(robots):
@@ -189,10 +189,10 @@ class ClosedLoop:
         actual = z[3 * n :] if self.lag else command
         theta = z[2 * n : 3 * n]
         columns = [None] * n
-        for geometry, robots in self.team.groups:
+        for robot, robots in self.team.groups:
             robots = robots.tolist()
             w = ca.horzcat(*(actual[first[i] : first[i + 1]] for i in robots))  # (W, robots)
-            world = geometry.point_rates(theta[robots].T, w)  # (3, robots)
+            world = robot.point_rates(theta[robots].T, w)  # (3, robots)
             for column, i in enumerate(robots):
                 columns[i] = world[:, column]
         world = ca.horzcat(*columns)  # (3, N)
