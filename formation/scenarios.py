@@ -17,7 +17,12 @@ The file format (every length in m, angle in rad, time in s)::
     initial_pose = [0.0, 0.0, 0.0]  # x, y, theta at t = 0 (or [x, y]: theta = 0)
     desired_position = [0.0, 0.0]   # its place in the desired shape (any placement)
     geometry = { platform = "mecanum", wheel_radius = 0.05, l1 = 0.15, l2 = 0.2 }
-                                    # optional: default that platform (the paper's scenarios)
+                                    # optional: default that platform (the paper's scenarios);
+                                    # or { platform = "omni", n_wheels = 3, robot_radius = 0.2,
+                                    #      wheel_radius = 0.05, wheel_offset = 0.0 }
+                                    # or { platform = "differential-drive",
+                                    #      wheel_separation = 0.16, wheel_radius = 0.033,
+                                    #      look_ahead = 0.1 }
     label = "A"                     # optional: its name in messages (default its number)
     # ... one [[robots]] table per further robot
 
@@ -40,8 +45,10 @@ The file format (every length in m, angle in rad, time in s)::
 Robots are numbered 1..N in the order of their ``[[robots]]`` tables, in the graph and in
 ``loop.stopped_robot`` alike (code uses 0-based indices: the file's robot 1 is index 0). Error
 messages name list entries the same way, from 1: ``graph.triangles[2]`` is the second triangle,
-``robots[3]`` robot 3. Today every robot of a scenario must have the same geometry, since a
-:class:`~formation.loop.LoopSpec` has one; ``platform = "mecanum"`` is the only platform.
+``robots[3]`` robot 3. Robots may have different platforms (a mixed team: the scenario's
+``geometry`` is then a :class:`~formation.kinematics.Team`). A differential drive's
+``initial_pose`` and ``desired_position`` are those of its formation point, ``look_ahead`` m
+ahead of its axle (:class:`~formation.kinematics.DifferentialDriveGeometry`).
 
 The built-in scenarios are the paper's two rhombus experiments, as printed (``paper-1``,
 ``paper-2``) and with k and S* designed for their rhombus (``paper-1-designed``,
@@ -53,6 +60,13 @@ equilateral triangles sharing the 1-3 diagonal (:func:`rhombus_shape`), so both 
 paper does not state it): wheel radius 0.05 m, lateral half-track l1 = 0.15 m, longitudinal
 half-wheelbase l2 = 0.20 m, the size of CoppeliaSim's default omnidirectional platform (a KUKA
 youBot-like base).
+
+The paper's next step, other robots in the same experiment (``paper-1`` with its start and
+graph; each also ``-designed``): ``paper-1-omni3``, four three-wheel omni ("kiwi") robots,
+robot_radius 0.2 m, wheel_radius 0.05 m; ``paper-1-diffdrive``, four differential drives of
+the Turtlebot3 Burger's size (ref. [8] ran the law on Turtlebot3s: wheel separation 0.160 m,
+wheel radius 0.033 m) driven by the point 0.1 m ahead of the axle; ``paper-1-mixed``, robots
+1 and 2 mecanum, 3 a kiwi, 4 a differential drive.
 """
 
 from __future__ import annotations
@@ -84,7 +98,13 @@ from formation.errors import (
     is_number,
 )
 from formation.graph import Formation
-from formation.kinematics import DEFAULT_GEOMETRY, MecanumGeometry
+from formation.kinematics import (
+    DEFAULT_GEOMETRY,
+    DifferentialDriveGeometry,
+    MecanumGeometry,
+    OmniGeometry,
+    Team,
+)
 from formation.loop import LoopSpec
 
 if TYPE_CHECKING:
@@ -100,8 +120,12 @@ __all__ = [
     "rhombus_shape",
 ]
 
-#: The robot platforms a scenario file can name (``robots[i].geometry.platform``).
-PLATFORMS = ("mecanum",)
+#: The robot platforms a scenario file can name (``robots[i].geometry.platform``) and their types.
+PLATFORMS = {
+    "mecanum": MecanumGeometry,
+    "omni": OmniGeometry,
+    "differential-drive": DifferentialDriveGeometry,
+}
 #: The paper's rhombus graph, 0-based: four sides and the 1-3 diagonal; two clockwise triplets.
 RHOMBUS_EDGES = ((0, 1), (1, 2), (2, 3), (3, 0), (0, 2))
 RHOMBUS_TRIPLETS = ((0, 1, 2), (0, 2, 3))
@@ -172,8 +196,8 @@ class Scenario:
         x (m), y (m), theta (rad) at t = 0 (read-only; (N, 2) is taken as theta = 0).
     desired_shape : ndarray (N, 2)
         The shape the experiment aims at (m), any placement (read-only).
-    geometry : MecanumGeometry
-        The platform of every robot.
+    geometry : MecanumGeometry, OmniGeometry, DifferentialDriveGeometry or Team
+        The platform of every robot, or a Team of one per robot.
     t_final : float
         Default horizon, s.
     law : Law
@@ -230,7 +254,7 @@ class Scenario:
     formation: Formation
     initial_poses: np.ndarray
     desired_shape: np.ndarray
-    geometry: MecanumGeometry = DEFAULT_GEOMETRY
+    geometry: MecanumGeometry | OmniGeometry | DifferentialDriveGeometry | Team = DEFAULT_GEOMETRY
     t_final: float = 30.0
     law: Law | None = None
     loop: Mapping = field(default_factory=dict)
@@ -411,9 +435,11 @@ def _write(s: Scenario) -> str:
     lines = [_HEADER.rstrip("\n")]
     lines += [f"name = {_value(s.name)}", f"description = {_value(s.description)}"]
     lines.append(f"t_final = {_value(s.t_final)}")
-    g = s.geometry
-    platform = {"platform": "mecanum", **{k: float(v) for k, v in dataclasses.asdict(g).items()}}
+    team = Team.of(s.geometry, f.n_robots)
     for i in range(f.n_robots):
+        g = team.geometries[i]
+        name = next(name for name, kind in PLATFORMS.items() if isinstance(g, kind))
+        platform = {"platform": name, **dataclasses.asdict(g)}
         lines += ["", "[[robots]]"]
         if f.labels[i] != str(i + 1):
             lines.append(f"label = {_value(f.labels[i])}")
@@ -463,11 +489,24 @@ _ROBOT = {
     "desired_position": "[x, y]",
     "geometry": None,
 }
+#: The keys of each platform's geometry table: what a required key holds; None: optional.
 _GEOMETRY = {
-    "platform": None,
-    "wheel_radius": "the wheel radius R, m",
-    "l1": "the lateral half-track, m",
-    "l2": "the longitudinal half-wheelbase, m",
+    "mecanum": {
+        "wheel_radius": "the wheel radius R, m",
+        "l1": "the lateral half-track, m",
+        "l2": "the longitudinal half-wheelbase, m",
+    },
+    "omni": {
+        "n_wheels": "the number of omni wheels (>= 3)",
+        "robot_radius": "the distance of the wheels from the centre, m",
+        "wheel_radius": "the wheel radius, m",
+        "wheel_offset": None,
+    },
+    "differential-drive": {
+        "wheel_separation": "the distance between the wheels, m",
+        "wheel_radius": "the wheel radius, m",
+        "look_ahead": None,
+    },
 }
 _GRAPH = {"edges": "a list of robot pairs [i, j]", "triangles": "a list of robot triples"}
 _PARAMETERS = {
@@ -590,7 +629,7 @@ class _Reader:
             design,
         )
 
-    def robots(self, robots) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, MecanumGeometry]:
+    def robots(self, robots) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, object]:
         if isinstance(robots, dict):  # [robots] instead of [[robots]]
             self.fail("robots", "expected one [[robots]] table per robot, got a single [robots]")
         if not isinstance(robots, list) or not all(isinstance(r, dict) for r in robots):
@@ -627,32 +666,36 @@ class _Reader:
                 )
             )
             geoms.append(self.geometry(f"{key}.geometry", r.get("geometry")))
-        for i, g in enumerate(geoms[1:], start=2):
-            if g != geoms[0]:
-                self.fail(
-                    f"robots[{i}].geometry",
-                    f"{_value(dataclasses.asdict(g))} differs from robot 1's "
-                    f"{_value(dataclasses.asdict(geoms[0]))}: all robots of a scenario share one "
-                    "MecanumGeometry today (a LoopSpec has one geometry); give every robot the "
-                    "same wheel_radius, l1 and l2",
-                )
-        return tuple(labels), np.array(poses), np.array(shape), geoms[0]
+        team = geoms[0] if len(set(geoms)) == 1 else Team(geoms)
+        return tuple(labels), np.array(poses), np.array(shape), team
 
-    def geometry(self, key: str, g) -> MecanumGeometry:
+    def geometry(self, key: str, g):
         if g is None:
             return DEFAULT_GEOMETRY
-        self.table(key, g, _GEOMETRY)
+        if not isinstance(g, dict):
+            self.fail(key, f"expected a table, got {_kind(g)} {g!r}")
         platform = g.get("platform", "mecanum")
         if platform not in PLATFORMS:
             self.fail(
-                f"{key}.platform", f"unknown platform {platform!r}; choose one of {PLATFORMS}"
+                f"{key}.platform",
+                f"unknown platform {platform!r}; choose one of {', '.join(map(repr, PLATFORMS))}",
             )
+        keys = _GEOMETRY[platform]
+        self.table(key, g, {"platform": None, **keys})
         values = {}
-        for name in ("wheel_radius", "l1", "l2"):
-            values[name] = self.number(f"{key}.{name}", g[name], "m")
-            if values[name] <= 0:
-                self.fail(f"{key}.{name}", f"must be > 0 m, got {g[name]!r}")
-        return MecanumGeometry(**values)
+        for name in keys:
+            if name in g:
+                unit = "rad" if name == "wheel_offset" else "" if name == "n_wheels" else "m"
+                values[name] = self.number(f"{key}.{name}", g[name], unit)
+        if "n_wheels" in values:
+            if not float(values["n_wheels"]).is_integer():
+                self.fail(f"{key}.n_wheels", f"expected a whole number, got {g['n_wheels']!r}")
+            values["n_wheels"] = int(values["n_wheels"])
+        try:
+            return PLATFORMS[platform](**values)
+        except FormationError as err:  # name the key whose value the geometry refused
+            bad = [name for name in values if f".{name} " in str(err)]
+            self.fail(f"{key}.{bad[0]}" if bad else key, str(err))
 
     def graph(self, g, labels) -> tuple[list, list]:
         self.table("graph", g, _GRAPH)
@@ -792,7 +835,7 @@ class _Reader:
     def law(self, table):
         return self.options("law", table, _LAW_KEYS, _law_type())
 
-    def loop(self, table, geom: MecanumGeometry, n: int) -> dict:
+    def loop(self, table, geom, n: int) -> dict:
         if isinstance(table, dict) and "geometry" in table:
             self.fail("loop.geometry", "the geometry is per robot: set robots[i].geometry")
         table = dict(table) if isinstance(table, dict) else table

@@ -30,7 +30,7 @@ import numpy as np
 from IPython.display import Image, Markdown, display
 from matplotlib.ticker import NullFormatter
 
-from formation import Law, simulate
+from formation import DEFAULT_GEOMETRY, Law, simulate
 from formation.analysis import equilibrium, max_control_period, sampled_spectral_radius, stability
 from formation.scenarios import SCENARIOS, get_scenario
 
@@ -38,9 +38,17 @@ FAST = os.environ.get("FORMATION_FAST", "0") == "1"
 OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports")) / "stability"
 OUT.mkdir(parents=True, exist_ok=True)
 
+# The paper's scenarios; their robot-family variants (paper-1-omni3, ...) share the formation,
+# and the robot_families report runs them.
+PAPER = [name for name, sc in SCENARIOS.items() if sc.geometry == DEFAULT_GEOMETRY]
 STABILITY = {  # (scenario, law) -> analysis.Stability at the desired shape
-    (name, law): stability(sc.formation, sc.desired_shape, Law(law), spec=sc.spec())
-    for name, sc in SCENARIOS.items()
+    (name, law): stability(
+        SCENARIOS[name].formation,
+        SCENARIOS[name].desired_shape,
+        Law(law),
+        spec=SCENARIOS[name].spec(),
+    )
+    for name in PAPER
     for law in ("printed", "gradient")
 }
 rows = [

@@ -14,11 +14,31 @@ from formation.design import design_from_shape
 from formation.engines import simulate
 from formation.errors import ScenarioFileError, UnknownNameError
 from formation.graph import Formation
-from formation.kinematics import MecanumGeometry
+from formation.kinematics import DifferentialDriveGeometry, MecanumGeometry, OmniGeometry, Team
 from formation.law import Law
 from formation.scenarios import SCENARIOS, Scenario, get_scenario
 
-BUILTIN = ("paper-1", "paper-1-designed", "paper-2", "paper-2-designed")
+BUILTIN = (
+    "paper-1",
+    "paper-1-designed",
+    "paper-1-diffdrive",
+    "paper-1-diffdrive-designed",
+    "paper-1-mixed",
+    "paper-1-mixed-designed",
+    "paper-1-omni3",
+    "paper-1-omni3-designed",
+    "paper-2",
+    "paper-2-designed",
+)
+MECANUM = MecanumGeometry(0.05, 0.15, 0.20)
+KIWI = OmniGeometry(3, robot_radius=0.2, wheel_radius=0.05)
+TURTLEBOT3 = DifferentialDriveGeometry(wheel_separation=0.16, wheel_radius=0.033, look_ahead=0.1)
+#: The platforms of the scenarios named paper-1-FAMILY(-designed).
+FAMILIES = {
+    "omni3": KIWI,
+    "diffdrive": TURTLEBOT3,
+    "mixed": Team([MECANUM, MECANUM, KIWI, TURTLEBOT3]),
+}
 
 
 def bits(a) -> bytes:
@@ -64,7 +84,9 @@ def _reference(name: str) -> dict:
     if name.endswith("designed"):
         k, s_star = design_from_shape(shape, edges, triangles, delta)
     else:
-        k, s_star = (0.85175781, -0.43301) if name == "paper-1" else (8.5175781, -4.3301)
+        printed = name.startswith("paper-1")
+        k, s_star = (0.85175781, -0.43301) if printed else (8.5175781, -4.3301)
+    family = name.removesuffix("-designed").removeprefix("paper-1-")
     return dict(
         shape=shape,
         poses=poses,
@@ -74,6 +96,7 @@ def _reference(name: str) -> dict:
         s_star=s_star,
         delta=delta,
         k_t=k_t,
+        geometry=FAMILIES.get(family, MECANUM),
     )
 
 
@@ -81,7 +104,7 @@ def test_the_built_in_scenarios_are_the_shipped_files():
     assert tuple(SCENARIOS) == BUILTIN
     folder = Path(sc.__file__).parent / "scenarios_data"
     assert sorted(p.stem for p in folder.glob("*.toml")) == list(BUILTIN)
-    assert "paper-1" in SCENARIOS and "nope" not in SCENARIOS and len(SCENARIOS) == 4
+    assert "paper-1" in SCENARIOS and "nope" not in SCENARIOS and len(SCENARIOS) == 10
     assert get_scenario("paper-1") is get_scenario("paper-1") is SCENARIOS["paper-1"]
 
 
@@ -99,7 +122,7 @@ def test_built_in_values_are_the_papers(name):
     )
     assert bits(s.desired_shape) == bits(ref["shape"])
     assert bits(s.initial_poses) == bits(ref["poses"])
-    assert s.geometry == MecanumGeometry(0.05, 0.15, 0.20)
+    assert s.geometry == ref["geometry"]
     assert s.t_final == 30.0 and s.law == Law() and dict(s.loop) == {}
     assert s.design == ("quadratic" if name.endswith("designed") else None)
 
@@ -219,7 +242,8 @@ GRAPH = (
     "[graph]\nedges = [[1, 2], [2, 3], [3, 4], [4, 1], [1, 3]]\ntriangles = [[1, 2, 3], [1, 3, 4]]"
 )
 ROBOT_3 = "initial_pose = [1.6, -0.1, 0.0]"
-GEOMETRY = 'geometry = { platform = "mecanum", wheel_radius = 0.05, l1 = 0.15, l2 = 0.2 }'
+MECANUM_TABLE = 'platform = "mecanum", wheel_radius = 0.05, l1 = 0.15, l2 = 0.2'
+GEOMETRY = f"geometry = {{ {MECANUM_TABLE} }}"
 
 
 def small(robots: int, graph: str) -> str:
@@ -367,12 +391,32 @@ BAD = [
         'name = "r"\n[robots]\ninitial_pose = [0, 0]\n' + GRAPH + "\n[parameters]",
         "robots: expected one [[robots]] table per robot, got a single [robots]",
     ),
-    # robots: one geometry, known platforms
+    # robots: known platforms, each with its own keys
     (
-        in_robot(3, "l2 = 0.2", "l2 = 0.25"),
-        "robots[3].geometry: { wheel_radius = 0.05, l1 = 0.15, l2 = 0.25 } "
-        "differs from robot 1's { wheel_radius = 0.05, l1 = 0.15, l2 = 0.2 }: "
-        "all robots of a scenario share one MecanumGeometry today",
+        in_robot(3, 'platform = "mecanum"', 'platform = "omni"'),
+        "robots[3].geometry.l1: unknown key; [robots[3].geometry] takes platform, n_wheels, "
+        "robot_radius, wheel_radius, wheel_offset",
+    ),
+    (
+        in_robot(
+            2,
+            f"{MECANUM_TABLE}",
+            'platform = "omni", n_wheels = 2, robot_radius = 0.2, wheel_radius = 0.05',
+        ),
+        "robots[2].geometry.n_wheels: OmniGeometry.n_wheels must be >= 3",
+    ),
+    (
+        in_robot(2, f"{MECANUM_TABLE}", 'platform = "differential-drive", wheel_radius = 0.05'),
+        "robots[2].geometry.wheel_separation: missing; give the distance between the wheels, m",
+    ),
+    (
+        in_robot(
+            2,
+            f"{MECANUM_TABLE}",
+            'platform = "differential-drive", wheel_separation = 0.16, wheel_radius = 0.033, '
+            "look_ahead = -0.1",
+        ),
+        "robots[2].geometry.look_ahead: DifferentialDriveGeometry.look_ahead must be >= 0",
     ),
     (
         in_robot(1, "wheel_radius", "wheel_radus"),
@@ -380,9 +424,13 @@ BAD = [
     ),
     (
         in_robot(1, '"mecanum"', '"differential"'),
-        "robots[1].geometry.platform: unknown platform 'differential'; choose one of ('mecanum',)",
+        "robots[1].geometry.platform: unknown platform 'differential'; choose one of "
+        "'mecanum', 'omni', 'differential-drive'",
     ),
-    (in_robot(1, "l1 = 0.15", "l1 = -0.15"), "robots[1].geometry.l1: must be > 0 m, got -0.15"),
+    (
+        in_robot(1, "l1 = 0.15", "l1 = -0.15"),
+        "robots[1].geometry.l1: MecanumGeometry.l1 must be > 0 in m, got -0.15",
+    ),
     (
         edit(
             "[[robots]]\ninitial_pose = [1.6",
@@ -465,9 +513,9 @@ def test_an_unknown_name_lists_the_names_and_mentions_files():
     with pytest.raises(UnknownNameError) as err:
         get_scenario("paper-3")
     assert str(err.value) == (
-        "unknown scenario 'paper-3'; choose one of: 'paper-1', 'paper-1-designed', 'paper-2', "
-        "'paper-2-designed', or give the path of a .toml scenario file (formation scenarios "
-        "--show NAME prints one)"
+        "unknown scenario 'paper-3'; choose one of: "
+        + ", ".join(map(repr, BUILTIN))
+        + ", or give the path of a .toml scenario file (formation scenarios --show NAME prints one)"
     )
     with pytest.raises(UnknownNameError, match="unknown scenario 'paper-3'"):
         SCENARIOS["paper-3"]
