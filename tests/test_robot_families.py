@@ -171,3 +171,154 @@ def test_omni_wheel_limit_and_engines_that_lack_omni_wheels():
     np.testing.assert_allclose(zoh.positions, cvodes.positions, atol=1e-6)
     with pytest.raises(fm.UnsupportedError, match="cannot simulate the omni wheels"):
         fm.simulate(s.formation, s.initial_poses, 1.0, spec=held, engine="mujoco")
+
+
+# --- differential drives and mixed teams in the loop --------------------------------------------
+TURTLEBOT3 = fm.DifferentialDriveGeometry(wheel_separation=0.16, wheel_radius=0.033, look_ahead=0.1)
+#: The look-ahead points move exactly with the law: the wheel-level loop equals the integrator
+#: to the integrators' tolerance (rtol 1e-10 over ~1 m).
+SAME_MOTION = 1e-7
+
+
+def test_a_differential_drive_team_moves_its_look_ahead_points_with_the_law():
+    """Independent checks of the look-ahead plant: the points' motion is the single
+    integrator's; the wheel commands are ros2's diff drive of v = h . u, wz = (h x u) / b; the
+    axle centre never slips sideways (finite differences of the recorded poses)."""
+    from formation.scenarios import get_scenario
+
+    s = get_scenario("paper-1-designed")
+    spec = s.spec().replace(geometry=TURTLEBOT3)
+    assert spec.parts() == ("wheel plant", "differential drive", "continuous control")
+    drive = fm.simulate(s.formation, s.initial_poses, 6.0, spec=spec, dt=0.002)
+    assert drive.engine == "cvodes"  # auto: the batch engine cannot turn a heading
+    plain = fm.simulate(
+        s.formation, s.initial_poses, 6.0, spec=s.spec(plant="integrator"), dt=0.002
+    )
+    np.testing.assert_allclose(drive.positions, plain.positions, atol=SAME_MOTION)
+    np.testing.assert_allclose(drive.edge_lengths[0, -1], 1.0, atol=1e-4)
+    k, b = 50, TURTLEBOT3.look_ahead
+    theta, u = drive.headings[0, k], fm.control(s.formation, drive.positions[0, k])
+    v = np.cos(theta) * u[:, 0] + np.sin(theta) * u[:, 1]
+    wz = (np.cos(theta) * u[:, 1] - np.sin(theta) * u[:, 0]) / b
+    for r in range(4):
+        np.testing.assert_allclose(
+            drive.wheel_commands[0, k, r], ros2_diff(v[r], wz[r], 0.16, 0.033), rtol=1e-9
+        )
+    dt = drive.time[1] - drive.time[0]
+    np.testing.assert_allclose(  # the heading turns at wz (central difference, O(dt^2))
+        (drive.headings[0, k + 1] - drive.headings[0, k - 1]) / (2 * dt), wz, rtol=1e-3, atol=1e-3
+    )
+    axle = TURTLEBOT3.body_pose(drive.poses[0])  # (T, N, 3)
+    rate = (axle[k + 1, :, :2] - axle[k - 1, :, :2]) / (2 * dt)
+    sideways = -np.sin(theta) * rate[:, 0] + np.cos(theta) * rate[:, 1]
+    assert np.abs(sideways).max() < 1e-3 * np.abs(rate).max()
+
+
+def test_heading_alignment_needs_a_hold_and_swings_the_heading():
+    """look_ahead = 0: the axle centre is the formation point and the robot turns towards the
+    law's velocity; under the paper's 50 ms hold it reaches the shape, later and with far more
+    turning than the look-ahead robot."""
+    from formation.scenarios import get_scenario
+
+    s = get_scenario("paper-1-designed")
+    aligning = fm.DifferentialDriveGeometry(0.16, 0.033, look_ahead=0.0)
+    with pytest.raises(fm.OptionError, match="set control_period"):
+        s.spec().replace(geometry=aligning)
+    with pytest.raises(fm.OptionError, match="heading_gain > 0"):
+        s.spec(control_period=0.05, heading_gain=0.0).replace(geometry=aligning)
+    held = s.spec(control_period=0.05, max_wheel_speed=10.0)
+    runs = {
+        b: fm.simulate(
+            s.formation, s.initial_poses, 30.0, spec=held.replace(geometry=robot), engine="cvodes"
+        )
+        for b, robot in ((0.0, aligning), (0.1, TURTLEBOT3))
+    }
+    for run in runs.values():
+        np.testing.assert_allclose(run.edge_lengths[0, -1], 1.0, atol=1e-4)
+    turned = {b: np.abs(np.diff(r.headings[0], axis=0)).sum() for b, r in runs.items()}
+    assert turned[0.0] > 10 * turned[0.1]
+    assert runs[0.0].settling_time[0] > runs[0.1].settling_time[0]
+    assert np.nanmax(np.abs(runs[0.0].wheel_commands)) <= 10.0 + 1e-9
+
+
+MIXED = fm.Team([fm.DEFAULT_GEOMETRY, fm.DEFAULT_GEOMETRY, KIWI, TURTLEBOT3])
+
+
+def test_a_mixed_team_runs_in_one_loop_with_nan_for_missing_wheels():
+    from formation.scenarios import get_scenario
+
+    s = get_scenario("paper-1-mixed-designed")
+    assert s.geometry == MIXED
+    spec = s.spec()
+    assert spec.parts() == (
+        "wheel plant",
+        "omni wheels",
+        "differential drive",
+        "mixed team",
+        "continuous control",
+    )
+    run = fm.simulate(s.formation, s.initial_poses, 6.0, spec=spec)
+    plain = fm.simulate(s.formation, s.initial_poses, 6.0, spec=s.spec(plant="integrator"))
+    np.testing.assert_allclose(run.positions, plain.positions, atol=SAME_MOTION)
+    w = run.wheel_commands
+    assert w.shape == (1, 601, 4, 4)
+    assert np.isfinite(w[..., :2, :]).all() and np.isfinite(w[..., 2, :3]).all()
+    assert np.isnan(w[..., 2, 3]).all() and np.isnan(w[..., 3, 2:]).all()
+    k = 30
+    u = fm.control(s.formation, run.positions[0, k])
+    theta = run.headings[0, k]
+    body = [np.cos(theta[2]) * u[2, 0] + np.sin(theta[2]) * u[2, 1]]
+    body.append(-np.sin(theta[2]) * u[2, 0] + np.cos(theta[2]) * u[2, 1])
+    hold = -2.0 * (theta[2] - s.initial_poses[2, 2])  # heading_gain 2 1/s
+    np.testing.assert_allclose(w[0, k, 2, :3], ros2_omni([*body, hold], 3, 0.2, 0.05, 0.0))
+    # the twists and world velocities come from each robot's own forward map
+    np.testing.assert_allclose(run.world_velocities[0, k], u, atol=1e-9)
+
+
+def test_mixed_holonomic_teams_in_the_exact_hold_and_what_it_refuses():
+    from formation.scenarios import get_scenario
+
+    s = get_scenario("paper-1")
+    holonomic = [fm.DEFAULT_GEOMETRY, KIWI, fm.DEFAULT_GEOMETRY, KIWI]
+    held = s.spec(control_period=0.05, max_wheel_speed=10.0, motor_time_constant=0.05)
+    held = held.replace(geometry=holonomic)
+    zoh = fm.simulate(s.formation, s.initial_poses, 3.0, spec=held, engine="zoh")
+    cvodes = fm.simulate(s.formation, s.initial_poses, 3.0, spec=held, engine="cvodes")
+    np.testing.assert_allclose(zoh.positions, cvodes.positions, atol=1e-8)
+    np.testing.assert_allclose(zoh.wheel_speeds, cvodes.wheel_speeds, atol=1e-6, equal_nan=True)
+    assert np.nanmax(np.abs(zoh.wheel_commands)) <= 10.0 + 1e-9
+    assert np.isnan(zoh.wheel_commands[0, :, 1, 3]).all()
+    with pytest.raises(fm.UnsupportedError, match="differential drive"):
+        fm.simulate(
+            s.formation, s.initial_poses, 1.0, spec=held.replace(geometry=MIXED), engine="zoh"
+        )
+    continuous = s.spec().replace(geometry=MIXED)
+    with pytest.raises(fm.UnsupportedError, match="differential drive"):
+        fm.simulate(s.formation, s.initial_poses, 1.0, spec=continuous, engine="batch")
+
+
+def test_a_team_must_fit_the_formation():
+    from formation.scenarios import get_scenario
+
+    s = get_scenario("paper-1")
+    with pytest.raises(fm.OptionError, match="3 robot geometries but the formation has 4"):
+        fm.simulate(
+            s.formation, s.initial_poses, 1.0, spec=fm.LoopSpec(geometry=[KIWI, KIWI, TURTLEBOT3])
+        )
+    with pytest.raises(fm.OptionError, match="robot index 1 is 0.5, not a geometry"):
+        fm.Team([KIWI, 0.5])
+    assert fm.LoopSpec(geometry=[KIWI] * 4).geometry == KIWI  # one platform: no team
+    np.testing.assert_array_equal(  # NaN columns are no wheels: the limit scales the others
+        fm.kinematics.saturate([[20.0, -5.0, np.nan]], 10.0), [[10.0, -2.5, np.nan]]
+    )
+
+
+def test_the_cli_runs_the_mixed_team_to_the_designed_rhombus(capsys):
+    import json
+
+    from formation.cli import main
+
+    assert main(["simulate", "paper-1-mixed-designed", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["engine"] == "cvodes" and out["converged"]
+    assert max(abs(v - 1.0) for v in out["final_edge_lengths"].values()) < 1e-4
