@@ -66,6 +66,7 @@ REPORT_SECONDS = {
     "reports/robustness": 25,
     "reports/paper_reproduction": 23,
     "reports/physics": 16,
+    "reports/robot_families": 19,
     "reports/stability": 10,
     "reports/errata": 6,
 }

@@ -35,6 +35,7 @@ __all__ = [
     "divergence_limit",
     "diverging",
     "edge_lengths",
+    "heading_travel",
     "min_pair_distance",
     "pair_distances",
     "potential",
@@ -346,9 +347,38 @@ def saturated(trajectory: Trajectory) -> np.ndarray:
     commands = None if limit is None else trajectory.wheel_commands
     if commands is None:
         return np.zeros(trajectory.n_runs, bool)
+    last = np.abs(commands[:, -1]).reshape(trajectory.n_runs, -1)
+    peak = np.fmax.reduce(last, axis=1)  # a mixed team's NaN columns are no wheels
     with np.errstate(invalid="ignore"):  # NaN commands of a diverged run compare False
-        peak = np.abs(commands[:, -1]).max(axis=(1, 2))
         return peak >= limit * (1.0 - SATURATION_RTOL)
+
+
+def heading_travel(trajectory: Trajectory) -> np.ndarray:
+    """How far each robot turned: the sum of |theta_{k+1} - theta_k| over the samples, rad.
+
+    A holonomic robot that holds its heading turns (almost) not at all; a differential drive
+    turns to move sideways, and keeps turning where the law's velocity changes direction.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+
+    Returns
+    -------
+    ndarray (B, N)
+        rad (NaN after a divergence).
+
+    Examples
+    --------
+    >>> import formation as fm
+    >>> from formation import metrics
+    >>> from formation.scenarios import get_scenario
+    >>> s = get_scenario("paper-1-diffdrive-designed")
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 10.0, spec=s.spec())
+    >>> metrics.heading_travel(traj).round(2).tolist()  # rad, robots 1-4
+    [[0.75, 1.77, 3.13, 1.32]]
+    """
+    return np.abs(np.diff(trajectory.headings, axis=1)).sum(axis=1)
 
 
 def converged(trajectory: Trajectory, band: float = SETTLING_BAND) -> np.ndarray:

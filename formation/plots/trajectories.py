@@ -34,6 +34,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
 from formation.errors import OptionError, check_number
+from formation.kinematics import DifferentialDriveGeometry, OmniGeometry
 
 __all__ = [
     "MAX_FRAMES",
@@ -45,10 +46,17 @@ __all__ = [
     "plot_wheel_speeds",
     "rigid_fit",
     "robot_colors",
+    "wheel_names",
 ]
 
 #: Wheel order of :mod:`formation.kinematics`: front-left, front-right, rear-left, rear-right.
 WHEEL_NAMES = ("wheel 1 (FL)", "wheel 2 (FR)", "wheel 3 (RL)", "wheel 4 (RR)")
+#: Short names of the platforms, for titles.
+PLATFORM_NAMES = {
+    "MecanumGeometry": "mecanum",
+    "OmniGeometry": "omni",
+    "DifferentialDriveGeometry": "diff drive",
+}
 #: Smallest half-range of the vx, vy (m/s) and wz (rad/s) axes of :func:`plot_velocities`.
 MIN_HALF_RANGE = 0.05
 #: Line styles of the four wheels (pure translations give pairs of equal wheel speeds).
@@ -348,8 +356,37 @@ def plot_edge_lengths(
     return ax.figure
 
 
+def wheel_names(geometry) -> tuple[str, ...]:
+    """Legend names of a robot's wheels: FL..RR (mecanum), left/right, or numbered omni wheels.
+
+    Parameters
+    ----------
+    geometry : MecanumGeometry, OmniGeometry or DifferentialDriveGeometry
+
+    Returns
+    -------
+    tuple of str
+
+    Examples
+    --------
+    >>> import formation as fm
+    >>> from formation.plots import wheel_names
+    >>> wheel_names(fm.DifferentialDriveGeometry(0.16, 0.033))
+    ('left wheel', 'right wheel')
+    >>> wheel_names(fm.OmniGeometry(3, 0.2, 0.05))
+    ('wheel 1 (0 deg)', 'wheel 2 (120 deg)', 'wheel 3 (240 deg)')
+    """
+    if isinstance(geometry, DifferentialDriveGeometry):
+        return ("left wheel", "right wheel")
+    if isinstance(geometry, OmniGeometry):
+        return tuple(
+            f"wheel {i + 1} ({np.degrees(a):.0f} deg)" for i, a in enumerate(geometry.angles)
+        )
+    return WHEEL_NAMES
+
+
 def plot_wheel_speeds(results, t_max: float | None = None, run: int = 0) -> Figure:
-    """The four actual wheel speeds (rad/s) of every robot against time, one axes per robot.
+    """The actual wheel speeds (rad/s) of every robot against time, one axes per robot.
 
     Parameters
     ----------
@@ -382,6 +419,8 @@ def plot_wheel_speeds(results, t_max: float | None = None, run: int = 0) -> Figu
     """
     one, keep, style = _one_run(results, run, t_max)
     t, speeds, f = one.time[keep], one.wheel_speeds[0, keep], one.formation
+    team = one.spec.team(f.n_robots)
+    mixed = len(team.groups) > 1
     cols = min(f.n_robots, 2)
     rows, limit = -(-f.n_robots // cols), one.spec.max_wheel_speed
     fig = Figure(figsize=(9.0, 2.4 * rows + 0.8), layout="constrained")
@@ -389,19 +428,26 @@ def plot_wheel_speeds(results, t_max: float | None = None, run: int = 0) -> Figu
     for ax in axes[f.n_robots :]:
         ax.set_visible(False)
     for r, (ax, robot) in enumerate(zip(axes, f.labels)):
-        for k, (name, ls) in enumerate(zip(WHEEL_NAMES, WHEEL_STYLES)):
+        names = wheel_names(team.geometries[r])
+        for k, name in enumerate(names):
+            ls = WHEEL_STYLES[k % len(WHEEL_STYLES)]
             ax.plot(t, speeds[:, r, k], f"C{k}", ls=ls, lw=1.4, label=name, drawstyle=style)
         if limit is not None:
             ax.axhline(limit, color="k", ls="--", lw=0.9, label=f"saturation ±{limit:g} rad/s")
             ax.axhline(-limit, color="k", ls="--", lw=0.9)
-        ax.set_title(f"robot {robot} (peak {np.abs(speeds[:, r]).max():.3g} rad/s)", fontsize=10)
+        peak = np.abs(speeds[:, r, : len(names)]).max()
+        platform = f", {PLATFORM_NAMES[type(team.geometries[r]).__name__]}" if mixed else ""
+        ax.set_title(f"robot {robot}{platform} (peak {peak:.3g} rad/s)", fontsize=10)
+        if mixed:  # each robot its own wheels
+            ax.legend(fontsize=7, loc="upper right", ncol=2)
         ax.set(ylabel="wheel speed [rad/s]", xlim=(t[0], t[-1]))
         ax.grid(True, alpha=0.3)
         if r >= f.n_robots - cols:
             ax.set_xlabel("time [s]")
             ax.xaxis.set_tick_params(labelbottom=True)
-    handles, names = axes[0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="outside lower center", ncol=len(names), fontsize=8)
+    if not mixed:
+        handles, names = axes[0].get_legend_handles_labels()
+        fig.legend(handles, names, loc="outside lower center", ncol=len(names), fontsize=8)
     fig.suptitle(f"Wheel speeds{_window(one.time, keep)}")
     return fig
 
