@@ -737,7 +737,7 @@ class Team:
 
         Parameters
         ----------
-        geometry : Team or a geometry
+        geometry : Team, a geometry, or a sequence of one geometry per robot
         n_robots : int
 
         Returns
@@ -755,6 +755,8 @@ class Team:
         >>> Team.of(DEFAULT_GEOMETRY, 3).wheel_counts
         (4, 4, 4)
         """
+        if isinstance(geometry, list | tuple):
+            geometry = cls(geometry)
         if isinstance(geometry, Team):
             if geometry.n_robots != n_robots:
                 raise OptionError(

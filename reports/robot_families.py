@@ -42,6 +42,7 @@
 
 # %%
 import os
+import time as clock
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -241,3 +242,40 @@ fig.suptitle(f"Headings, first {t_show:g} s of {T_FINAL:g} s")
 fig.savefig(OUT / "headings.png", dpi=100)
 plt.close(fig)
 display(Image(filename=str(OUT / "headings.png")))
+
+# %% [markdown]
+# ## Physics against kinematics
+# Each team in MuJoCo (`engine="mujoco"`, `formation.physics`): mecanum and omni wheels carry
+# free rollers (45 and 90 deg), the differential drive two crowned wheels and a ball caster;
+# velocity servos drive the wheels at the held commands. Same loop as above. The gap is the
+# largest distance between a robot's MuJoCo position and its kinematic (cvodes) position over
+# the run.
+
+# %%
+T_PHYSICS = 3.0 if FAST else 10.0
+PHYSICS_ROWS = {}
+for family, name in FAMILIES.items():
+    s = get_scenario(name)
+    spec = s.spec(**LOOP)
+    start = clock.perf_counter()
+    physics = simulate(s.formation, s.initial_poses, T_PHYSICS, spec=spec, engine="mujoco")
+    seconds = clock.perf_counter() - start
+    kinematic = RUNS[family]
+    shared = kinematic.time <= T_PHYSICS + 1e-9
+    gap = np.linalg.norm(physics.positions[0] - kinematic.positions[0, shared], axis=-1).max()
+    desired = s.desired_lengths
+    PHYSICS_ROWS[family] = {
+        "edge error [m]": np.abs(physics.edge_lengths[0, -1] - desired).max(),
+        "gap to kinematics [m]": gap,
+        "peak measured wheel speed [rad/s]": np.nanmax(np.abs(physics.wheel_speeds[0])),
+        "largest heading turn [rad]": metrics.heading_travel(physics)[0].max(),
+        "real-time factor": T_PHYSICS / seconds,
+    }
+display(table(f"MuJoCo, {T_PHYSICS:g} s", PHYSICS_ROWS))
+
+# %% [markdown]
+# Every team forms the rhombus in physics too, within a few mm of 1 m, and stays within a
+# few cm of the kinematic loop: the gap opens while the robots accelerate (servos, contact
+# creep) and the rhombus then settles shifted and turned as a whole, which the law does not
+# fix. The kiwi's heading swings a little at the start (unequal wheel loads while it
+# accelerates); the heading hold returns it.

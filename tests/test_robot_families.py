@@ -169,8 +169,6 @@ def test_omni_wheel_limit_and_engines_that_lack_omni_wheels():
     cvodes = fm.simulate(s.formation, s.initial_poses, 3.0, spec=held, engine="cvodes")
     assert np.abs(zoh.wheel_commands).max() <= 10.0 + 1e-9
     np.testing.assert_allclose(zoh.positions, cvodes.positions, atol=1e-6)
-    with pytest.raises(fm.UnsupportedError, match="cannot simulate the omni wheels"):
-        fm.simulate(s.formation, s.initial_poses, 1.0, spec=held, engine="mujoco")
 
 
 # --- differential drives and mixed teams in the loop --------------------------------------------

@@ -1,15 +1,16 @@
 """Engines: backends that run one :class:`~formation.loop.LoopSpec` and return a Trajectory.
 
 - ``cvodes``: CasADi/CVODES, one run at a time, to rtol 1e-10. Continuous or zero-order hold,
-  wheel or integrator plant, wheel limit, motor lag.
+  wheel or integrator plant, wheel limit, motor lag; every robot family and mixed teams.
 - ``batch``: a compiled Dormand-Prince 5(4) that steps each run of a batch on its own (SciPy
   LSODA with the proximity barrier, SciPy DOP853 without a C compiler). Continuous control, no
   actuators (the wheel plant without actuators moves exactly like the integrator; its wheel
-  commands are derived when read). ``"auto"`` takes it for one run too.
-- ``zoh``: the exact batched sampled-data loop. Zero-order hold with wheel limit, motor lag,
-  delay, sensor noise and a stopped robot.
+  commands are derived when read). ``"auto"`` takes it for one run too. Mecanum and omni
+  robots (a differential drive's heading must be integrated).
+- ``zoh``: the exact batched sampled-data loop of holonomic robots (mecanum, omni, mixed).
+  Zero-order hold with wheel limit, motor lag, delay, sensor noise and a stopped robot.
 - ``mujoco``: MuJoCo physics (rollers, contacts, friction). Zero-order hold, wheel plant,
-  wheel limit.
+  wheel limit; mecanum, omni and differential-drive robots and mixed teams.
 
 An engine asked for a part it does not implement raises
 :class:`~formation.errors.UnsupportedError` naming the part and the engines that can;
@@ -51,7 +52,14 @@ SUPPORT = {
     "cvodes": set(PARTS) - {"delay", "sensor noise", "stopped robot"},
     "batch": {"continuous control", "wheel plant", "integrator plant", "omni wheels", "mixed team"},
     "zoh": set(PARTS) - {"continuous control", "differential drive"},
-    "mujoco": {"zero-order hold", "wheel plant", "wheel limit"},
+    "mujoco": {
+        "zero-order hold",
+        "wheel plant",
+        "wheel limit",
+        "omni wheels",
+        "differential drive",
+        "mixed team",
+    },
 }
 #: Recording grid of continuous control, s (a zero-order hold records at its control instants).
 SAMPLE_PERIOD = 0.01

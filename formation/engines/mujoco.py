@@ -1,10 +1,34 @@
-"""The mujoco engine: the closed loop on MuJoCo robots with passive rollers (physics extra).
+"""The mujoco engine: the closed loop on MuJoCo robots (physics extra): mecanum and omni wheels
+with passive rollers, differential drives with a ball caster, or a mixed team of them.
 
-Each control period the poses are read from MuJoCo and the wheel commands come from the same
-CasADi function as the cvodes engine (:class:`formation.engines.cvodes.ClosedLoop`): the law,
-the heading hold, Eq. 7 and the optional saturation. They are held until the next period, and
-MuJoCo's velocity servos drive the wheels (their dynamics are physical: a motor lag in the spec
-is refused). The measured wheel speeds and body twists are recorded.
+Each control period the chassis poses are read from MuJoCo, turned into formation-point poses
+(:meth:`formation.kinematics.Team.point_pose`: a differential drive's look-ahead point, the
+centre of the others), and the wheel commands come from the same CasADi function as the cvodes
+engine (:class:`formation.engines.cvodes.ClosedLoop`): the law, the heading hold (or the
+look-ahead map), the inverse kinematics and the optional saturation. They are held until the
+next period, and MuJoCo's velocity servos drive the wheels (their dynamics are physical: a
+motor lag in the spec is refused). The trajectory records the formation points, the headings,
+the commanded and measured wheel speeds (N, W; NaN where a robot of a mixed team has fewer
+wheels) and the measured body twists of the chassis.
+
+Measured on the paper-1-designed rhombus, 50 ms hold, wheels limited to 10 rad/s, 10 s, on a
+shared 2-core machine: final edge error / largest position gap to the cvodes loop over the
+run / wall time and real-time factor (quiet machine; under a load of 4 the times were 1.6-2.6x
+longer):
+
+- mecanum (DEFAULT_GEOMETRY): 1.2 mm / 2.2 cm / 2.5 s, 4.0x real time;
+- kiwi (3 omni wheels, robot radius 0.2 m): 1.2 mm / 4.0 cm / 1.9 s, 5.2x; its heading swings
+  by up to 0.13 rad in the first second (the start transient: unequal wheel loads and contact
+  creep while it accelerates; also with a 10x torque cap) and the heading hold returns it;
+- differential drive (s = 0.3 m, b = 0.1 m): 0.9 mm / 3.5 cm / 0.6 s, 17x;
+- mixed team (2 mecanum, a kiwi, a differential drive): 1.2 mm / 3.8 cm / 2.5 s, 4.0x;
+- also: the X-drive (4 omni wheels) 1.7 mm / 4.3 cm; a differential drive with heading
+  alignment (b = 0) 2.9 mm / 7.3 cm.
+
+The gap is largest in the first second (wheel servos and creep while the robots accelerate);
+the rhombus then settles a few mm to 1.5 cm from the kinematic one, shifted and turned as a
+whole (the law does not fix where the rhombus lies). ``tests/test_physics_families.py`` checks
+the same runs over 6 s.
 """
 
 from __future__ import annotations
@@ -23,8 +47,8 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None, params=None)
     Parameters
     ----------
     formation, law, spec, poses, time
-        As :func:`formation.engines.simulate` passes them (spec with a control period, time
-        its control instants in s).
+        As :func:`formation.engines.simulate` passes them (spec with a control period, poses
+        of the formation points, time its control instants in s).
     rtol, atol : None
         Unused (MuJoCo steps at its own timestep).
     params : formation.physics.PhysicsParams, optional
@@ -33,7 +57,8 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None, params=None)
     Returns
     -------
     Trajectory
-        ``wheel_speeds`` and ``measured_twists`` are measured in MuJoCo.
+        ``positions`` and ``headings`` of the formation points; ``wheel_speeds`` and
+        ``measured_twists`` (of the chassis) are measured in MuJoCo.
 
     Raises
     ------
@@ -60,24 +85,37 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None, params=None)
     >>> kinematic = zoh.run(s.formation, s.law, spec, poses, grid)
     >>> bool(np.abs(physics.positions - kinematic.positions).max() < 0.03)  # within 3 cm
     True
+
+    The same rhombus with two mecanum robots, a kiwi and a differential drive:
+
+    >>> import formation as fm
+    >>> kiwi = fm.OmniGeometry(3, robot_radius=0.2, wheel_radius=0.05)
+    >>> diff = fm.DifferentialDriveGeometry(0.3, 0.05, look_ahead=0.1)
+    >>> mixed = spec.replace(geometry=[fm.DEFAULT_GEOMETRY, fm.DEFAULT_GEOMETRY, kiwi, diff])
+    >>> physics = mujoco.run(s.formation, s.law, mixed, poses, grid)
+    >>> physics.wheel_speeds.shape  # NaN where a robot has fewer than 4 wheels
+    (1, 41, 4, 4)
+    >>> np.isnan(physics.wheel_speeds[0, -1]).sum(axis=-1).tolist()
+    [0, 0, 1, 2]
     """
     from formation.physics import MujocoFleet, run_closed_loop
 
+    team = spec.team(formation.n_robots)
     logs = []
     for pose in poses:
         loop = closed_loop(formation, law, spec, pose[:, 2])
-        fleet = MujocoFleet(spec.geometry, formation.n_robots, pose, params=params)
+        fleet = MujocoFleet(team, formation.n_robots, team.body_pose(pose), params=params)
 
         def command(_, current, loop=loop):
-            z = current.T.ravel()  # x_1..x_N, y_1..y_N, theta_1..theta_N
-            return np.array(loop.command_fn(z)).reshape(-1, 4)
+            z = team.point_pose(current).T.ravel()  # x_1..x_N, y_1..y_N, theta_1..theta_N
+            return loop.wheel_array(np.array(loop.command_fn(z)).ravel())  # (N, W)
 
         logs.append(run_closed_loop(fleet, command, float(time[-1]), spec.control_period))
 
     def stack(name):  # (B, T, N, ...) from every run's log
         return np.array([getattr(log, name)[: len(time)] for log in logs])
 
-    pose, twists = stack("poses"), stack("body_twists")
+    pose, twists = team.point_pose(stack("poses")), stack("body_twists")
     wheels = stack("wheels_commanded"), stack("wheels_measured")
     diverged = np.zeros(len(poses), bool)
     return Trajectory(

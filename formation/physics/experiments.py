@@ -16,17 +16,18 @@ __all__ = ["ClosedLoopLog", "run_closed_loop"]
 
 @dataclass(frozen=True)
 class ClosedLoopLog:
-    """Samples of a closed-loop run, one per control step (K samples, N robots).
+    """Samples of a closed-loop run, one per control step (K samples, N robots, W wheels at
+    most: NaN where a robot of a mixed team has fewer).
 
     Parameters
     ----------
     t : numpy.ndarray, shape (K,)
         Sample times, s.
     poses : numpy.ndarray, shape (K, N, 3)
-        World ``x, y`` (m), ``theta`` (rad).
-    wheels_commanded : numpy.ndarray, shape (K, N, 4)
+        World ``x, y`` (m), ``theta`` (rad) of the chassis origins.
+    wheels_commanded : numpy.ndarray, shape (K, N, W)
         Wheel speed commands, rad/s, applied from ``t[k]`` to ``t[k+1]``.
-    wheels_measured : numpy.ndarray, shape (K, N, 4)
+    wheels_measured : numpy.ndarray, shape (K, N, W)
         Measured wheel speeds at ``t[k]``, rad/s.
     body_twists : numpy.ndarray, shape (K, N, 3)
         Body twists ``vx, vy`` (m/s), ``wz`` (rad/s) at ``t[k]``.
@@ -77,7 +78,8 @@ def run_closed_loop(
         The simulated robots, stepped in place.
     control_fn : callable
         ``control_fn(t, poses) -> wheel speeds``; ``t`` in s, ``poses`` shape (N, 3) world
-        ``x, y`` (m), ``theta`` (rad); returns shape (N, 4) wheel speeds, rad/s.
+        ``x, y`` (m), ``theta`` (rad) of the chassis origins; returns wheel speeds, rad/s, as
+        :meth:`MujocoFleet.step` takes them (shape (N, W), NaN-padded for a mixed team).
     t_final : float
         Simulated duration, s, measured from the fleet's current time.
     control_period : float

@@ -1,4 +1,5 @@
-"""A running MuJoCo model of N mecanum robots, and open-loop twist tracking of one robot."""
+"""A running MuJoCo model of N wheeled robots (one family or a mixed team), and open-loop twist
+tracking of one robot."""
 
 from __future__ import annotations
 
@@ -7,25 +8,29 @@ from dataclasses import dataclass
 import numpy as np
 
 from formation.errors import OptionError, PhysicsUnavailableError, check_number
-from formation.kinematics import MecanumGeometry
-from formation.physics.model import PhysicsParams, mecanum_mjcf
+from formation.kinematics import DifferentialDriveGeometry, MecanumGeometry, OmniGeometry, Team
+from formation.physics.model import PhysicsParams, fleet_mjcf
 
-__all__ = ["MujocoFleet", "TwistTracking", "track_twist"]
+__all__ = ["MujocoFleet", "TwistTracking", "track_twist", "twist_lever"]
 
 
 class MujocoFleet:
-    """N simulated mecanum robots (:func:`formation.physics.mecanum_mjcf`) in MuJoCo.
+    """N simulated robots (:func:`formation.physics.fleet_mjcf`) in MuJoCo: mecanum, omni-wheel
+    or differential-drive robots, or a mixed team.
 
-    Attributes ``model`` and ``data`` are MuJoCo's.
+    Attributes ``model`` and ``data`` are MuJoCo's; ``team`` is the robots'
+    :class:`~formation.kinematics.Team`. Wheel arrays are (N, W), W the most wheels of any
+    robot, NaN where a robot has fewer wheels (the convention of :class:`Team`).
 
     Parameters
     ----------
-    geometry : MecanumGeometry
-        Mecanum dimensions, m.
+    geometry : MecanumGeometry, OmniGeometry, DifferentialDriveGeometry, sequence or Team
+        One platform for all robots, or one per robot (a list or a Team), m.
     n_robots : int
         Number of robots.
     initial_poses : array_like, shape (n_robots, 3), optional
-        World ``x, y`` (m), ``theta`` (rad) of each robot.
+        World ``x, y`` (m), ``theta`` (rad) of each chassis origin (a differential drive's
+        axle centre, not its formation point: see :meth:`Team.body_pose`).
     params : PhysicsParams, optional
         Physical parameters.
     settle : float
@@ -36,7 +41,7 @@ class MujocoFleet:
     PhysicsUnavailableError
         MuJoCo is not installed (``pip install 'formation[physics]'``).
     OptionError, StateError
-        As :func:`formation.physics.mecanum_mjcf`, or ``settle`` is negative.
+        As :func:`formation.physics.fleet_mjcf`, or ``settle`` is negative.
 
     Examples
     --------
@@ -62,10 +67,26 @@ class MujocoFleet:
     [0.2, 0.2]
     >>> np.round(fleet.wheel_speeds(), 2).tolist()  # measured, rad/s
     [[4.0, 4.0, 4.0, 4.0], [4.0, 4.0, 4.0, 4.0]]
+
+    A kiwi and a differential drive driving forward at 0.2 m/s; wheel arrays are padded:
+
+    >>> import formation as fm
+    >>> kiwi = fm.OmniGeometry(3, robot_radius=0.2, wheel_radius=0.05)
+    >>> diff = fm.DifferentialDriveGeometry(0.3, 0.05)
+    >>> team = fm.Team([kiwi, diff])
+    >>> fleet = MujocoFleet(team, 2, [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    >>> wheels = team.inverse_world([0.0, 0.0], [[0.2, 0.0, 0.0]] * 2)  # (2, 3), rad/s
+    >>> np.round(wheels, 3).tolist()
+    [[0.0, 3.464, -3.464], [4.0, 4.0, nan]]
+    >>> _ = fleet.step(1.0, wheels)
+    >>> np.round(fleet.body_twists()[:, 0], 3).tolist()
+    [0.2, 0.2]
+    >>> np.round(fleet.wheel_speeds(), 2).tolist()
+    [[0.0, 3.47, -3.47], [4.0, 4.0, nan]]
     """
 
     def __init__(
-        self, geometry: MecanumGeometry, n_robots=1, initial_poses=None, *, params=None, settle=0.2
+        self, geometry, n_robots=1, initial_poses=None, *, params=None, settle=0.2
     ) -> None:
         try:
             import mujoco
@@ -76,17 +97,19 @@ class MujocoFleet:
         settle = check_number("settle", settle, "s", strict=False)
         self._mj, self.n_robots = mujoco, n_robots
         self.params = params or PhysicsParams()
-        self.model = mujoco.MjModel.from_xml_string(
-            mecanum_mjcf(geometry, n_robots, initial_poses, params=self.params)
-        )
+        xml = fleet_mjcf(geometry, n_robots, initial_poses, params=self.params)
+        self.team = Team.of(geometry, n_robots)
+        self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
 
-        def ids(kind, suffixes):
-            names = [[f"r{n}{s}" for s in suffixes] for n in range(n_robots)]
-            return np.vectorize(lambda name: mujoco.mj_name2id(self.model, kind, name))(names)
+        def ids(kind, names):
+            return np.array([mujoco.mj_name2id(self.model, kind, name) for name in names], int)
 
-        wheels = [f"_w{i}" for i in range(1, 5)]
-        self._body = ids(mujoco.mjtObj.mjOBJ_BODY, [""])[:, 0]
+        counts = self.team.wheel_counts
+        # (N, W) mask of the wheels each robot has; wheel ids in row-major order of the mask
+        self._wheel_mask = np.arange(self.team.n_wheels)[None, :] < np.array(counts)[:, None]
+        wheels = [f"r{n}_w{i}" for n, count in enumerate(counts) for i in range(1, count + 1)]
+        self._body = ids(mujoco.mjtObj.mjOBJ_BODY, [f"r{n}" for n in range(n_robots)])
         self._wheel_dof = self.model.jnt_dofadr[ids(mujoco.mjtObj.mjOBJ_JOINT, wheels)]
         self._actuator = ids(mujoco.mjtObj.mjOBJ_ACTUATOR, wheels)
         self._vel = np.zeros(6)
@@ -140,10 +163,37 @@ class MujocoFleet:
 
         Returns
         -------
-        numpy.ndarray, shape (N, 4)
-            Wheel speeds, rad/s, wheels ordered 1..4 as in Eq. 4.
+        numpy.ndarray, shape (N, W)
+            Wheel speeds, rad/s, in each geometry's wheel order (mecanum 1..4 as in Eq. 4);
+            NaN where a robot has fewer than W wheels.
         """
-        return self.data.qvel[self._wheel_dof].copy()
+        out = np.full(self._wheel_mask.shape, np.nan)
+        out[self._wheel_mask] = self.data.qvel[self._wheel_dof]
+        return out
+
+    def _set_points(self, wheel_speeds) -> np.ndarray:
+        """The set-points of the robots' wheels, flat in the order of ``_actuator``."""
+        mask = self._wheel_mask
+        try:
+            omega = np.asarray(wheel_speeds, dtype=float)
+        except ValueError:  # ragged: one row per robot, each of its own length
+            rows = [np.asarray(row, dtype=float).ravel() for row in wheel_speeds]
+            if len(rows) != len(mask) or any(len(r) > mask.shape[1] for r in rows):
+                omega = np.empty((len(rows), 0))  # reported as the wrong shape below
+            else:
+                omega = np.full(mask.shape, np.nan)
+                for n, row in enumerate(rows):
+                    omega[n, : len(row)] = row
+        shaped = omega.shape == mask.shape
+        if not shaped or not np.all(np.isfinite(omega[mask])):
+            counts = self.team.wheel_counts
+            wheels = f"wheels 1..{counts[0]}" if len(set(counts)) == 1 else f"wheel counts {counts}"
+            raise OptionError(
+                f"wheel speeds must be finite, in rad/s, with shape {mask.shape} "
+                f"(one row per robot, {wheels}; NaN where a robot has fewer wheels), got "
+                + (f"shape {omega.shape}" if not shaped else "non-finite values")
+            )
+        return omega[mask]
 
     def step(self, duration: float, wheel_speeds: np.ndarray | None = None) -> float:
         """Advance the simulation by whole physics steps, holding the wheel speed set-points.
@@ -152,8 +202,9 @@ class MujocoFleet:
         ----------
         duration : float
             Simulated time, s, rounded to whole physics steps.
-        wheel_speeds : array_like, shape (N, 4), optional
-            New set-points, rad/s (wheels 1..4 as in Eq. 4); None keeps the last ones.
+        wheel_speeds : array_like, shape (N, W), or N rows of each robot's wheels, optional
+            New set-points, rad/s, in each geometry's wheel order (mecanum 1..4 as in Eq. 4);
+            padded columns (NaN) are ignored. None keeps the last ones.
 
         Returns
         -------
@@ -167,13 +218,7 @@ class MujocoFleet:
         """
         duration = check_number("duration", duration, "s", strict=False)
         if wheel_speeds is not None:
-            omega = np.asarray(wheel_speeds, dtype=float)
-            if omega.shape != (self.n_robots, 4) or not np.all(np.isfinite(omega)):
-                raise OptionError(
-                    f"wheel speeds must be finite, in rad/s, with shape ({self.n_robots}, 4) "
-                    f"(one row per robot, wheels 1..4), got shape {omega.shape}"
-                )
-            self.data.ctrl[self._actuator] = omega
+            self.data.ctrl[self._actuator] = self._set_points(wheel_speeds)
         self._mj.mj_step(self.model, self.data, nstep=round(duration / self.timestep))
         return self.time
 
@@ -186,10 +231,12 @@ class TwistTracking:
     ----------
     commanded, achieved : numpy.ndarray, shape (3,)
         Body twist asked for, and averaged over the measurement window.
-    wheels_commanded, wheels_measured : numpy.ndarray, shape (4,)
+    wheels_commanded, wheels_measured : numpy.ndarray, shape (W,)
         Wheel speed set-points, and wheel speeds averaged over the window, rad/s.
     lever : float
-        ``l1 + l2``, m: turns ``wz`` into a rim speed (Eq. 4) in :attr:`relative_error`.
+        m: turns ``wz`` into a rim speed in :attr:`relative_error` (:func:`twist_lever`:
+        ``l1 + l2`` for mecanum as in Eq. 4, the robot radius for omni wheels, half the wheel
+        separation for a differential drive).
 
     Examples
     --------
@@ -220,17 +267,45 @@ class TwistTracking:
         return float(error / np.linalg.norm(self.commanded * w))
 
 
-def track_twist(
-    geometry: MecanumGeometry, twist, duration=1.5, *, measure_from=0.5, params=None
-) -> TwistTracking:
-    """Drive one robot with the Eq. 4 wheel speeds of a constant body twist and measure it.
+def twist_lever(geometry) -> float:
+    """The distance, m, that turns a turn rate into the rim speed it asks of the wheels.
 
     Parameters
     ----------
-    geometry : MecanumGeometry
-        Mecanum dimensions, m; its ``inverse`` (Eq. 4 / R) gives the wheel speeds.
+    geometry : MecanumGeometry, OmniGeometry or DifferentialDriveGeometry
+
+    Returns
+    -------
+    float
+        ``l1 + l2`` (mecanum, Eq. 4), ``robot_radius`` (omni), ``wheel_separation / 2``
+        (differential drive), m.
+
+    Examples
+    --------
+    >>> import formation as fm
+    >>> from formation.physics import twist_lever
+    >>> twist_lever(fm.DEFAULT_GEOMETRY), twist_lever(fm.DifferentialDriveGeometry(0.3, 0.05))
+    (0.35, 0.15)
+    """
+    if isinstance(geometry, MecanumGeometry):
+        return geometry.l1 + geometry.l2
+    if isinstance(geometry, OmniGeometry):
+        return geometry.robot_radius
+    if isinstance(geometry, DifferentialDriveGeometry):
+        return geometry.wheel_separation / 2
+    raise OptionError(f"expected a robot geometry, got {geometry!r}")
+
+
+def track_twist(geometry, twist, duration=1.5, *, measure_from=0.5, params=None) -> TwistTracking:
+    """Drive one robot with the wheel speeds of a constant body twist and measure it.
+
+    Parameters
+    ----------
+    geometry : MecanumGeometry, OmniGeometry or DifferentialDriveGeometry
+        The robot, m; its ``inverse`` gives the wheel speeds (Eq. 4 / R for mecanum).
     twist : array_like, shape (3,)
-        Commanded body twist ``vx, vy`` (m/s), ``wz`` (rad/s).
+        Commanded body twist ``vx, vy`` (m/s), ``wz`` (rad/s) of the chassis origin (a
+        differential drive's axle centre, where ``vy`` must be 0).
     duration : float
         Simulated time, s, more than ``measure_from``.
     measure_from : float
@@ -242,6 +317,12 @@ def track_twist(
     -------
     TwistTracking
         Commanded and achieved twists and wheel speeds.
+
+    Raises
+    ------
+    StateError
+        The twist has no wheel speeds (``vy != 0`` for a differential drive), before MuJoCo
+        is loaded.
 
     Examples
     --------
@@ -267,11 +348,27 @@ def track_twist(
     >>> raw = PhysicsParams(roller_tilt=0.0)
     >>> print(f"{track_twist(robot, sideways, 1.0, params=raw).relative_error:.1%}")
     1.8%
+
+    A kiwi robot moves sideways on its 90 degree rollers; a differential drive cannot:
+
+    >>> import formation as fm
+    >>> kiwi = fm.OmniGeometry(3, robot_radius=0.2, wheel_radius=0.05)
+    >>> print(f"{track_twist(kiwi, sideways, 1.0).relative_error:.1%}")
+    0.2%
+    >>> diff = fm.DifferentialDriveGeometry(0.3, 0.05)
+    >>> arc = track_twist(diff, [0.2, 0.0, 1.0], 1.0)  # a 0.2 m radius arc
+    >>> np.round(arc.achieved, 3).tolist(), f"{arc.relative_error:.1%}"
+    ([0.2, -0.0, 0.996], '0.3%')
+    >>> track_twist(diff, sideways)
+    Traceback (most recent call last):
+        ...
+    formation.errors.StateError: a differential drive cannot move sideways: ...
     """
     measure_from = check_number("measure_from", measure_from, "s", strict=False)
     duration = check_number("duration", duration, "s", minimum=measure_from)
     twist = np.asarray(twist, dtype=float)
     omega = geometry.inverse(twist)
+    lever = twist_lever(geometry)
     fleet = MujocoFleet(geometry, 1, params=params)
     fleet.step(measure_from, omega[None, :])
     samples = []
@@ -279,4 +376,4 @@ def track_twist(
         fleet.step(fleet.timestep)
         samples.append(np.concatenate([fleet.body_twists()[0], fleet.wheel_speeds()[0]]))
     mean = np.mean(samples, axis=0)
-    return TwistTracking(twist, mean[:3], omega, mean[3:], geometry.l1 + geometry.l2)
+    return TwistTracking(twist, mean[:3], omega, mean[3:], lever)
