@@ -921,7 +921,9 @@ def get_scenario(name_or_path: str | os.PathLike) -> Scenario:
     --------
     >>> from formation.scenarios import SCENARIOS, get_scenario
     >>> list(SCENARIOS)
-    ['paper-1', 'paper-1-designed', 'paper-2', 'paper-2-designed']
+    ['paper-1', 'paper-1-designed', 'paper-1-diffdrive', 'paper-1-diffdrive-designed',
+     'paper-1-mixed', 'paper-1-mixed-designed', 'paper-1-omni3', 'paper-1-omni3-designed',
+     'paper-2', 'paper-2-designed']
     >>> s = get_scenario("paper-1")
     >>> s.formation.n_robots, s.t_final, s.law.name, s.initial_poses.shape
     (4, 30.0, 'printed', (4, 3))
