@@ -945,7 +945,7 @@ def get_scenario(name_or_path: str | os.PathLike) -> Scenario:
     Traceback (most recent call last):
         ...
     formation.errors.UnknownNameError: unknown scenario 'paper-3'; choose one of: 'paper-1',
-    'paper-1-designed', 'paper-2', 'paper-2-designed', or give the path of a .toml scenario file
+    'paper-1-designed', ..., 'paper-2-designed', or give the path of a .toml scenario file
     (formation scenarios --show NAME prints one)
     """
     text = os.fspath(name_or_path) if isinstance(name_or_path, os.PathLike) else name_or_path
