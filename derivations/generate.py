@@ -10,6 +10,7 @@ from derivations import kinematics as kin
 from derivations import potentials as pot
 from derivations import proximity as prox
 from derivations import tableau
+from derivations import volumes as vol
 from derivations import wheels as whl
 from derivations.codegen import Kernel, module_source, native_source
 
@@ -341,6 +342,106 @@ def proximity_kernels() -> list[Kernel]:
     ]
 
 
+EDGE_3D_INPUTS = [
+    (pot.dx, "x component of the edge vector l_ij = P_i - P_j, m"),
+    (pot.dy, "y component of the edge vector l_ij = P_i - P_j, m"),
+    (vol.dz, "z component of the edge vector l_ij = P_i - P_j, m"),
+    *EDGE_INPUTS[2:],
+]
+TETRA_INPUTS = [(s, f"{s.name[0]} of P_{s.name[1]}, m") for s in vol.COORDS]
+VOLUME_GAINS = [
+    (vol.K_V, "volume gain K_V (>= 0), m^-4 s^-1"),
+    (vol.V_star, "desired signed volume V*, m^3"),
+]
+TETRA_FORCES = [f"f{c}{v}" for v in "ijkl" for c in "xyz"]
+
+
+def volume_kernels() -> list[Kernel]:
+    """Extension to 3D (derivations/volumes.py): 3D edge terms and signed tetrahedron volumes."""
+    kernels = []
+    for name in ("quadratic", "linear"):
+        attraction = "1/2 |l|^2 (Eq. 8 as printed)" if name == "quadratic" else "|l| (Eq. 13)"
+        force = vol.edge_force_3d(name)
+        kernels += [
+            Kernel(
+                f"edge_tension_3d_{name}",
+                f"Eq. 8 summand on a 3D edge: alpha (coth((|l|-delta)/k) + {attraction} - V_min).",
+                EDGE_3D_INPUTS + [(pot.vmin, "V_min of Eq. 9 (value of the bracket at its min)")],
+                [("tension", stable(vol.edge_tension_3d(name)), "edge tension")],
+            ),
+            Kernel(
+                f"edge_force_3d_{name}",
+                f"-d/dP_i of one 3D edge's tension, attraction {attraction}; robot j gets minus.",
+                EDGE_3D_INPUTS,
+                [
+                    (f"f{c}", stable(force[n]), f"{c} pull on robot i, m/s")
+                    for n, c in enumerate("xyz")
+                ],
+                ["-alpha phi'(|l|) l / |l|: the 2D edge force with a third component (tested)."],
+            ),
+        ]
+    corners = "corners P_i, P_j, P_k, P_l"
+    kernels += [
+        Kernel(
+            "signed_volume",
+            "Signed volume det[P_j - P_i, P_k - P_i, P_l - P_i] / 6 of tetrahedron (i, j, k, l).",
+            TETRA_INPUTS,
+            [("volume", vol.signed_volume(), "signed volume, m^3 (> 0: right-handed)")],
+            [f"Evaluated on differences of the {corners} (translation-exact)."],
+        ),
+        Kernel(
+            "volume_tension",
+            "Eq. 10 analogue for one tetrahedron: 1/2 K_V (V_ijkl - V*)^2.",
+            TETRA_INPUTS + VOLUME_GAINS,
+            [("tension", vol.volume_tension(), "volume tension")],
+        ),
+        Kernel(
+            "volume_tension_forces",
+            "-grad of 1/2 K_V (V - V*)^2 with respect to the four corners of (i, j, k, l).",
+            TETRA_INPUTS + VOLUME_GAINS,
+            [
+                (n, e, f"{n[1]} term on robot {n[2]}, m/s")
+                for n, e in zip(TETRA_FORCES, vol.volume_tension_forces())
+            ],
+        ),
+        Kernel(
+            "eq16_volume_forces",
+            "The Eq. 16 pattern on tetrahedron (i, j, k, l): -K_V (V - V*) d(det)/dP per corner.",
+            TETRA_INPUTS + VOLUME_GAINS,
+            [
+                (n, e, f"{n[1]} term on robot {n[2]}, m/s")
+                for n, e in zip(TETRA_FORCES, vol.eq16_volume_forces())
+            ],
+            [
+                "d(det)/dP_i = (P_l - P_j) x (P_k - P_j), the corners in an even order for each",
+                "vertex. This is 6 x -grad of 1/2 K_V (V - V*)^2 (det = 6 V).",
+            ],
+        ),
+    ]
+    return kernels
+
+
+def volume_constants() -> dict:
+    mult = vol.multiplicities()
+    return {
+        "EDGE_WEIGHT_3D": (
+            {"printed": 1.0, "gradient": float(mult["edge"])},
+            "3D law = sum EDGE_WEIGHT_3D[law] edge_force_3d + VOLUME_WEIGHT[law] "
+            "eq16_volume_forces; 'gradient' is -dV/dP_i of Eq. 12 in 3D (edges twice).",
+        ),
+        "VOLUME_WEIGHT": (
+            {"printed": 1.0, "gradient": float(mult["tetrahedron"])},
+            "Eq. 12 in 3D counts each tetrahedron 4 times and det = 6 V: 4/6 of the Eq. 16 "
+            "pattern.",
+        ),
+        "EQ16_VOLUME_OVER_TENSION_GRADIENT": (
+            float(vol.eq16_over_tension_gradient()),
+            "eq16_volume_forces = this * (-grad volume_tension): the potential of a 3D law is "
+            "EDGE_WEIGHT_3D * sum edge_tension_3d + this * VOLUME_WEIGHT * sum volume_tension.",
+        ),
+    }
+
+
 NATIVE_KERNELS = (
     "edge_force_quadratic",
     "edge_force_linear",
@@ -377,6 +478,12 @@ def generated_files() -> dict[str, str]:
             "proximity.py",
             "Non-neighbour proximity barrier (extension of paper Eq. 8).",
             proximity_kernels(),
+        ),
+        "volumes.py": module_source(
+            "volumes.py",
+            "3D formations: edge terms and signed tetrahedron volumes (extension of Eq. 8-16).",
+            volume_kernels(),
+            volume_constants(),
         ),
         "native.c": native_source(
             ["potentials.py", "proximity.py", "tableau.py"],

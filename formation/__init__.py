@@ -57,6 +57,8 @@ _WHERE = {
     **dict.fromkeys(("ATTRACTIONS", "LAWS", "Law", "control", "potential"), "formation.law"),
     "LoopSpec": "formation.loop",
     "Trajectory": "formation.trajectory",
+    **dict.fromkeys(("Formation3D", "signed_volumes"), "formation.spatial"),
+    "solids": "formation.solids",
 }
 
 __all__ = [
@@ -68,6 +70,7 @@ __all__ = [
     "EquilibriumError",
     "Formation",
     "FormationError",
+    "Formation3D",
     "GraphError",
     "Law",
     "LoopSpec",
@@ -90,6 +93,8 @@ __all__ = [
     "potential",
     "signed_areas",
     "simulate",
+    "solids",
+    "signed_volumes",
     "stability",
 ]
 
@@ -128,7 +133,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # for type checkers and editors: the same names, imported eagerly
-    from formation import design, metrics
+    from formation import design, metrics, solids
     from formation.analysis import Equilibrium, equilibrium, stability
     from formation.engines import simulate
     from formation.errors import (
@@ -153,4 +158,5 @@ if TYPE_CHECKING:  # for type checkers and editors: the same names, imported eag
     )
     from formation.law import ATTRACTIONS, LAWS, Law, control, potential
     from formation.loop import LoopSpec
+    from formation.spatial import Formation3D, signed_volumes
     from formation.trajectory import Trajectory

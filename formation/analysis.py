@@ -10,6 +10,12 @@ where g fixes the centroid and the rotation relative to the initial guess (sum o
 products of the guess with P, both centred), G = dg/dP and lam (3 multipliers) is zero at the
 solution because U is orthogonal to the rigid motions (centroid and angular momentum are
 conserved by a gradient of an invariant potential).
+
+A :class:`~formation.spatial.Formation3D` ((N, 3) positions) has six rigid motions (three
+translations, three rotations): the gauge then fixes the centroid and the three components of
+sum_i ref_i x rel_i, and the plant is the single integrator P_dot = U (``plant="integrator"``),
+so :func:`linearize` returns A = dU/dP (3N states x1..xN, y1..yN, z1..zN) and the sampled loop
+is I + T A.
 """
 
 from __future__ import annotations
@@ -19,12 +25,13 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from formation import geometry, metrics
+from formation import geometry, metrics, spatial
 from formation.engines.cvodes import ClosedLoop
-from formation.errors import EquilibriumError, StateError
+from formation.errors import EquilibriumError, StateError, UnsupportedError
 from formation.graph import Formation
 from formation.law import Law, check_positions
 from formation.loop import LoopSpec
+from formation.spatial import Formation3D
 
 __all__ = [
     "ROOT_TOL",
@@ -48,12 +55,13 @@ class Equilibrium:
 
     Attributes
     ----------
-    formation : Formation
+    formation : Formation or Formation3D
         The formation whose law vanishes here.
     law : Law
-    positions : (N, 2) m, with the centroid and rotation of the guess
+    positions : (N, 2) m, with the centroid and rotation of the guess; (N, 3) in 3D
     edge_lengths : (E,) m
-    signed_areas : (Tr,) m^2
+    signed_areas : (Tr,) m^2; for a Formation3D the signed volumes (T,) m^3 of its tetrahedra
+        (also :attr:`signed_volumes`)
     residual : float, max |U| at ``positions``, m/s
 
     Examples
@@ -70,23 +78,43 @@ class Equilibrium:
     ('printed law', [1.1664, 1.1664, 1.1664, 1.1664, 1.0939])
     >>> np.round(eq.signed_areas, 4).tolist(), bool(eq.residual < 1e-13)
     ([-0.5635, -0.5635], True)
+
+    In 3D: the designed octahedron rests at its 1 m edges and the volumes of its design.
+
+    >>> from formation.solids import octahedron
+    >>> f, p = octahedron()
+    >>> eq = fm.equilibrium(f, p + 0.05 * np.sin(np.arange(18)).reshape(6, 3), "gradient")
+    >>> sorted(set(np.round(eq.edge_lengths, 6).tolist())), np.round(eq.signed_volumes, 6).tolist()
+    ([1.0, 1.414214], [0.117851, 0.117851, 0.117851, 0.117851])
     """
 
-    formation: Formation
+    formation: Formation | Formation3D
     law: Law
     positions: np.ndarray
     edge_lengths: np.ndarray
     signed_areas: np.ndarray
     residual: float
 
+    @property
+    def signed_volumes(self) -> np.ndarray | None:
+        """The signed volumes (m^3) of a Formation3D's tetrahedra; None for a planar formation.
 
-def equilibrium(formation: Formation, guess, law: Law | str | None = None) -> Equilibrium:
+        Returns
+        -------
+        ndarray (T,) or None
+        """
+        return self.signed_areas if isinstance(self.formation, Formation3D) else None
+
+
+def equilibrium(
+    formation: Formation | Formation3D, guess, law: Law | str | None = None
+) -> Equilibrium:
     """Solve U(P) = 0 from ``guess`` (N, 2), fixing translation and rotation to the guess's.
 
     Parameters
     ----------
-    formation : Formation
-    guess : array_like (N, 2)
+    formation : Formation or Formation3D
+    guess : array_like (N, 2), or (N, 3) for a Formation3D
         Initial positions, m; the end of a short simulation or the desired shape.
     law : Law, str or None
         The control law (default :class:`formation.Law`).
@@ -130,14 +158,17 @@ def equilibrium(formation: Formation, guess, law: Law | str | None = None) -> Eq
     """
     law = Law.coerce(law)
     guess = check_positions(formation, guess)
-    n = formation.n_robots
+    n, d = guess.shape  # d = 2, or 3 for a Formation3D
     centre = guess.mean(axis=0)
     ref = guess - centre
-    p, lam = ca.SX.sym("p", n, 2), ca.SX.sym("lam", 3)
+    p, lam = ca.SX.sym("p", n, d), ca.SX.sym("lam", d * (d + 1) // 2)
     rel = p - ca.repmat(ca.DM(centre).T, n, 1)
     gauge = ca.vertcat(
         ca.sum1(rel).T / n,  # centroid stays at the guess's
-        ca.sum1(ca.DM(ref[:, 0]) * rel[:, 1] - ca.DM(ref[:, 1]) * rel[:, 0]),  # no net rotation
+        *(  # no net rotation: sum_i ref_i x rel_i = 0 (its z component in the plane)
+            ca.sum1(ca.DM(ref[:, a]) * rel[:, b] - ca.DM(ref[:, b]) * rel[:, a])
+            for a, b in ([(0, 1)] if d == 2 else [(1, 2), (2, 0), (0, 1)])
+        ),
     )
     border = ca.jtimes(gauge, ca.vec(p), lam, True)  # G^T lam
     residual = ca.vertcat(ca.vec(law.control(formation, p)) + border, gauge)
@@ -146,28 +177,31 @@ def equilibrium(formation: Formation, guess, law: Law | str | None = None) -> Eq
         "equilibrium", "newton", g, {"abstol": ROOT_TOL, "max_iter": 200, "error_on_fail": True}
     )
     try:
-        sol = np.array(solver(np.concatenate([guess.T.ravel(), np.zeros(3)]))).ravel()
+        sol = np.array(solver(np.concatenate([guess.T.ravel(), np.zeros(lam.numel())]))).ravel()
     except RuntimeError as err:
         raise EquilibriumError(
             f"no equilibrium found from this guess ({law.label()}): Newton did "
             "not converge; start from the end of a short simulation "
             f"[{str(err).splitlines()[0][:100]}]"
         ) from None
-    positions = sol[: 2 * n].reshape(2, n).T
+    positions = sol[: d * n].reshape(d, n).T
     try:
         speed = float(np.abs(law.control(formation, positions)).max())
     except StateError as err:
         raise EquilibriumError(f"Newton left the admissible region: {err}") from None
     if speed > 1e-9:
         raise EquilibriumError(f"Newton stopped at |U| = {speed:.3g} m/s; not an equilibrium")
-    return Equilibrium(
-        formation,
-        law,
-        positions,
-        geometry.edge_lengths(formation, positions),
-        geometry.signed_areas(formation, positions),
-        speed,
-    )
+    if d == 3:
+        invariants = (
+            spatial.edge_lengths(formation, positions),
+            spatial.signed_volumes(formation, positions),
+        )
+    else:
+        invariants = (
+            geometry.edge_lengths(formation, positions),
+            geometry.signed_areas(formation, positions),
+        )
+    return Equilibrium(formation, law, positions, *invariants, speed)
 
 
 @dataclass(frozen=True)
@@ -232,6 +266,35 @@ def _loop(formation, positions, law, spec, lag=False):
     return loop, z0
 
 
+def _integrator_spec(spec) -> None:
+    """Refuse a loop a 3D formation cannot run in: its robots are single integrators."""
+    if spec is not None and spec.plant != "integrator":
+        raise UnsupportedError(
+            "a Formation3D moves point agents (single integrators, P_dot = U): use "
+            "LoopSpec(plant='integrator'), or no spec"
+        )
+
+
+def _point_jacobian(formation: Formation3D, positions, law) -> np.ndarray:
+    """A = dU/dP (3N x 3N, states x1..xN, y1..yN, z1..zN) at ``positions``, CasADi AD."""
+    p = check_positions(formation, positions)
+    n = formation.n_robots
+    z = ca.SX.sym("z", 3 * n)
+    u = ca.vec(Law.coerce(law).control(formation, ca.reshape(z, n, 3)))
+    return np.array(ca.Function("A", [z], [ca.jacobian(u, z)])(p.T.ravel()))
+
+
+def _linearize_points(formation: Formation3D, positions, law, spec):
+    import control
+
+    _integrator_spec(spec)
+    a = _point_jacobian(formation, positions, law)
+    names = [f"{c}{i + 1}" for c in ("x", "y", "z") for i in range(formation.n_robots)]
+    eye, inputs = np.eye(len(a)), [f"w_{s}" for s in names]
+    label = f"{Law.coerce(law).label()} at equilibrium"
+    return control.ss(a, eye, eye, 0 * eye, states=names, outputs=names, inputs=inputs, name=label)
+
+
 def _moving_radius(loop_matrix, tol: float) -> float:
     """Largest |eigenvalue| of a sampled loop, the rigid-motion modes (eigenvalue 1) excluded."""
     eig = np.linalg.eigvals(loop_matrix)
@@ -243,12 +306,14 @@ def linearize(formation: Formation, positions, law: Law | str | None = None, spe
 
     Parameters
     ----------
-    formation : Formation
-    positions : array_like (N, 2)
+    formation : Formation or Formation3D
+    positions : array_like (N, 2), or (N, 3) for a Formation3D
         Where to linearise (an equilibrium), m; headings 0.
     law : Law, str or None
     spec : LoopSpec, optional
-        Its geometry and heading gain are used (continuous control, no actuators).
+        Its geometry and heading gain are used (continuous control, no actuators). A
+        Formation3D takes the integrator plant only (None or ``plant="integrator"``): states
+        x1..xN, y1..yN, z1..zN and A = dU/dP.
 
     Returns
     -------
@@ -273,9 +338,19 @@ def linearize(formation: Formation, positions, law: Law | str | None = None, spe
     >>> eig = np.linalg.eigvals(system.A).real
     >>> int(np.sum(np.isclose(eig, -2.0))), bool(eig.max() < 1e-9)
     (4, True)
+
+    A 3D formation is a team of single integrators; its six rigid motions are zero modes:
+
+    >>> from formation.solids import octahedron
+    >>> f, p = octahedron()
+    >>> system = linearize(f, p, "gradient")
+    >>> system.nstates, int(np.sum(np.abs(np.linalg.eigvals(system.A)) < 1e-8))
+    (18, 6)
     """
     import control
 
+    if isinstance(formation, Formation3D):
+        return _linearize_points(formation, positions, law, spec)
     loop, z0 = _loop(formation, positions, law, spec)
     z = ca.SX.sym("z", loop.n_states)
     a = np.array(ca.Function("A", [z], [ca.jacobian(loop.rhs_continuous(z), z)])(z0))
@@ -318,10 +393,19 @@ def stability(formation: Formation, guess, law: Law | str | None = None, spec=No
     ...     print(f"{law}: {1e3 * st.max_control_period:.1f} ms")
     printed: 53.1 ms
     gradient: 30.5 ms
+
+    The designed octahedron (single integrators): six zero modes, all others stable.
+
+    >>> from formation.solids import octahedron
+    >>> st = fm.stability(*octahedron(), "gradient")
+    >>> st.zero_modes, bool(st.eigenvalues.max() < 1e-8)
+    (6, True)
+    >>> print(f"{st.slowest_rate:.4f} 1/s, {1e3 * st.max_control_period:.2f} ms")
+    13.6962 1/s, 31.52 ms
     """
     system = linearize(formation, equilibrium(formation, guess, law).positions, law, spec)
     eig = np.sort(np.linalg.eigvals(system.A).real)
-    n = 2 * formation.n_robots
+    n = (3 if isinstance(formation, Formation3D) else 2) * formation.n_robots  # position states
     rates = np.abs(np.linalg.eigvals(system.A[:n, :n]).real)
     rates = rates[rates > ZERO_TOL]
     zero_modes, period = int(np.sum(np.abs(eig) < ZERO_TOL)), float(2.0 / np.abs(eig).max())
@@ -422,6 +506,11 @@ def _sampled_plant(formation, positions, law, spec):
     ``control.StateSpace``), and the Jacobian K of the command; independent of the period."""
     import control
 
+    if isinstance(formation, Formation3D):  # single integrators: Phi = I, Gamma = T I, K = A
+        _integrator_spec(spec)
+        a = _point_jacobian(formation, positions, law)
+        eye = np.eye(len(a))
+        return control.ss(0 * eye, eye, eye, 0 * eye), a
     loop, z0 = _loop(formation, positions, law, spec, lag=True)
     z, u = ca.SX.sym("z", loop.n_states), ca.SX.sym("u", loop.n_inputs)
     rates = loop.rates(z, u)

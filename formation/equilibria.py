@@ -19,11 +19,13 @@ from formation.analysis import ZERO_TOL, Equilibrium, equilibrium, linearize
 from formation.errors import EquilibriumError, OptionError, StateError
 from formation.graph import Formation
 from formation.metrics import SHAPE_TOL, classify_shapes
+from formation.spatial import Formation3D
 
 __all__ = [
     "CLUSTER_TOL",
     "MAX_SYMMETRY_ROBOTS",
     "RIGID_MODES",
+    "RIGID_MODES_3D",
     "CensusEntry",
     "Symmetry",
     "census",
@@ -45,6 +47,8 @@ MATCH_TOL = 1e-6
 MAX_SYMMETRY_ROBOTS = 8
 #: Zero eigenvalues of dU/dP at every equilibrium: two translations and one rotation.
 RIGID_MODES = 3
+#: The same for a Formation3D: three translations and three rotations.
+RIGID_MODES_3D = 6
 
 
 def _invariants(formation: Formation, positions) -> np.ndarray:
@@ -290,14 +294,14 @@ def jacobian_eigenvalues(formation: Formation, positions, law=None):
 
     Parameters
     ----------
-    formation : Formation
-    positions : array_like (N, 2)
+    formation : Formation or Formation3D
+    positions : array_like (N, 2), or (N, 3) for a Formation3D
         An equilibrium, m.
     law : Law, str or None
 
     Returns
     -------
-    ndarray (2N,)
+    ndarray (2N,), or (3N,) in 3D
         1/s.
 
     Examples
@@ -314,12 +318,20 @@ def jacobian_eigenvalues(formation: Formation, positions, law=None):
     >>> lam = jacobian_eigenvalues(s.formation, eq.positions)
     >>> np.round(lam[:5], 4).tolist(), bool(np.abs(lam[5:]).max() < 1e-8)
     ([-37.6563, -26.3899, -10.8174, -6.5765, -4.7571], True)
+
+    In 3D (single integrators) the six rigid motions are the zero eigenvalues:
+
+    >>> from formation.equilibria import RIGID_MODES_3D, verdict
+    >>> from formation.solids import triangular_bipyramid
+    >>> lam = jacobian_eigenvalues(*triangular_bipyramid())
+    >>> lam.size, verdict(lam, RIGID_MODES_3D), verdict(lam)
+    (15, 'stable', 'degenerate')
     """
-    n = 2 * formation.n_robots
+    n = (3 if isinstance(formation, Formation3D) else 2) * formation.n_robots
     return np.sort(np.linalg.eigvals(linearize(formation, positions, law).A[:n, :n]).real)
 
 
-def verdict(eigenvalues) -> str:
+def verdict(eigenvalues, rigid_modes: int = RIGID_MODES) -> str:
     """Local stability of an equilibrium from the eigenvalues of dU/dP.
 
     Parameters
@@ -327,12 +339,15 @@ def verdict(eigenvalues) -> str:
     eigenvalues : array_like
         1/s (:func:`jacobian_eigenvalues`); |lambda| < :data:`formation.analysis.ZERO_TOL`
         is zero.
+    rigid_modes : int
+        Zero eigenvalues every equilibrium has: :data:`RIGID_MODES` in the plane,
+        :data:`RIGID_MODES_3D` for a Formation3D.
 
     Returns
     -------
     str
         "saddle": some positive, some negative; "unstable": all non-zero ones positive;
-        "stable": none positive, only :data:`RIGID_MODES` zero; "degenerate": more zero.
+        "stable": none positive, only ``rigid_modes`` zero; "degenerate": more zero.
 
     Examples
     --------
@@ -356,7 +371,7 @@ def verdict(eigenvalues) -> str:
     positive, negative = int(np.sum(lam > ZERO_TOL)), int(np.sum(lam < -ZERO_TOL))
     if positive:
         return "saddle" if negative else "unstable"
-    return "stable" if lam.size - negative <= RIGID_MODES else "degenerate"
+    return "stable" if lam.size - negative <= rigid_modes else "degenerate"
 
 
 # --- census ----------------------------------------------------------------------------------

@@ -25,6 +25,10 @@ Both laws are gradient flows: the printed law descends :meth:`Law.potential` wit
 Eq. 12. One source serves numpy and CasADi: the generated kernels are evaluated on gathered edge
 and triangle coordinates, and the per-robot sums are scattered back with ``bincount`` (numpy)
 or a sparse selection product (CasADi).
+
+A :class:`~formation.spatial.Formation3D` (positions (N, 3)) is sent to
+:mod:`formation.spatial_law`: both laws and both attractions, the generated numpy kernels (the
+compiled ones and the proximity barrier are planar only, and refused with an OptionError).
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from formation import native
+from formation import native, spatial, spatial_law
 from formation._generated import potentials as gen
 from formation._generated import proximity as prox
 from formation._mathns import CASADI, NUMPY, is_casadi
@@ -50,6 +54,7 @@ from formation.errors import (
 )
 from formation.geometry import non_neighbour_pairs
 from formation.graph import Formation
+from formation.spatial import Formation3D
 
 __all__ = [
     "ATTRACTIONS",
@@ -178,6 +183,11 @@ class Law:
         """
         if self.avoid_radius is None:
             return None
+        if isinstance(formation, Formation3D):
+            raise OptionError(
+                "the proximity barrier (avoid_radius) is implemented for planar formations "
+                "only; use avoid_radius=None with a Formation3D"
+            )
         if self.avoid_radius <= formation.delta:
             raise OptionError(
                 f"avoid_radius must be a sensing radius > delta = {formation.delta:g} m, "
@@ -198,6 +208,17 @@ class Law:
 
     def _native(self) -> bool:
         return self.backend == "native" or (self.backend == "auto" and native.available())
+
+    def _spatial(self, formation) -> bool:
+        """True for a Formation3D (whose law is :mod:`formation.spatial_law`'s)."""
+        if not isinstance(formation, Formation3D):
+            return False
+        if self.backend == "native":
+            raise OptionError(
+                "the compiled kernels (backend='native') are planar only; use backend='auto' "
+                "or 'numpy' with a Formation3D"
+            )
+        return True
 
     def control(self, formation: Formation, positions, validate: bool = True):
         """Eq. 14: the commanded world velocity P_dot_i of every robot.
@@ -225,6 +246,8 @@ class Law:
         True
         """
         avoid = self.barrier(formation)
+        if self._spatial(formation):
+            return spatial_law.control(formation, positions, self.name, self.attraction, validate)
         if not is_casadi(positions):
             positions = self._checked(formation, positions, validate, avoid)
             if self._native():
@@ -248,11 +271,15 @@ class Law:
             ``f(positions) -> velocities``, numpy (..., N, 2) in m to m/s.
         """
         avoid = self.barrier(formation)
-        if self._native():
+        if not self._spatial(formation) and self._native():
             return native.bind(formation, self.name, self.attraction, avoid)
 
         def evaluate(positions):
             with np.errstate(all="ignore"):  # trial states of an integrator may leave the domain
+                if isinstance(formation, Formation3D):
+                    return spatial_law.control(
+                        formation, positions, self.name, self.attraction, validate=False
+                    )
                 return _control(formation, np.asarray(positions, dtype=float), self, avoid)
 
         return evaluate
@@ -279,6 +306,11 @@ class Law:
         float, ndarray (...) for a batch, or a CasADi scalar
         """
         avoid = self.barrier(formation)
+        if self._spatial(formation):
+            with np.errstate(all=None if validate else "ignore"):
+                return spatial_law.potential(
+                    formation, positions, self.name, self.attraction, validate
+                )
         if not is_casadi(positions):
             positions = self._checked(formation, positions, validate, avoid)
         with np.errstate(all=None if validate else "ignore"):  # all=None: as set outside
@@ -292,6 +324,7 @@ def control(formation: Formation, positions, law: Law | str | None = None, valid
     ----------
     formation : Formation
     positions : array_like (N, 2) or (..., N, 2), or CasADi (N, 2)
+        (N, 3) and (..., N, 3) for a :class:`~formation.spatial.Formation3D`.
         Robot positions, m.
     law : Law, str or None
         Which law; a name means ``Law(name)``.
@@ -372,6 +405,8 @@ def check_positions(formation: Formation, positions) -> np.ndarray:
     ...
     formation.errors.SafetyDistanceError: robots 1 and 2 are 0.3 m apart, ...
     """
+    if isinstance(formation, Formation3D):
+        return spatial.check_positions(formation, positions)
     p = np.asarray(positions, dtype=float)
     if p.shape[-2:] != (formation.n_robots, 2):
         raise StateError(

@@ -19,18 +19,21 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from formation import geometry
-from formation.errors import GraphError, check_choice
+from formation import geometry, spatial
+from formation.errors import GraphError, OptionError, check_choice
 from formation.graph import Formation
+from formation.spatial import Formation3D
 
 __all__ = [
     "FLAT_TOL",
     "RANK_TEST_MAX_ROBOTS",
     "check_rigid",
+    "flat_tetrahedra",
     "flat_triangles",
     "is_rigid",
     "rigidity_rank",
     "robot_list",
+    "tetrahedron_components",
     "triangle_components",
     "triangle_sides",
 ]
@@ -180,8 +183,11 @@ def triangle_components(n_robots: int, triplets) -> tuple[int, np.ndarray]:
     return len(first), np.argsort(np.argsort(first))[piece.ravel()]  # in order of appearance
 
 
-def rigidity_rank(formation: Formation, positions) -> tuple[int, int]:
+def rigidity_rank(formation: Formation | Formation3D, positions) -> tuple[int, int]:
     """Rank of the rigidity matrix of the edges at ``positions``, and the rigid value 2N - 3.
+
+    For a :class:`~formation.spatial.Formation3D` the matrix is E x 3N and the rigid value
+    3N - 6 (three translations and three rotations move a framework in space).
 
     Row e of the E x 2N matrix holds P_i - P_j in the columns of robot i and P_j - P_i in
     those of robot j (the gradient of |P_i - P_j|^2 / 2). Dense SVD: O(E N^2) time, meant for
@@ -189,9 +195,9 @@ def rigidity_rank(formation: Formation, positions) -> tuple[int, int]:
 
     Parameters
     ----------
-    formation : Formation
+    formation : Formation or Formation3D
         Its edges are the bars of the framework.
-    positions : array_like (N, 2)
+    positions : array_like (N, 2), or (N, 3) for a Formation3D
         Desired positions, m.
 
     Returns
@@ -199,7 +205,7 @@ def rigidity_rank(formation: Formation, positions) -> tuple[int, int]:
     rank : int
         Numerical rank of the rigidity matrix.
     rigid : int
-        2N - 3, the rank of an infinitesimally rigid framework.
+        2N - 3 (3N - 6 in 3D), the rank of an infinitesimally rigid framework.
 
     Examples
     --------
@@ -226,15 +232,33 @@ def rigidity_rank(formation: Formation, positions) -> tuple[int, int]:
     >>> p = [[0.0, 0.0], [1.0, 0.0], [0.5, 0.866], [1.0, 1.732], [0.0, 1.732]]
     >>> rigidity_rank(bowtie, p)
     (6, 7)
+
+    In 3D the octahedron with its axis has rank 3N - 6 = 12; two tetrahedra sharing only an
+    edge (robots 1, 2) turn about it: rank 11 of the 12 that six robots need:
+
+    >>> from formation.solids import octahedron
+    >>> rigidity_rank(*octahedron())
+    (12, 12)
+    >>> from formation.spatial import Formation3D
+    >>> import itertools
+    >>> pairs = [*itertools.combinations([0, 1, 2, 3], 2), *itertools.combinations([0, 1, 4, 5], 2)]
+    >>> hinge = Formation3D(6, sorted(set(pairs)), [(0, 1, 2, 3), (0, 1, 4, 5)], k=0.4,
+    ...                     v_star=0.1, delta=0.1)
+    >>> p3 = [[0, 0, 0], [1, 0, 0], [0.5, 1, 0], [0.5, 0.5, 1], [0.5, -1, 0], [0.5, -0.5, -1]]
+    >>> rigidity_rank(hinge, p3)
+    (11, 12)
     """
-    p = geometry.desired_positions(formation, positions)
-    n, (i, j) = formation.n_robots, formation.edge_index
+    if isinstance(formation, Formation3D):  # d = 3: rank 3N - 6 (3 translations, 3 rotations)
+        p = spatial.desired_positions(formation, positions)
+    else:
+        p = geometry.desired_positions(formation, positions)
+    n, (i, j), d = formation.n_robots, formation.edge_index, p.shape[1]
     incidence = np.eye(n)[i] - np.eye(n)[j]  # +1 at robot i, -1 at robot j, per edge
-    matrix = incidence[:, :, None] * (p[i] - p[j])[:, None, :]  # (E, N, 2): (x, y) per robot
-    return int(np.linalg.matrix_rank(matrix.reshape(len(i), 2 * n))), 2 * n - 3
+    matrix = incidence[:, :, None] * (p[i] - p[j])[:, None, :]  # (E, N, d): (x, y[, z]) per robot
+    return int(np.linalg.matrix_rank(matrix.reshape(len(i), d * n))), d * n - d * (d + 1) // 2
 
 
-def is_rigid(formation: Formation, positions, *, method: str = "auto") -> bool:
+def is_rigid(formation: Formation | Formation3D, positions, *, method: str = "auto") -> bool:
     """Whether the formation's edges hold the desired shape rigidly in the plane.
 
     Parameters
@@ -243,11 +267,13 @@ def is_rigid(formation: Formation, positions, *, method: str = "auto") -> bool:
         Edges and triplets to test.
     positions : array_like (N, 2)
         Desired positions, m.
-    method : {"auto", "triangles", "rank"}
+    method : {"auto", "triangles", "tetrahedra", "rank"}
         ``"triangles"``: the triplets form one edge-connected piece of non-flat triangles
-        (sufficient for rigidity, O(T log T), any size). ``"rank"``: the rigidity matrix has
-        rank 2N - 3 (infinitesimal rigidity; necessary and sufficient, dense, small N only).
-        ``"auto"``: triangles, then the rank test if that fails and N <= RANK_TEST_MAX_ROBOTS
+        (sufficient for rigidity, O(T log T), any size). ``"tetrahedra"`` (a Formation3D): the
+        tetrahedra form one face-connected piece of non-flat tetrahedra (sufficient in 3D).
+        ``"rank"``: the rigidity matrix has rank 2N - 3, or 3N - 6 in 3D (infinitesimal
+        rigidity; necessary and sufficient, dense, small N only). ``"auto"``: triangles (or
+        tetrahedra), then the rank test if that fails and N <= RANK_TEST_MAX_ROBOTS
         (extra edges outside the triangles can brace a framework too).
 
     Returns
@@ -279,16 +305,19 @@ def is_rigid(formation: Formation, positions, *, method: str = "auto") -> bool:
     >>> is_rigid(braced, p), is_rigid(braced, p, method="triangles")
     (True, False)
     """
-    check_choice("method", method, ("auto", "triangles", "rank"))
+    check_choice("method", method, ("auto", "triangles", "tetrahedra", "rank"))
+    pieces = "tetrahedra" if isinstance(formation, Formation3D) else "triangles"
+    if method in ("triangles", "tetrahedra") and method != pieces:
+        raise OptionError(f"method={method!r} does not apply here; use {pieces!r} or 'rank'")
     if method != "rank" and _rigidity_problem(formation, positions) is None:
         return True
-    if method == "triangles" or (method == "auto" and formation.n_robots > RANK_TEST_MAX_ROBOTS):
+    if method == pieces or (method == "auto" and formation.n_robots > RANK_TEST_MAX_ROBOTS):
         return False
     rank, wanted = rigidity_rank(formation, positions)
     return rank == wanted
 
 
-def check_rigid(formation: Formation, positions) -> None:
+def check_rigid(formation: Formation | Formation3D, positions) -> None:
     """Raise unless the triangles hold the desired shape; the message says what to add.
 
     The test is that of ``is_rigid(..., method="triangles")``; every builder calls it.
@@ -339,8 +368,110 @@ def check_rigid(formation: Formation, positions) -> None:
         raise GraphError(problem)
 
 
+def flat_tetrahedra(points, tetrahedra) -> np.ndarray:
+    """Which tetrahedra are flat: |signed volume| <= FLAT_TOL x (longest side)^3.
+
+    Parameters
+    ----------
+    points : array_like (N, 3)
+        Positions, m.
+    tetrahedra : array_like of int (T, 4)
+        Point indices of the tetrahedra.
+
+    Returns
+    -------
+    ndarray of bool (T,)
+        True where the corners are (nearly) coplanar, so the volume cannot hold the shape.
+
+    Examples
+    --------
+    >>> from formation.rigidity import flat_tetrahedra
+    >>> points = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0, 0, 1]]
+    >>> flat_tetrahedra(points, [(0, 1, 2, 3), (0, 1, 2, 4)]).tolist()
+    [True, False]
+    """
+    tet = np.asarray(tetrahedra, dtype=np.int64).reshape(-1, 4)
+    sides = [spatial.edge_lengths_of(points, tet[:, list(pair)]) for pair in spatial.SIDES]
+    volume = np.abs(spatial.signed_volumes_of(points, tet))
+    return volume <= FLAT_TOL * np.max(sides, axis=0) ** 3
+
+
+def tetrahedron_components(n_robots: int, tetrahedra) -> tuple[int, np.ndarray]:
+    """Group tetrahedra into pieces connected through shared faces (triangles).
+
+    Parameters
+    ----------
+    n_robots : int
+        Robot count N.
+    tetrahedra : array_like of int (T, 4)
+        0-based robot indices.
+
+    Returns
+    -------
+    count : int
+        Number of pieces.
+    piece : ndarray of int (T,)
+        Piece of every tetrahedron, numbered in order of first appearance.
+
+    Examples
+    --------
+    Two tetrahedra sharing the face 2-3-4 are one piece; sharing only the edge 1-2, two:
+
+    >>> from formation.rigidity import tetrahedron_components
+    >>> count, piece = tetrahedron_components(5, [(0, 1, 2, 3), (4, 1, 2, 3)])
+    >>> count, piece.tolist()
+    (1, [0, 0])
+    >>> tetrahedron_components(6, [(0, 1, 2, 3), (0, 1, 4, 5)])[0]
+    2
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    t = np.sort(np.asarray(tetrahedra, dtype=np.int64).reshape(-1, 4), axis=1)
+    faces = t[:, [[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]].reshape(-1, 3)
+    if n_robots < 1 << 21:  # one int64 key per face (faster than unique rows)
+        keys = (faces[:, 0] * n_robots + faces[:, 1]) * n_robots + faces[:, 2]
+    else:
+        keys = np.unique(faces, axis=0, return_inverse=True)[1].ravel()
+    m, order = len(t), np.argsort(keys, kind="stable")
+    shared = keys[order[1:]] == keys[order[:-1]]
+    a, b = order[:-1][shared] // 4, order[1:][shared] // 4
+    graph = coo_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(m, m))
+    _, label = connected_components(graph, directed=False)
+    _, first, piece = np.unique(label[:m], return_index=True, return_inverse=True)
+    return len(first), np.argsort(np.argsort(first))[piece.ravel()]
+
+
+def _solid_problem(formation: Formation3D, positions) -> str | None:
+    """What keeps the tetrahedra of a 3D formation from being rigid, as a message, or None."""
+    tet = np.column_stack(formation.tetrahedron_index).astype(np.int64)
+    flat = np.nonzero(flat_tetrahedra(spatial.desired_positions(formation, positions), tet))[0]
+    if flat.size:
+        return (
+            f"tetrahedron {formation.tetrahedron_names()[flat[0]]} is flat: its robots are "
+            "(nearly) coplanar at the desired positions, so its volume cannot hold the shape; "
+            f"move one of them off the plane or drop that tetrahedron ({flat.size} flat in all)"
+        )
+    count, piece = tetrahedron_components(formation.n_robots, tet)
+    if count <= 1:
+        return None
+    listed = [
+        robot_list(formation.labels, set(tet[piece == c].ravel().tolist()))
+        for c in range(min(count, 4))
+    ]
+    more = f" and {count - 4} more" if count > 4 else ""
+    return (
+        f"the tetrahedra fall into {count} pieces that share no face (robots "
+        f"{'; robots '.join(listed)}{more}), so pieces joined at a robot or an edge can turn "
+        "against each other; add tetrahedra so that every piece shares a triangular face with "
+        "the next"
+    )
+
+
 def _rigidity_problem(formation: Formation, positions) -> str | None:
     """What keeps the triangles from being rigid, as a message, or None."""
+    if isinstance(formation, Formation3D):
+        return _solid_problem(formation, positions)
     tri, names = np.column_stack(formation.triplet_index).astype(np.int64), formation.labels
     flat = np.nonzero(flat_triangles(geometry.desired_positions(formation, positions), tri))[0]
     if flat.size:
