@@ -62,6 +62,7 @@ numpydoc_xref_param_type = False
 
 #: Seconds each report takes to execute (make reports, 2 cores): what spread_reports balances.
 REPORT_SECONDS = {
+    "reports/tuning": 211,
     "reports/claims": 31,
     "reports/robustness": 25,
     "reports/paper_reproduction": 23,

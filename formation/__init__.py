@@ -59,6 +59,7 @@ _WHERE = {
     "Trajectory": "formation.trajectory",
     **dict.fromkeys(("Formation3D", "signed_volumes"), "formation.spatial"),
     "solids": "formation.solids",
+    **dict.fromkeys(("Gains", "TuningResult", "tune"), "formation.tuning"),
 }
 
 __all__ = [
@@ -71,6 +72,7 @@ __all__ = [
     "Formation",
     "FormationError",
     "Formation3D",
+    "Gains",
     "GraphError",
     "Law",
     "LoopSpec",
@@ -82,6 +84,7 @@ __all__ = [
     "StateError",
     "Team",
     "Trajectory",
+    "TuningResult",
     "UnknownNameError",
     "UnsupportedError",
     "control",
@@ -96,6 +99,7 @@ __all__ = [
     "solids",
     "signed_volumes",
     "stability",
+    "tune",
 ]
 
 
@@ -160,3 +164,4 @@ if TYPE_CHECKING:  # for type checkers and editors: the same names, imported eag
     from formation.loop import LoopSpec
     from formation.spatial import Formation3D, signed_volumes
     from formation.trajectory import Trajectory
+    from formation.tuning import Gains, TuningResult, tune

@@ -291,8 +291,14 @@ def _linearize_points(formation: Formation3D, positions, law, spec):
     a = _point_jacobian(formation, positions, law)
     names = [f"{c}{i + 1}" for c in ("x", "y", "z") for i in range(formation.n_robots)]
     eye, inputs = np.eye(len(a)), [f"w_{s}" for s in names]
-    label = f"{Law.coerce(law).label()} at equilibrium"
+    label = _system_name(Law.coerce(law))
     return control.ss(a, eye, eye, 0 * eye, states=names, outputs=names, inputs=inputs, name=label)
+
+
+def _system_name(law: Law) -> str:
+    """The state-space system's name; python-control refuses dots (its subsystem separator),
+    so a barrier radius of 1.2 m reads "1,2 m"."""
+    return f"{law.label()} at equilibrium".replace(".", ",")
 
 
 def _moving_radius(loop_matrix, tol: float) -> float:
@@ -356,7 +362,7 @@ def linearize(formation: Formation, positions, law: Law | str | None = None, spe
     a = np.array(ca.Function("A", [z], [ca.jacobian(loop.rhs_continuous(z), z)])(z0))
     names = [f"{c}{i + 1}" for c in ("x", "y", "theta") for i in range(formation.n_robots)]
     eye, inputs = np.eye(loop.n_states), [f"w_{s}" for s in names]
-    label = f"{loop.law.label()} at equilibrium"
+    label = _system_name(loop.law)
     return control.ss(a, eye, eye, 0 * eye, states=names, outputs=names, inputs=inputs, name=label)
 
 

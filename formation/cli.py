@@ -1,4 +1,4 @@
-"""The ``formation`` command line: scenarios, simulate, equilibrium, stability, sweep, design.
+"""The ``formation`` command line: scenarios, simulate, equilibrium, stability, sweep, tune, design.
 
 Every command prints a readable table, or strict JSON with ``--json`` (NaN and infinity print as
 null). A user error (unknown name, bad value, a run that cannot be done) prints one line
@@ -562,6 +562,80 @@ def cmd_design(args) -> tuple[dict, str]:
     return out, _table("edge parameter design (Eq. 13, or the root of Eq. 8)", rows)
 
 
+def _tune_law(scenario, args):
+    """The scenario's law, with ``--law`` if given (the law ``formation tune`` tunes)."""
+    return scenario.law if args.law is None else scenario.law.replace(name=args.law)
+
+
+def cmd_tune(args) -> tuple[dict, str]:
+    """Choose K_T, alpha and the barrier for a control period and a wheel limit."""
+    from formation.tuning import tune
+
+    s = _scenario(args.name)
+    result = tune(
+        s,
+        control_period=args.control_period,
+        max_wheel_speed=args.max_wheel_speed,
+        runs=args.runs,
+        seed=args.seed,
+        method=args.method,
+        margin=args.margin,
+        budget=args.budget,
+        t_final=args.t_final,
+        law=_tune_law(s, args),
+    )
+    out = result.as_dict()
+    g, c = result.gains, result.criteria
+    checks = []
+    if args.check_runs:
+        from formation.errors import OptionError
+        from formation.tuning import Gains, evaluate
+
+        f = s.formation
+        if len(set(f.k_t.tolist())) > 1 or len(set(f.alpha.tolist())) > 1:
+            raise OptionError(
+                "--check-runs compares with the scenario's own gains, which must be one K_T "
+                "and one alpha for the whole formation"
+            )
+        own = Gains(float(f.k_t[0]), float(f.alpha[0]), s.law.avoid_gain, s.law.avoid_radius)
+        fresh = dict(
+            control_period=args.control_period, max_wheel_speed=args.max_wheel_speed,
+            runs=args.check_runs, seed=args.check_seed, margin=args.margin,
+            t_final=args.t_final, law=_tune_law(s, args),
+        )  # fmt: skip
+        tuned_c = evaluate(s, g, **fresh)
+        own_c = evaluate(s, own, design=False, **fresh)
+        out["check"] = {"runs": args.check_runs, "seed": args.check_seed}
+        out["check"] |= {"tuned": tuned_c.as_dict(), "scenario_gains": own_c.as_dict()}
+        for label, crit in (("tuned", tuned_c), (f"{s.name}'s own gains", own_c)):
+            share = f"{100 * crit.success:.1f} % +- {100 * crit.success_se:.1f} %"
+            checks.append(
+                (f"fresh starts: {label}", f"{share} (radius {crit.spectral_radius:.4f})")
+            )
+    radius = "off" if g.avoid_radius is None else f"{g.avoid_radius:.4f}"
+    settle = c.settling_time
+    rows = [
+        ("K_T", f"{g.k_t:.4f}"),
+        ("alpha", f"{g.alpha:.4f}"),
+        ("barrier gain alpha_p", f"{g.avoid_gain:.4f}"),
+        ("barrier radius R_s [m]", radius),
+        ("success share", f"{100 * c.success:.1f} % +- {100 * c.success_se:.1f} % ({c.runs} runs)"),
+        ("median settling time [s]", f"{settle:.3f}" if math.isfinite(settle) else "-"),
+        ("spectral radius (sampled)", f"{c.spectral_radius:.4f} (<= {1 - c.margin:g}: {c.stable})"),
+        ("peak wheel speed [rad/s]", f"{c.peak_wheel_speed:.3f} (limit {c.max_wheel_speed:g})"),
+        ("peak wheel demand [rad/s]", f"{c.peak_wheel_demand:.1f} (before saturation)"),
+        ("objective J", f"{c.objective:.4f}"),
+        ("evaluations", str(result.evaluations)),
+        ("wall time [s]", f"{result.wall_time:.1f}"),
+        *checks,
+    ]
+    title = (
+        f"{result.scenario}: gains tuned by {result.method}, ZOH {1e3 * result.control_period:g} "
+        f"ms, max wheel {c.max_wheel_speed:g} rad/s (seed {args.seed}; k and S* designed)"
+    )
+    return out, _table(title, rows)
+
+
 #: Sub-commands: function, one-line help, option groups, examples.
 _COMMANDS = (
     (cmd_scenarios, "list the built-in scenarios, or print one as a scenario file", (), [
@@ -589,6 +663,13 @@ _COMMANDS = (
         "formation sweep paper-1 --runs 200 --grid k_t=0,1,5 --grid delta=0.3,0.5",
         "formation sweep my.toml --engine zoh --control-period 0.05 --sensor-noise 0.01",
         "formation sweep paper-1 --runs 100000 --scheduler tcp://10.0.0.5:8786 --out runs.parquet",
+    ]),
+    (cmd_tune, "choose the gains by optimisation for a period and a wheel limit", (), [
+        "formation tune paper-1 --control-period 0.05 --max-wheel-speed 10 --json",
+        "formation tune paper-1 --control-period 0.05 --max-wheel-speed 10 "
+        "--method differential-evolution --runs 200 --budget 64 --seed 1",
+        "formation tune paper-1 --control-period 0.05 --max-wheel-speed 10 "
+        "--method differential-evolution --runs 100 --budget 48 --check-runs 1000",
     ]),
     (cmd_design, "the edge parameter k for a wanted edge length", (), [
         "formation design --distance 1 --delta 0.2",
@@ -701,6 +782,54 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         help="run on this dask.distributed scheduler, e.g. tcp://host:8786 (needs the cluster "
         "extra; default: local workers)",
     )
+
+    p = parsers["tune"]
+    p.add_argument("name", metavar="SCENARIO", help=SCENARIO_HELP)
+    p.add_argument(
+        "--control-period", type=_positive, required=True, metavar="S",
+        help="zero-order-hold period, s (required)",
+    )  # fmt: skip
+    p.add_argument(
+        "--max-wheel-speed", type=_positive, required=True, metavar="RAD_S",
+        help="wheel-speed limit, rad/s (required)",
+    )  # fmt: skip
+    p.add_argument(
+        "--method", choices=("ipopt", "differential-evolution"), default="ipopt",
+        help="CasADi/IPOPT on differentiable criteria, or scipy's differential evolution over "
+        "studies (default ipopt)",
+    )  # fmt: skip
+    p.add_argument(
+        "--runs", type=_integer(1), default=200, metavar="N",
+        help="random starts of each study (default 200)",
+    )  # fmt: skip
+    p.add_argument(
+        "--seed", type=_integer(0), default=0, metavar="N",
+        help="seed of the starts and of the method (default 0)",
+    )  # fmt: skip
+    p.add_argument(
+        "--budget", type=_integer(1), default=60, metavar="N",
+        help="studies (differential evolution) or IPOPT iterations (default 60)",
+    )  # fmt: skip
+    p.add_argument(
+        "--margin", type=_non_negative, default=0.05, metavar="M",
+        help="stability margin: spectral radius of the sampled loop <= 1 - M (default 0.05)",
+    )  # fmt: skip
+    p.add_argument(
+        "--t-final", type=_positive, metavar="S", help="horizon, s (default the scenario's)"
+    )
+    p.add_argument(
+        "--law", choices=("printed", "gradient"), default=None,
+        help="control law (default the scenario's)",
+    )  # fmt: skip
+    p.add_argument(
+        "--check-runs", type=_integer(1), default=None, metavar="N",
+        help="then judge the tuned gains and the scenario's own (k as given) on N fresh random "
+        "starts (default: no check)",
+    )  # fmt: skip
+    p.add_argument(
+        "--check-seed", type=_integer(0), default=20261220, metavar="N",
+        help="seed of those fresh starts (default 20261220)",
+    )  # fmt: skip
 
     p = parsers["design"]
     p.add_argument(

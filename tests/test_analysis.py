@@ -9,6 +9,7 @@ import control
 import numpy as np
 import pytest
 
+import formation as fm
 from formation import simulate
 from formation.analysis import (
     equilibrium,
@@ -245,3 +246,14 @@ def test_readme_safe_control_periods(name, law, phrase):
     # the same number from the lag-free wheel-level loop by bisection (independent route)
     bisected = max_control_period(s.formation, s.desired_shape, Law(law), spec=s.spec())
     assert f"{1e3 * bisected:.1f}" == printed
+
+
+def test_a_barrier_radius_with_a_decimal_point_linearises():
+    """python-control refuses dots in a system's name; the law's label has one at R_s = 1.2 m."""
+    from formation.scenarios import get_scenario
+
+    s = get_scenario("paper-1-designed")
+    st = fm.stability(s.formation, s.desired_shape, fm.Law(avoid_radius=1.2))
+    assert st.system.name == "printed law, barrier R_s = 1,2 m at equilibrium"
+    plain = fm.stability(s.formation, s.desired_shape, fm.Law())
+    assert st.zero_modes == plain.zero_modes == 3
