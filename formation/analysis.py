@@ -26,8 +26,9 @@ import casadi as ca
 import numpy as np
 
 from formation import geometry, metrics, spatial
+from formation.engines import check_dimension
 from formation.engines.cvodes import ClosedLoop
-from formation.errors import EquilibriumError, StateError, UnsupportedError
+from formation.errors import EquilibriumError, StateError
 from formation.graph import Formation
 from formation.law import Law, check_positions
 from formation.loop import LoopSpec
@@ -266,15 +267,6 @@ def _loop(formation, positions, law, spec, lag=False):
     return loop, z0
 
 
-def _integrator_spec(spec) -> None:
-    """Refuse a loop a 3D formation cannot run in: its robots are single integrators."""
-    if spec is not None and spec.plant != "integrator":
-        raise UnsupportedError(
-            "a Formation3D moves point agents (single integrators, P_dot = U): use "
-            "LoopSpec(plant='integrator'), or no spec"
-        )
-
-
 def _point_jacobian(formation: Formation3D, positions, law) -> np.ndarray:
     """A = dU/dP (3N x 3N, states x1..xN, y1..yN, z1..zN) at ``positions``, CasADi AD."""
     p = check_positions(formation, positions)
@@ -287,7 +279,7 @@ def _point_jacobian(formation: Formation3D, positions, law) -> np.ndarray:
 def _linearize_points(formation: Formation3D, positions, law, spec):
     import control
 
-    _integrator_spec(spec)
+    check_dimension(formation, spec, "cvodes")
     a = _point_jacobian(formation, positions, law)
     names = [f"{c}{i + 1}" for c in ("x", "y", "z") for i in range(formation.n_robots)]
     eye, inputs = np.eye(len(a)), [f"w_{s}" for s in names]
@@ -513,7 +505,7 @@ def _sampled_plant(formation, positions, law, spec):
     import control
 
     if isinstance(formation, Formation3D):  # single integrators: Phi = I, Gamma = T I, K = A
-        _integrator_spec(spec)
+        check_dimension(formation, spec, "cvodes")
         a = _point_jacobian(formation, positions, law)
         eye = np.eye(len(a))
         return control.ss(0 * eye, eye, eye, 0 * eye), a

@@ -30,6 +30,10 @@ __all__ = ["build_parser", "main"]
 
 ENGINE_CHOICES = ("auto", "cvodes", "batch", "zoh", "mujoco", "kinematic")  # kinematic = cvodes
 MUJOCO_PERIOD = 0.05  # s: the control period of the mujoco engine unless given (CoppeliaSim's)
+#: rad/s: the wheel limit of the mujoco engine unless given. Without one the paper's 50 ms hold
+#: diverges kinematically from the paper's start (cvodes fails at 0.2 s) and in MuJoCo only the
+#: torque caps bound it: robots came within 0.493 m, inside delta = 0.5 m.
+MUJOCO_WHEEL_LIMIT = 10.0
 CLUSTER_EXTRA = "pip install 'formation[cluster]'"
 
 DESCRIPTION = """\
@@ -168,7 +172,14 @@ def _loop_options() -> dict:
             (_integer(0), "N"),
             "age of the positions the law sees, in control periods; needs --control-period",
         ),
-        "max_wheel_speed": ((_positive, "RAD_S"), "wheel-speed limit, rad/s (default no limit)"),
+        "max_wheel_speed": (
+            (_positive, "RAD_S"),
+            "wheel-speed limit, rad/s (default no limit; 10 with --engine mujoco)",
+        ),
+        "max_speed": (
+            (_positive, "M_S"),
+            "speed limit of the integrator plant (3D agents too), m/s (default no limit)",
+        ),
         "motor_time_constant": (
             (_positive, "S"),
             "first-order motor lag, s (default ideal motors)",
@@ -237,8 +248,12 @@ def _law_and_spec(args, scenario):
     if "stopped_robot" in loop:
         loop["stopped_robot"] -= 1  # the command line numbers robots from 1, LoopSpec from 0
     period_set = "control_period" in loop or scenario.loop.get("control_period") is not None
+    limit_set = "max_wheel_speed" in loop or scenario.loop.get("max_wheel_speed") is not None
     if args.engine == "mujoco" and not period_set:
         loop["control_period"] = MUJOCO_PERIOD
+    wheels = loop.get("plant", scenario.spec().plant) == "wheels"
+    if args.engine == "mujoco" and wheels and not limit_set:
+        loop["max_wheel_speed"] = MUJOCO_WHEEL_LIMIT
     return _law(args, scenario), scenario.spec(**loop)
 
 
@@ -248,12 +263,17 @@ def _scenario(name: str):
     return get_scenario(name)
 
 
-def _shape(formation, lengths, areas, digits: int) -> tuple[dict, dict, list]:
-    """Edge lengths and signed areas named by robot labels, and their table rows."""
+def _shape(formation, lengths, signed, digits: int) -> tuple[dict, dict, list, str]:
+    """Edge lengths and signed areas (volumes in 3D) named by robot labels, their table rows,
+    and what the signed values are ("areas" or "volumes")."""
+    solid = getattr(formation, "dimension", 2) == 3
+    what, unit = ("volumes", "m^3") if solid else ("areas", "m^2")
+    names = formation.tetrahedron_names() if solid else formation.triplet_names()
     edges = {name: float(v) for name, v in zip(formation.edge_names(), lengths)}
-    areas = {name: float(v) for name, v in zip(formation.triplet_names(), areas)}
+    values = {name: float(v) for name, v in zip(names, signed)}
     rows = [(f"edge {k} [m]", f"{v:.{digits}f}") for k, v in edges.items()]
-    return edges, areas, rows + [(f"area {k} [m^2]", f"{v:.{digits}f}") for k, v in areas.items()]
+    rows += [(f"{what[:-1]} {k} [{unit}]", f"{v:.{digits}f}") for k, v in values.items()]
+    return edges, values, rows, what
 
 
 def _table(title: str, rows: list[tuple[str, str]]) -> str:
@@ -319,15 +339,17 @@ def cmd_simulate(args) -> tuple[dict, str]:
             "stability limit (formation stability NAME); use a smaller control period or "
             "wheel-speed saturation"
         )
-    edges, areas, rows = _shape(s.formation, traj.edge_lengths[0, -1], traj.signed_areas[0, -1], 6)
+    signed = traj.signed_volumes if s.dimension == 3 else traj.signed_areas
+    edges, values, rows, what = _shape(s.formation, traj.edge_lengths[0, -1], signed[0, -1], 6)
     settle = float(traj.settling_time[0])
     out = {
         "scenario": s.name,
         "law": law.name,
+        "loop": spec.label(),
         "engine": traj.engine,
         "t_final": float(traj.time[-1]),
         "final_edge_lengths": edges,
-        "final_signed_areas": areas,
+        f"final_signed_{what}": values,
         "min_pair_distance": float(np.nanmin(traj.min_pair_distance[0])),
         "settling_time": settle,
         "converged": bool(traj.converged[0]),
@@ -348,12 +370,13 @@ def cmd_equilibrium(args) -> tuple[dict, str]:
     s = _scenario(args.name)
     law = _law(args, s)
     e = equilibrium(s.formation, s.desired_shape, law)
-    edges, areas, rows = _shape(s.formation, e.edge_lengths, e.signed_areas, 9)
+    signed = e.signed_volumes if s.dimension == 3 else e.signed_areas
+    edges, values, rows, what = _shape(s.formation, e.edge_lengths, signed, 9)
     out = {
         "scenario": s.name,
         "law": law.name,
         "edge_lengths": edges,
-        "signed_areas": areas,
+        f"signed_{what}": values,
         "residual": e.residual,
     }
     title = f"{s.name}, {law.label()}: equilibrium (|U| = {e.residual:.1e} m/s)"

@@ -7,6 +7,10 @@ they reach: states whose invariants (edge lengths, m, signed areas, m^2) agree t
 eigenvalues of dU/dP there give the :func:`verdict`; and equilibria related by a relabelling of
 the robots (optionally followed by y -> -y) that keeps the potential (:func:`symmetry_group`) are
 one *symmetry class*. Newton from random guesses also finds the saddles runs never settle in.
+
+A :class:`~formation.spatial.Formation3D` works the same way in 3D: its invariants are the edge
+lengths and the signed volumes (m^3), the reflection is z -> -z (determinant -1, like y -> -y
+in the plane), and six rigid modes (:data:`RIGID_MODES_3D`) are zero at every equilibrium.
 """
 
 import itertools
@@ -17,8 +21,9 @@ import numpy as np
 from formation import geometry
 from formation.analysis import ZERO_TOL, Equilibrium, equilibrium, linearize
 from formation.errors import EquilibriumError, OptionError, StateError
+from formation.geometry import dimension
 from formation.graph import Formation
-from formation.metrics import SHAPE_TOL, classify_shapes
+from formation.metrics import SHAPE_TOL, classify_shapes, signed_measures
 from formation.spatial import Formation3D
 
 __all__ = [
@@ -52,11 +57,15 @@ RIGID_MODES_3D = 6
 
 
 def _invariants(formation: Formation, positions) -> np.ndarray:
-    """(..., E + Tr): edge lengths, then signed areas; unchanged by rigid motions (NaN for the
-    ends of diverged runs)."""
+    """(..., E + Tr): edge lengths, then signed areas (3D: volumes); unchanged by rigid
+    motions (NaN for the ends of diverged runs)."""
     lengths = geometry.edge_lengths(formation, positions, check=False)
-    areas = geometry.signed_areas(formation, positions, check=False)
+    areas, _ = signed_measures(formation, positions)
     return np.concatenate([lengths, areas], axis=-1)
+
+
+def _rigid_modes(formation) -> int:
+    return RIGID_MODES_3D if isinstance(formation, Formation3D) else RIGID_MODES
 
 
 # --- symmetries ------------------------------------------------------------------------------
@@ -67,7 +76,8 @@ class Symmetry:
     """A relabelling of the robots, optionally followed by the reflection y -> -y.
 
     It maps positions P to P'_i = R P_pi(i), with pi = :attr:`permutation` (0-based) and
-    R = diag(1, -1) if :attr:`reflect`.
+    R = diag(1, -1) if :attr:`reflect`; in 3D (positions (..., N, 3)) R = diag(1, 1, -1),
+    the reflection z -> -z (determinant -1: it flips every signed volume).
 
     Examples
     --------
@@ -92,15 +102,18 @@ class Symmetry:
 
         Parameters
         ----------
-        positions : array_like (..., N, 2)
+        positions : array_like (..., N, 2), or (..., N, 3) in 3D
             m.
 
         Returns
         -------
-        ndarray (..., N, 2)
+        ndarray (..., N, d)
+            The last coordinate (y, or z in 3D) negated if :attr:`reflect`.
         """
-        scale = [1.0, -1.0 if self.reflect else 1.0]
-        return np.asarray(positions, dtype=float)[..., list(self.permutation), :] * scale
+        p = np.asarray(positions, dtype=float)
+        scale = np.ones(p.shape[-1])
+        scale[-1] = -1.0 if self.reflect else 1.0
+        return p[..., list(self.permutation), :] * scale
 
     def label(self, formation: Formation) -> str:
         """The relabelling in cycle notation with robot labels, e.g. "(1 3), reflected".
@@ -124,25 +137,43 @@ class Symmetry:
         return ("".join(cycles) or "identity") + (", reflected" if self.reflect else "")
 
 
+def _parity(order, reference) -> int:
+    """+1 if ``order`` is an even permutation of ``reference`` (the same robots), else -1."""
+    position = {v: k for k, v in enumerate(reference)}
+    p, sign = [position[v] for v in order], 1
+    for i in range(len(p)):  # sort by transpositions, counting them
+        while p[i] != i:
+            j = p[i]
+            p[i], p[j] = p[j], p[i]
+            sign = -sign
+    return sign
+
+
 def _keeps_potential(f: Formation, symmetry: Symmetry) -> bool:
-    """Whether ``symmetry`` maps edges to edges and triplets to triplets with the same k, alpha
-    and K_T, and the image of S* (sign flipped by a reflection) equal to S* where K_T > 0."""
+    """Whether ``symmetry`` maps edges to edges and triplets (3D: tetrahedra) to triplets with
+    the same k, alpha and K_T (K_V), and the image of S* (V*; sign flipped by a reflection) equal
+    to S* where K_T > 0."""
     perm, flip = symmetry.permutation, -1 if symmetry.reflect else 1
+    spatial = isinstance(f, Formation3D)
+    cells, gain, target = (
+        (f.tetrahedra, f.k_v, f.v_star) if spatial else (f.triplets, f.k_t, f.s_star)
+    )
 
     def images(items):  # index of each item's image among items (None: not one of them)
         index = {frozenset(x): k for k, x in enumerate(items)}
         return [index.get(frozenset(perm[i] for i in x)) for x in items]
 
-    edge_map, tri_map = images(f.edges), images(f.triplets)
-    if None in edge_map + tri_map:
+    edge_map, cell_map = images(f.edges), images(cells)
+    if None in edge_map + cell_map:
         return False
-    # flip where the image triangle runs the same way round as its triplet (a rotation of it)
-    turns = [(o, o[1:] + o[:1], o[2:] + o[:2]) for o in (f.triplets[n] for n in tri_map)]
-    sign = [flip if tuple(perm[i] for i in t) in o else -flip for t, o in zip(f.triplets, turns)]
-    active = f.k_t > 0  # a triplet with K_T = 0 exerts no force: its S* does not matter
-    s_star = (np.array(sign) * f.s_star[tri_map])[active]
-    mapped = np.r_[f.k[edge_map], f.alpha[edge_map], f.k_t[tri_map], s_star]
-    return np.allclose(mapped, np.r_[f.k, f.alpha, f.k_t, f.s_star[active]], rtol=1e-12, atol=1e-15)
+    # the image keeps the sign of its cell where it lists the robots in an even order of the
+    # cell it lands on (for a triangle: a rotation), times the reflection's flip
+    sign = [flip * _parity([perm[i] for i in c], cells[m]) for c, m in zip(cells, cell_map)]
+    active = gain > 0  # a cell with K_T = 0 (K_V = 0) exerts no force: its target is free
+    mapped_target = (np.array(sign) * target[cell_map])[active]
+    mapped = np.r_[f.k[edge_map], f.alpha[edge_map], gain[cell_map], mapped_target]
+    own = np.r_[f.k, f.alpha, gain, target[active]]
+    return np.allclose(mapped, own, rtol=1e-12, atol=1e-15)
 
 
 def symmetry_group(formation: Formation) -> tuple[Symmetry, ...]:
@@ -150,11 +181,12 @@ def symmetry_group(formation: Formation) -> tuple[Symmetry, ...]:
 
     It must map every edge to an edge with the same k and alpha, every triplet to a triplet
     with the same K_T, and S* to itself (with the orientation and reflection signs) wherever
-    K_T > 0. It then maps equilibria of either law, barrier included, to equilibria.
+    K_T > 0. It then maps equilibria of either law, barrier included, to equilibria. For a
+    Formation3D: tetrahedra, K_V and V*, and the reflection z -> -z.
 
     Parameters
     ----------
-    formation : Formation
+    formation : Formation or Formation3D
 
     Returns
     -------
@@ -177,6 +209,15 @@ def symmetry_group(formation: Formation) -> tuple[Symmetry, ...]:
     >>> f = get_scenario("paper-1").formation
     >>> [g.label(f) for g in symmetry_group(f)]
     ['identity', '(2 4), reflected', '(1 3), reflected', '(1 3)(2 4)']
+
+    The regular tetrahedron with its volume term keeps the 12 rotations (even relabellings)
+    and 12 reflections (odd relabellings, then z -> -z); without the volume term all 24
+    relabellings keep the potential, reflected or not:
+
+    >>> from formation.solids import tetrahedron
+    >>> t = tetrahedron().formation
+    >>> len(symmetry_group(t)), len(symmetry_group(t.with_params(k_v=0.0)))
+    (24, 48)
     """
     n = formation.n_robots
     if n > MAX_SYMMETRY_ROBOTS:
@@ -189,11 +230,12 @@ def symmetry_group(formation: Formation) -> tuple[Symmetry, ...]:
 
 
 def reflection(formation: Formation) -> Symmetry:
-    """The reflection y -> -y without relabelling (a symmetry only where K_T S* = 0).
+    """The reflection y -> -y (3D: z -> -z) without relabelling (a symmetry only where
+    K_T S* = 0, or K_V V* = 0).
 
     Parameters
     ----------
-    formation : Formation
+    formation : Formation or Formation3D
 
     Returns
     -------
@@ -224,10 +266,10 @@ def ends_in_image(formation: Formation, ends, image_ends, symmetry: Symmetry, to
 
     Parameters
     ----------
-    formation : Formation
-    ends : array_like (B, N, 2)
+    formation : Formation or Formation3D
+    ends : array_like (B, N, d)
         Final positions of the runs from the original starts, m.
-    image_ends : array_like (B, N, 2)
+    image_ends : array_like (B, N, d)
         Final positions of the runs from ``symmetry.apply_positions(starts)``, same order.
     symmetry : Symmetry
     tol : float
@@ -270,8 +312,8 @@ def ends_in_image(formation: Formation, ends, image_ends, symmetry: Symmetry, to
 
 def _clusters(formation: Formation, positions, tol: float, group=()) -> list[np.ndarray]:
     """Greedy: the first state left takes every state within ``tol`` of it (itself included) or
-    of its images. ``positions`` (B, N, 2), a sequence of (N, 2) or empty; finite."""
-    positions = np.reshape(positions, (-1, formation.n_robots, 2))
+    of its images. ``positions`` (B, N, d), a sequence of (N, d) or empty; finite."""
+    positions = np.reshape(positions, (-1, formation.n_robots, dimension(formation)))
     values = _invariants(formation, positions)
     left, out = np.arange(len(values)), []
     while left.size:
@@ -393,7 +435,7 @@ class CensusEntry(Equilibrium):
         Shared by equilibria related by a symmetry (0: the class of the most frequent one).
     verdict : str
         :func:`verdict` of ``eigenvalues``.
-    eigenvalues : ndarray (2N,)
+    eigenvalues : ndarray (2N,), or (3N,) in 3D
         Of dU/dP, ascending, 1/s.
     members : ndarray of int
         Indices of the states in it, ascending.
@@ -438,14 +480,15 @@ def census(formation: Formation, law, positions, reference, *, shape_tol=SHAPE_T
 
     Parameters
     ----------
-    formation : Formation
+    formation : Formation or Formation3D
     law : Law, str or None
         The law (its barrier included).
-    positions : array_like (B, N, 2)
+    positions : array_like (B, N, 2), or (B, N, 3) in 3D
         Final positions of converged runs (a run still moving is no equilibrium), or Newton
         guesses, m.
     reference : Equilibrium
-        The desired equilibrium (or any object with its ``edge_lengths``, ``signed_areas``).
+        The desired equilibrium (or any object with its ``edge_lengths``, ``signed_areas``;
+        in 3D the ``signed_areas`` are the signed volumes).
     shape_tol : float
         Edge tolerance of the outcome, m.
     group : sequence of Symmetry, optional
@@ -480,11 +523,22 @@ def census(formation: Formation, law, positions, reference, *, shape_tol=SHAPE_T
     ...           np.round(e.edge_lengths, 4).tolist())
     A desired [0] stable [1.1664, 1.1664, 1.1664, 1.1664, 1.0939]
     B mirrored [1] stable [1.0093, 1.0093, 1.0093, 1.0093, 0.8453]
+
+    In 3D: the designed tetrahedron and its mirror image (z -> -z), which the volume term
+    shrinks but which stays a stable equilibrium:
+
+    >>> from formation.solids import tetrahedron
+    >>> f, p = tetrahedron()
+    >>> ends = fm.simulate(f, np.stack([1.2 * p, 1.2 * p * [1, 1, -1]]), 10.0).final_positions
+    >>> for e in census(f, None, ends, fm.equilibrium(f, p)):
+    ...     print(e.class_label, e.outcome, e.verdict, np.round(e.signed_areas, 4).tolist())
+    A desired stable [0.1179]
+    B mirrored stable [-0.1139]
     """
-    n = formation.n_robots
+    n, d = formation.n_robots, dimension(formation)
     p = np.asarray(positions, dtype=float)
-    if p.ndim != 3 or p.shape[1:] != (n, 2) or not np.isfinite(p).all():
-        raise StateError(f"census takes finite positions (B, {n}, 2), got {p.shape} (or NaN)")
+    if p.ndim != 3 or p.shape[1:] != (n, d) or not np.isfinite(p).all():
+        raise StateError(f"census takes finite positions (B, {n}, {d}), got {p.shape} (or NaN)")
     if group is None:
         group = symmetry_group(formation) if n <= MAX_SYMMETRY_ROBOTS else ()
     solved = []
@@ -500,12 +554,15 @@ def census(formation: Formation, law, positions, reference, *, shape_tol=SHAPE_T
     found.sort(key=lambda item: (-len(item[1]), item[1][0]))
     clusters = _clusters(formation, [eq.positions for eq, _ in found], CLUSTER_TOL, group)
     classes = {int(i): k for k, members in enumerate(clusters) for i in members}
-    entries = []
+    entries, (_, sign_tol) = [], signed_measures(formation, p[:1])
+    rigid = _rigid_modes(formation)
     for i, (eq, members) in enumerate(found):
         lam = jacobian_eigenvalues(formation, eq.positions, law)
-        outcome = classify_shapes(eq.edge_lengths, eq.signed_areas, reference, shape_tol)
+        signed = eq.signed_areas  # the signed volumes of a Formation3D
+        outcome = classify_shapes(eq.edge_lengths, signed, reference, shape_tol, sign_tol)
         kw = dict(count=len(members), share=len(members) / len(p), outcome=str(outcome))
-        kw.update(symmetry_class=classes[i], verdict=verdict(lam), eigenvalues=lam, members=members)
+        kw.update(symmetry_class=classes[i], verdict=verdict(lam, rigid), eigenvalues=lam)
+        kw.update(members=members)
         entries.append(CensusEntry(**vars(eq), **kw))
     return entries
 
@@ -587,7 +644,11 @@ def census_markdown(entries, count_label: str = "runs", by_class: bool = False) 
         return "(no equilibria)"
     f = entries[0].formation
     head = ["class", *["equilibria"] * by_class, "outcome", count_label, "share"]
-    head += [f"{e} (m)" for e in f.edge_names()] + [f"S {t} (m^2)" for t in f.triplet_names()]
+    head += [f"{e} (m)" for e in f.edge_names()]
+    if isinstance(f, Formation3D):
+        head += [f"V {t} (m^3)" for t in f.tetrahedron_names()]
+    else:
+        head += [f"S {t} (m^2)" for t in f.triplet_names()]
     head += ["max abs U (m/s)", "largest non-zero eigenvalue (1/s)", "verdict"]
     classes = dict.fromkeys(e.symmetry_class for e in entries)
     rows = [[e for e in entries if e.symmetry_class == c] for c in classes] if by_class else None

@@ -2,7 +2,9 @@
 
 Every function takes positions (..., N, 2) in m, the leading dimensions being a batch (runs,
 time samples, or both), and is the one implementation the law, the metrics, the builders and
-the engines use.
+the engines use. Distances (edge lengths, pair distances, the closest pair) work in d
+dimensions: (..., N, 3) for a :class:`~formation.spatial.Formation3D`
+(:func:`dimension`), whose signed volumes are :func:`formation.spatial.signed_volumes`.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ __all__ = [
     "DENSE_PAIRS_UP_TO",
     "closest_pair",
     "desired_positions",
+    "dimension",
     "edge_pairs",
     "pair_distances",
     "edge_lengths",
@@ -35,13 +38,35 @@ _ROBOT_MAJOR_FROM = 1 << 16  # coordinates; larger batches are gathered robot-ma
 _BLOCK = 1 << 15  # values per scratch row of a large batch (256 KiB)
 
 
+def dimension(formation) -> int:
+    """Coordinates per robot: 2 for a planar Formation, 3 for a Formation3D.
+
+    Parameters
+    ----------
+    formation : Formation or Formation3D
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> from formation.geometry import dimension
+    >>> from formation.scenarios import get_scenario
+    >>> from formation.solids import tetrahedron
+    >>> dimension(get_scenario("paper-1").formation), dimension(tetrahedron().formation)
+    (2, 3)
+    """
+    return int(getattr(formation, "dimension", 2))
+
+
 def edge_lengths(formation: Formation, positions, *, check: bool = True) -> np.ndarray:
     """|P_i - P_j| of every edge of ``formation``.
 
     Parameters
     ----------
-    formation : Formation
-    positions : array_like (..., N, 2)
+    formation : Formation or Formation3D
+    positions : array_like (..., N, 2), or (..., N, 3) for a Formation3D
         Robot positions, m.
     check : bool
         Refuse NaN or inf positions (as :func:`formation.control` does). False lets them
@@ -55,7 +80,7 @@ def edge_lengths(formation: Formation, positions, *, check: bool = True) -> np.n
     Raises
     ------
     StateError
-        ``positions`` is not (..., N, 2) for the N robots of ``formation``, or (with
+        ``positions`` is not (..., N, d) for the N robots of ``formation``, or (with
         ``check``) holds NaN or inf.
 
     Examples
@@ -81,6 +106,13 @@ def edge_lengths(formation: Formation, positions, *, check: bool = True) -> np.n
     formation.errors.StateError: positions of robots 2 are NaN or inf; pass finite positions ...
     >>> np.round(fm.edge_lengths(s.formation, p, check=False), 6).tolist()
     [nan, nan, 1.0, 1.0, 1.0]
+
+    In 3D the same call takes (N, 3) positions:
+
+    >>> from formation.solids import tetrahedron
+    >>> f3, p3 = tetrahedron()
+    >>> np.round(fm.edge_lengths(f3, p3), 6).tolist()
+    [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     """
     return _distances(_positions(formation, positions, check), *formation.edge_index)
 
@@ -105,14 +137,17 @@ def _check_finite(p: np.ndarray, labels) -> None:
         )
 
 
+_AXES = {2: "x and y", 3: "x, y and z"}
+
+
 def _positions(formation: Formation, positions, check: bool) -> np.ndarray:
-    """Positions (..., N, 2) of the robots of ``formation``, finite unless ``check`` is off."""
+    """Positions (..., N, d) of the robots of ``formation``, finite unless ``check`` is off."""
     p = _numbers(positions)
-    n = formation.n_robots
-    if p.ndim < 2 or p.shape[-2:] != (n, 2):
+    n, d = formation.n_robots, dimension(formation)
+    if p.ndim < 2 or p.shape[-2:] != (n, d):
         raise StateError(
-            f"positions must have shape ({n}, 2), x and y in m for each of the formation's {n} "
-            f"robots, or (..., {n}, 2) for a batch; got shape {p.shape}"
+            f"positions must have shape ({n}, {d}), {_AXES[d]} in m for each of the "
+            f"formation's {n} robots, or (..., {n}, {d}) for a batch; got shape {p.shape}"
         )
     if check:
         _check_finite(p, formation.labels)
@@ -120,12 +155,13 @@ def _positions(formation: Formation, positions, check: bool) -> np.ndarray:
 
 
 def _any_positions(positions, check: bool) -> np.ndarray:
-    """Positions (..., N, 2) of any number of robots (N >= 2), finite unless ``check`` is off."""
+    """Positions (..., N, d) of any number of robots (N >= 2, d = 2 or 3), finite unless
+    ``check`` is off."""
     p = _numbers(positions)
-    if p.ndim < 2 or p.shape[-1] != 2 or p.shape[-2] < 2:
+    if p.ndim < 2 or p.shape[-1] not in (2, 3) or p.shape[-2] < 2:
         raise StateError(
-            f"positions must have shape (N, 2) or (..., N, 2), x and y in m of N >= 2 robots; "
-            f"got shape {p.shape}"
+            f"positions must have shape (N, 2) or (..., N, 2), x and y in m of N >= 2 robots "
+            f"(or (..., N, 3) with z in 3D); got shape {p.shape}"
         )
     if check:
         _check_finite(p, None)
@@ -133,31 +169,36 @@ def _any_positions(positions, check: bool) -> np.ndarray:
 
 
 def _distances(positions, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """|P_i - P_j| for index arrays i, j, shape (..., len(i)).
+    """|P_i - P_j| for index arrays i, j, shape (..., len(i)), in any dimension d.
 
-    A large batch is read robot-major, as a (N, 2, ...) view, so that every pair reads two
+    A large batch is read robot-major, as a (N, d, ...) view, so that every pair reads 2d
     rows; with time-last storage (the batch engine's) these rows are contiguous (3x faster
     than gathering along the robot axis of a (..., N, 2) array, measured on 250 runs x 3001
     samples). The result is a view with the pairs last.
     """
     p = np.asarray(positions, dtype=float)
+    d = p.shape[-1]
     if p.size < _ROBOT_MAJOR_FROM or p.ndim < 3:
-        x, y = p[..., 0], p[..., 1]
-        dx, dy = x[..., i] - x[..., j], y[..., i] - y[..., j]
-        return np.sqrt(dx * dx + dy * dy)
-    q = np.moveaxis(p, (-2, -1), (0, 1))  # (N, 2, B, ...)
+        axes = [p[..., a] for a in range(d)]
+        total = 0.0
+        for x in axes:  # in the order x, y(, z): sqrt(dx * dx + dy * dy) for d = 2
+            dx = x[..., i] - x[..., j]
+            total = total + dx * dx
+        return np.sqrt(total)
+    q = np.moveaxis(p, (-2, -1), (0, 1))  # (N, d, B, ...)
     out = np.empty((len(i),) + p.shape[:-2])
     rows = max(1, _BLOCK // math.prod(p.shape[1:-2]))  # runs per block: scratch stays in cache
     for lo in range(0, p.shape[0], rows):
         block = q[:, :, lo : lo + rows]
-        dx, dy = np.empty(block.shape[2:]), np.empty(block.shape[2:])
-        for k, (a, b) in enumerate(zip(i, j)):  # sqrt(dx * dx + dy * dy), in place
-            np.subtract(block[a, 0], block[b, 0], out=dx)
-            np.subtract(block[a, 1], block[b, 1], out=dy)
-            np.multiply(dx, dx, out=dx)
-            np.multiply(dy, dy, out=dy)
-            np.add(dx, dy, out=dx)
-            np.sqrt(dx, out=out[k, lo : lo + rows])
+        total, dx = np.empty(block.shape[2:]), np.empty(block.shape[2:])
+        for k, (a, b) in enumerate(zip(i, j)):  # sqrt(dx * dx + dy * dy (+ dz * dz)), in place
+            np.subtract(block[a, 0], block[b, 0], out=total)
+            np.multiply(total, total, out=total)
+            for axis in range(1, d):
+                np.subtract(block[a, axis], block[b, axis], out=dx)
+                np.multiply(dx, dx, out=dx)
+                np.add(total, dx, out=total)
+            np.sqrt(total, out=out[k, lo : lo + rows])
     return np.moveaxis(out, 0, -1)
 
 
@@ -166,7 +207,7 @@ def pair_distances(positions, *, check: bool = True) -> np.ndarray:
 
     Parameters
     ----------
-    positions : array_like (..., N, 2)
+    positions : array_like (..., N, 2) or (..., N, 3)
         Robot positions, m.
     check : bool
         Refuse NaN or inf positions (False: NaN distances, as for a diverged run).
@@ -397,21 +438,21 @@ def desired_positions(formation: Formation, positions, error: type = GraphError)
 
     Parameters
     ----------
-    formation : Formation
-    positions : array_like (N, 2)
-        Desired x, y of every robot, m.
+    formation : Formation or Formation3D
+    positions : array_like (N, 2), or (N, 3) for a Formation3D
+        Desired x, y (, z) of every robot, m.
     error : type
         Exception class to raise (a :class:`~formation.errors.FormationError` subclass).
 
     Returns
     -------
-    ndarray (N, 2)
+    ndarray (N, d)
         As floats.
 
     Raises
     ------
     FormationError
-        Of type ``error``: not numbers, not (N, 2), or not finite.
+        Of type ``error``: not numbers, not (N, d), or not finite.
 
     Examples
     --------
@@ -425,13 +466,14 @@ def desired_positions(formation: Formation, positions, error: type = GraphError)
     ...
     formation.errors.GraphError: desired positions must have shape (4, 2) (x, y in m), got (3, 2)
     """
-    want = (formation.n_robots, 2)
+    d = dimension(formation)
+    want, axes = (formation.n_robots, d), "x, y, z" if d == 3 else "x, y"
     try:
         p = np.asarray(positions, dtype=float)
     except (TypeError, ValueError):
         raise error(f"desired positions must be {want} numbers in m, got {positions!r}") from None
     if p.shape != want:
-        raise error(f"desired positions must have shape {want} (x, y in m), got {p.shape}")
+        raise error(f"desired positions must have shape {want} ({axes} in m), got {p.shape}")
     if not np.all(np.isfinite(p)):
         raise error("desired positions hold NaN or inf; give finite positions in m")
     return p
@@ -469,8 +511,8 @@ def min_pair_distance(positions, *, check: bool = True):
 
     Parameters
     ----------
-    positions : array_like (N, 2) or (..., N, 2)
-        Robot positions, m.
+    positions : array_like (N, d) or (..., N, d)
+        Robot positions, m (d = 2, or 3 for a Formation3D).
     check : bool
         Refuse NaN or inf positions (False: NaN where a diverged run has them).
 
@@ -504,7 +546,7 @@ def min_pair_distance(positions, *, check: bool = True):
     if n > DENSE_PAIRS_UP_TO:  # N^2/2 pairs would not fit: nearest neighbours by k-d tree
         from scipy.spatial import cKDTree  # lazily: scipy costs cold start
 
-        flat = p.reshape(-1, n, 2)
+        flat = p.reshape(-1, n, p.shape[-1])
         best, pair = np.empty(len(flat)), np.empty((len(flat), 2), dtype=int)
         for b, q in enumerate(flat):
             dist, nearest = cKDTree(q).query(q, k=2)

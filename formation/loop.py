@@ -16,7 +16,10 @@ timing
     evaluated every ``control_period`` s on positions ``delay_steps`` periods old.
 actuators
     wheel-speed saturation ``max_wheel_speed`` (all four commands of a robot scaled by one
-    factor) and a first-order motor lag ``motor_time_constant``.
+    factor) and a first-order motor lag ``motor_time_constant``; for the integrator plant a
+    speed limit ``max_speed`` (each robot's velocity |U_i| scaled down to at most it, its
+    direction kept: :func:`saturate_speed`), a velocity-controlled (e.g. aerial) robot's top
+    speed.
 faults
     Gaussian ``sensor_noise`` on every neighbour position a robot sees, and a robot
     ``stopped_robot`` that stops responding at ``stop_time``.
@@ -29,6 +32,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import casadi as ca
+import numpy as np
+
+from formation._mathns import is_casadi
 from formation.errors import OptionError, check_choice, check_number, check_seed, replace_fields
 from formation.kinematics import (
     DEFAULT_GEOMETRY,
@@ -39,7 +46,7 @@ from formation.kinematics import (
     Team,
 )
 
-__all__ = ["PARTS", "PLANTS", "LoopSpec"]
+__all__ = ["PARTS", "PLANTS", "LoopSpec", "saturate_speed"]
 
 PLANTS = ("wheels", "integrator")
 
@@ -53,6 +60,7 @@ PARTS = (
     "wheel plant",
     "integrator plant",
     "wheel limit",
+    "speed limit",
     "motor lag",
     "delay",
     "sensor noise",
@@ -81,7 +89,11 @@ class LoopSpec:
     delay_steps : int
         Age of the positions the law sees, in control periods (zero-order hold only).
     max_wheel_speed : float or None
-        Wheel-speed saturation, rad/s; None: none.
+        Wheel-speed saturation, rad/s; None: none (wheel plant).
+    max_speed : float or None
+        Speed limit of the integrator plant, m/s: each robot's commanded velocity U_i is
+        scaled by min(1, max_speed / |U_i|), its direction kept (:func:`saturate_speed`), in
+        2D and 3D; None: none.
     motor_time_constant : float or None
         First-order motor lag tau, s; None: ideal motors.
     sensor_noise : float
@@ -123,6 +135,7 @@ class LoopSpec:
     control_period: float | None = None
     delay_steps: int = 0
     max_wheel_speed: float | None = None
+    max_speed: float | None = None
     motor_time_constant: float | None = None
     sensor_noise: float = 0.0
     stopped_robot: int | None = None
@@ -147,6 +160,7 @@ class LoopSpec:
             ("control_period", "s", {"optional": True}),
             ("delay_steps", "control periods", {"strict": False, "integer": True}),
             ("max_wheel_speed", "rad/s", {"optional": True}),
+            ("max_speed", "m/s", {"optional": True}),
             ("motor_time_constant", "s", {"optional": True}),
             ("sensor_noise", "m", {"strict": False}),
             ("stopped_robot", "", {"strict": False, "optional": True, "integer": True}),
@@ -164,7 +178,13 @@ class LoopSpec:
             self.max_wheel_speed is not None or self.motor_time_constant is not None
         ):
             raise OptionError(
-                "max_wheel_speed and motor_time_constant act on wheels: use plant='wheels'"
+                "max_wheel_speed and motor_time_constant act on wheels: use plant='wheels' "
+                "(the integrator plant's speed limit is max_speed, m/s)"
+            )
+        if self.plant == "wheels" and self.max_speed is not None:
+            raise OptionError(
+                "max_speed limits the velocity of the integrator plant: use "
+                "plant='integrator', or max_wheel_speed (rad/s) for wheels"
             )
         robots = geometry.geometries if isinstance(geometry, Team) else (geometry,)
         aligning = [g for g in robots if not g.holonomic and g.look_ahead == 0]
@@ -214,6 +234,7 @@ class LoopSpec:
         """
         optional = (
             ("wheel limit", self.max_wheel_speed is not None),
+            ("speed limit", self.max_speed is not None),
             ("motor lag", self.motor_time_constant is not None),
             ("delay", self.delay_steps > 0),
             ("sensor noise", self.sensor_noise > 0),
@@ -287,8 +308,51 @@ class LoopSpec:
             parts.append(f"noise {self.sensor_noise:g} m")
         if self.max_wheel_speed is not None:
             parts.append(f"max wheel {self.max_wheel_speed:g} rad/s")
+        if self.max_speed is not None:
+            parts.append(f"max speed {self.max_speed:g} m/s")
         if self.motor_time_constant is not None:
             parts.append(f"tau {self.motor_time_constant:g} s")
         if self.stopped_robot is not None:
             parts.append(f"robot index {self.stopped_robot} stops at {self.stop_time:g} s")
         return ", ".join(parts)
+
+
+def saturate_speed(velocities, limit: float | None):
+    """Scale each robot's velocity by min(1, limit / |U_i|): at most ``limit``, direction kept.
+
+    The speed limit :attr:`LoopSpec.max_speed` of the integrator plant, in 2D and 3D; the one
+    implementation every engine applies (numpy for the batched engines, CasADi for cvodes).
+
+    Parameters
+    ----------
+    velocities : array_like (..., N, d), or CasADi (N, d)
+        Commanded velocities U_i, m/s (d = 2 or 3).
+    limit : float or None
+        Largest speed, m/s (> 0); None returns ``velocities`` unchanged.
+
+    Returns
+    -------
+    ndarray (..., N, d) or CasADi (N, d)
+        m/s.
+
+    Examples
+    --------
+    The first robot asks for 5 m/s and is scaled to 2 m/s along the same direction; the second
+    is within the limit and unchanged:
+
+    >>> from formation.loop import saturate_speed
+    >>> saturate_speed([[3.0, 0.0, 4.0], [0.6, 0.8, 0.0]], 2.0).tolist()
+    [[1.2, 0.0, 1.6], [0.6, 0.8, 0.0]]
+    """
+    if limit is None:
+        return velocities
+    if is_casadi(velocities):
+        square = ca.sum2(velocities * velocities)  # (N, 1)
+        # if_else: the derivative of the root is never taken inside the limit (at U = 0)
+        factor = ca.if_else(square > limit * limit, limit / ca.sqrt(square), 1.0)
+        return velocities * ca.repmat(factor, 1, velocities.shape[1])
+    u = np.asarray(velocities, dtype=float)
+    speed = np.sqrt(np.sum(u * u, axis=-1, keepdims=True))
+    with np.errstate(divide="ignore", invalid="ignore"):  # speed 0 (or NaN): no scaling
+        factor = np.where(speed > limit, limit / speed, 1.0)
+    return u * factor

@@ -6,6 +6,10 @@ value per run (or per run and sample). Distances and settling are *sampled*: the
 off the trajectory's time grid (the recording grid of a continuous engine, the control instants
 of a zero-order hold), not from a dense interpolant, so a finer grid can only lower a minimum
 distance.
+
+A trajectory of a :class:`~formation.spatial.Formation3D` (positions (B, T, N, 3)) has the same
+metrics in 3D; its signed volumes (:func:`signed_volumes`, tolerance :data:`VOLUME_TOL`) take
+the place of the signed areas in :func:`classify` ("mirrored": every volume flipped).
 """
 
 from __future__ import annotations
@@ -14,8 +18,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from formation import geometry
+from formation import geometry, spatial
+from formation.errors import StateError
 from formation.graph import Formation
+from formation.loop import saturate_speed
+from formation.spatial import Formation3D
 
 if TYPE_CHECKING:
     from formation.trajectory import Trajectory
@@ -28,6 +35,7 @@ __all__ = [
     "SETTLING_BAND",
     "SATURATION_RTOL",
     "SHAPE_TOL",
+    "VOLUME_TOL",
     "classify",
     "classify_shapes",
     "closest_approach",
@@ -43,6 +51,8 @@ __all__ = [
     "settling_index",
     "settling_time",
     "signed_areas",
+    "signed_measures",
+    "signed_volumes",
 ]
 
 #: Settling: every edge within 2 % of its final length from then on.
@@ -55,6 +65,9 @@ SHAPE_TOL = 1e-2
 #: Signed areas below this (m^2) count as zero: a collinear triplet has neither orientation
 #: (its computed sign is rounding noise).
 AREA_TOL = 1e-9
+#: Signed volumes below this (m^3) count as zero: a flat tetrahedron has neither orientation.
+#: As AREA_TOL: a position error of 1e-9 m moves a 1 m tetrahedron's volume by ~1e-10 m^3.
+VOLUME_TOL = 1e-9
 #: Diverged: an edge grew beyond this factor times max(largest initial edge, 1 m).
 DIVERGENCE_FACTOR = 100.0
 #: A wheel command within this relative distance of the wheel limit is at the limit
@@ -158,7 +171,80 @@ def signed_areas(trajectory: Trajectory) -> np.ndarray:
     >>> np.round(metrics.signed_areas(traj)[0, -1], 4).tolist()
     [-0.5635, -0.5635]
     """
+    if isinstance(trajectory.formation, Formation3D):
+        raise StateError(
+            "a Formation3D has tetrahedra, not triplets: read signed_volumes (B, T, T), m^3"
+        )
     return geometry.signed_areas(trajectory.formation, trajectory.positions, check=False)
+
+
+def signed_volumes(trajectory: Trajectory) -> np.ndarray:
+    """Signed volumes of a Formation3D's tetrahedra at every sample.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        Of a :class:`~formation.spatial.Formation3D`.
+
+    Returns
+    -------
+    ndarray (B, T, T)
+        m^3 (:func:`formation.spatial.signed_volumes`), in the order of its tetrahedra; NaN
+        after a divergence.
+
+    Raises
+    ------
+    StateError
+        A planar formation (it has signed areas).
+
+    Examples
+    --------
+    The designed tetrahedron, started 1.2 times too large, shrinks to V* = 0.1179 m^3:
+
+    >>> import numpy as np
+    >>> import formation as fm
+    >>> from formation import metrics
+    >>> from formation.solids import tetrahedron
+    >>> f, p = tetrahedron()
+    >>> traj = fm.simulate(f, 1.2 * p, 10.0, law="gradient")
+    >>> v = metrics.signed_volumes(traj)[0, :, 0]
+    >>> round(float(v[0]), 4), round(float(v[-1]), 4)
+    (0.2036, 0.1179)
+    """
+    if not isinstance(trajectory.formation, Formation3D):
+        raise StateError("a planar formation has triplets, not tetrahedra: read signed_areas")
+    return spatial.signed_volumes(trajectory.formation, trajectory.positions, check=False)
+
+
+def signed_measures(formation, positions) -> tuple[np.ndarray, float]:
+    """The signed areas (2D) or volumes (3D) that orient a shape, and their zero tolerance.
+
+    Parameters
+    ----------
+    formation : Formation or Formation3D
+    positions : array_like (..., N, d)
+        m; NaN gives NaN (a diverged run).
+
+    Returns
+    -------
+    values : ndarray (..., Tr) or (..., T)
+        Eq. 17 signed areas, m^2, or signed volumes, m^3.
+    tol : float
+        :data:`AREA_TOL` or :data:`VOLUME_TOL`: below it a value has no sign.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formation.metrics import signed_measures
+    >>> from formation.solids import tetrahedron
+    >>> f, p = tetrahedron()
+    >>> values, tol = signed_measures(f, p)
+    >>> np.round(values, 6).tolist(), tol
+    ([0.117851], 1e-09)
+    """
+    if isinstance(formation, Formation3D):
+        return spatial.signed_volumes(formation, positions, check=False), VOLUME_TOL
+    return geometry.signed_areas(formation, positions, check=False), AREA_TOL
 
 
 def potential(trajectory: Trajectory) -> np.ndarray:
@@ -314,11 +400,12 @@ def _settling_index(trajectory: Trajectory, band: float) -> np.ndarray:
 
 
 def saturated(trajectory: Trajectory) -> np.ndarray:
-    """Whether each run ends with a wheel command at the wheel limit ``spec.max_wheel_speed``.
+    """Whether each run ends with a wheel command at the wheel limit ``spec.max_wheel_speed``,
+    or (integrator plant) a robot's commanded speed at the speed limit ``spec.max_speed``.
 
-    The law then asks for more than the wheels may give: the robots are still driven, not
-    at rest, however little they moved (a limit so small that nothing moves would otherwise
-    look settled from the start).
+    The law then asks for more than the wheels (or the robot) may give: the robots are still
+    driven, not at rest, however little they moved (a limit so small that nothing moves would
+    otherwise look settled from the start).
 
     Parameters
     ----------
@@ -327,7 +414,7 @@ def saturated(trajectory: Trajectory) -> np.ndarray:
     Returns
     -------
     ndarray (B,) of bool
-        False without a wheel limit, and where the engine records no wheel commands.
+        False without a limit, and where the engine records no wheel commands.
 
     Examples
     --------
@@ -342,7 +429,19 @@ def saturated(trajectory: Trajectory) -> np.ndarray:
     >>> traj = fm.simulate(s.formation, s.initial_poses, 2.0, spec=spec)
     >>> metrics.saturated(traj).tolist(), metrics.converged(traj).tolist()
     ([True], [False])
+
+    The same for a speed limit of 0.01 m/s on the integrator plant:
+
+    >>> spec = fm.LoopSpec(plant="integrator", control_period=0.05, max_speed=0.01)
+    >>> traj = fm.simulate(s.formation, s.initial_poses, 2.0, spec=spec)
+    >>> metrics.saturated(traj).tolist(), metrics.converged(traj).tolist()
+    ([True], [False])
     """
+    speed_limit = trajectory.spec.max_speed
+    if speed_limit is not None:  # the command the law asks for at the last sample
+        u = trajectory.law.function(trajectory.formation)(trajectory.positions[:, -1])
+        limited = saturate_speed(u, speed_limit) != u  # the law asks for more than the limit
+        return np.any(limited & np.isfinite(u), axis=(-2, -1))  # NaN (diverged): False
     limit = trajectory.spec.max_wheel_speed
     commands = None if limit is None else trajectory.wheel_commands
     if commands is None:
@@ -368,6 +467,11 @@ def heading_travel(trajectory: Trajectory) -> np.ndarray:
     ndarray (B, N)
         rad (NaN after a divergence).
 
+    Raises
+    ------
+    StateError
+        A Formation3D (point agents have no heading).
+
     Examples
     --------
     >>> import formation as fm
@@ -378,6 +482,8 @@ def heading_travel(trajectory: Trajectory) -> np.ndarray:
     >>> metrics.heading_travel(traj).round(2).tolist()  # rad, robots 1-4
     [[0.75, 1.77, 3.13, 1.32]]
     """
+    if trajectory.headings is None:
+        raise StateError("a Formation3D's point agents have no heading to turn")
     return np.abs(np.diff(trajectory.headings, axis=1)).sum(axis=1)
 
 
@@ -459,8 +565,8 @@ def divergence_limit(formation: Formation, positions) -> np.ndarray:
 
     Parameters
     ----------
-    formation : Formation
-    positions : array_like (..., N, 2)
+    formation : Formation or Formation3D
+    positions : array_like (..., N, d)
         Where the runs start, m (one limit per run of a batch).
 
     Returns
@@ -487,8 +593,8 @@ def diverging(formation: Formation, positions, limit) -> np.ndarray:
 
     Parameters
     ----------
-    formation : Formation
-    positions : array_like (..., N, 2)
+    formation : Formation or Formation3D
+    positions : array_like (..., N, d)
         m.
     limit : array_like (...)
         From :func:`divergence_limit`, m.
@@ -514,7 +620,9 @@ def diverging(formation: Formation, positions, limit) -> np.ndarray:
         return ~(longest <= limit)  # NaN compares False: non-finite positions diverge
 
 
-def classify_shapes(lengths, areas, reference, tol: float = SHAPE_TOL) -> np.ndarray:
+def classify_shapes(
+    lengths, areas, reference, tol: float = SHAPE_TOL, sign_tol: float = AREA_TOL
+) -> np.ndarray:
     """Classify final shapes against a reference equilibrium: desired, mirrored or other.
 
     Parameters
@@ -522,11 +630,14 @@ def classify_shapes(lengths, areas, reference, tol: float = SHAPE_TOL) -> np.nda
     lengths : array_like (..., E)
         Final edge lengths, m.
     areas : array_like (..., Tr)
-        Final signed areas, m^2.
+        Final signed areas, m^2; for a Formation3D the signed volumes (..., T), m^3.
     reference : object with ``edge_lengths`` (E,) and ``signed_areas`` (Tr,)
-        E.g. :class:`formation.analysis.Equilibrium`.
+        E.g. :class:`formation.analysis.Equilibrium` (whose ``signed_areas`` are the signed
+        volumes of a Formation3D).
     tol : float
         Largest edge deviation from the reference that counts as the reference shape, m.
+    sign_tol : float
+        Values below it have no sign: :data:`AREA_TOL`, or :data:`VOLUME_TOL` for volumes.
 
     Returns
     -------
@@ -534,7 +645,7 @@ def classify_shapes(lengths, areas, reference, tol: float = SHAPE_TOL) -> np.nda
         "desired": every edge within ``tol`` of the reference and every area of the
         reference's sign; "mirrored": every area of the opposite sign (a mirror image,
         possibly distorted by the area term that resists it); "other": anything else. Areas
-        below :data:`AREA_TOL` have no sign (a collinear triplet is neither).
+        below ``sign_tol`` have no sign (a collinear triplet, a flat tetrahedron is neither).
 
     Examples
     --------
@@ -545,7 +656,7 @@ def classify_shapes(lengths, areas, reference, tol: float = SHAPE_TOL) -> np.nda
     ['desired', 'mirrored', 'other']
     """
     sign = np.sign(np.asarray(reference.signed_areas, dtype=float))
-    signs = np.where(np.abs(areas) < AREA_TOL, 0.0, np.sign(areas))
+    signs = np.where(np.abs(areas) < sign_tol, 0.0, np.sign(areas))
     error = np.abs(np.subtract(lengths, reference.edge_lengths)).max(axis=-1)
     desired = np.all(signs == sign, axis=-1) & (error < tol)
     flipped = np.all(signs == -sign, axis=-1)
@@ -559,7 +670,8 @@ def classify(trajectory: Trajectory, reference, tol: float = SHAPE_TOL) -> np.nd
     ----------
     trajectory : Trajectory
     reference : object with ``edge_lengths`` and ``signed_areas``
-        The equilibrium the runs aim at, e.g. from :func:`formation.analysis.equilibrium`.
+        The equilibrium the runs aim at, e.g. from :func:`formation.analysis.equilibrium`
+        (for a Formation3D its ``signed_areas`` are the signed volumes).
     tol : float
         As in :func:`classify_shapes`, m.
 
@@ -589,8 +701,23 @@ def classify(trajectory: Trajectory, reference, tol: float = SHAPE_TOL) -> np.nd
     >>> traj = fm.simulate(s.formation, s.initial_poses, 5.0, spec=spec, engine="zoh")
     >>> metrics.classify(traj, reference).tolist()
     ['diverged']
+
+    In 3D the signed volumes orient the shape. From the mirror image (z -> -z) of the designed
+    tetrahedron the run ends mirrored with the volume term too: it shrinks the mirrored
+    tetrahedron (edges 0.996 m) but cannot turn it inside out, as in 2D:
+
+    >>> from formation.solids import tetrahedron
+    >>> f, p = tetrahedron()
+    >>> mirrored = 1.2 * p * [1, 1, -1]
+    >>> for k_v in (1.0, 0.0):
+    ...     g = f.with_params(k_v=k_v)
+    ...     traj = fm.simulate(g, np.stack([1.2 * p, mirrored]), 10.0, law="gradient")
+    ...     outcome = metrics.classify(traj, fm.equilibrium(g, p, "gradient")).tolist()
+    ...     print(k_v, outcome, traj.edge_lengths[:, -1, 0].round(4).tolist())
+    1.0 ['desired', 'mirrored'] [1.0, 0.996]
+    0.0 ['desired', 'mirrored'] [1.0, 1.0]
     """
-    areas = geometry.signed_areas(trajectory.formation, trajectory.positions[:, -1], check=False)
-    shape = classify_shapes(trajectory.edge_lengths[:, -1], areas, reference, tol)
+    values, sign_tol = signed_measures(trajectory.formation, trajectory.positions[:, -1])
+    shape = classify_shapes(trajectory.edge_lengths[:, -1], values, reference, tol, sign_tol)
     out = np.where(converged(trajectory), shape, "not converged")
     return np.where(trajectory.diverged, "diverged", out).astype(object).astype(str)

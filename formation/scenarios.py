@@ -42,6 +42,23 @@ The file format (every length in m, angle in rad, time in s)::
     [law]               # optional: fields of formation.Law, e.g. name = "gradient"
     [loop]              # optional: fields of formation.LoopSpec except geometry
 
+A 3D formation (:class:`~formation.spatial.Formation3D`, point agents such as aerial robots,
+the integrator plant) is a file whose graph has ``tetrahedra`` instead of ``triangles``::
+
+    [[robots]]
+    initial_position = [0.0, 0.0, 0.0]    # x, y, z at t = 0
+    desired_position = [0.0, 0.0, 0.0]
+    # ... one per robot, no geometry
+
+    [graph]
+    edges = [[1, 2], [1, 3], [1, 4], [2, 3], [2, 4], [3, 4]]
+    tetrahedra = [[1, 2, 3, 4]]           # oriented: right-handed gives V > 0
+
+    [parameters]
+    design = "quadratic"                  # or k (per edge) and v_star (per tetrahedron), m^3
+    delta = 0.5
+    k_v = 5.0                             # volume gain per tetrahedron (default 1)
+
 Robots are numbered 1..N in the order of their ``[[robots]]`` tables, in the graph and in
 ``loop.stopped_robot`` alike (code uses 0-based indices: the file's robot 1 is index 0). Error
 messages name list entries the same way, from 1: ``graph.triangles[2]`` is the second triangle,
@@ -67,6 +84,13 @@ robot_radius 0.2 m, wheel_radius 0.05 m; ``paper-1-diffdrive``, four differentia
 the Turtlebot3 Burger's size (ref. [8] ran the law on Turtlebot3s: wheel separation 0.160 m,
 wheel radius 0.033 m) driven by the point 0.1 m ahead of the axle; ``paper-1-mixed``, robots
 1 and 2 mecanum, 3 a kiwi, 4 a differential drive.
+
+In 3D (issue: the paper's "signed volume" next step): ``tetrahedron``, a 1 m regular
+tetrahedron with paper-1's printed k and delta (so, as in paper-1, its edges settle longer than
+1 m) and the 1 m shape's V*; ``octahedron-designed``, a 1 m octahedron with its 1-2 axis (the
+octahedron graph has no 4-clique: the axis gives four tetrahedra); ``cube-lattice-designed``, 64
+robots on a 4 x 4 x 4 cubic lattice of 1 m, each cube cut into 6 tetrahedra. Their starts are
+the desired shapes moved by seeded uniform noise (0.25, 0.25 and 0.15 m per axis), with K_V = 5.
 """
 
 from __future__ import annotations
@@ -86,7 +110,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from formation import geometry
+from formation import geometry, spatial
 from formation.errors import (
     FormationError,
     OptionError,
@@ -106,6 +130,7 @@ from formation.kinematics import (
     Team,
 )
 from formation.loop import LoopSpec
+from formation.spatial import Formation3D
 
 if TYPE_CHECKING:
     from formation.law import Law
@@ -193,8 +218,9 @@ class Scenario:
     name, description : str
     formation : Formation
     initial_poses : ndarray (N, 3)
-        x (m), y (m), theta (rad) at t = 0 (read-only; (N, 2) is taken as theta = 0).
-    desired_shape : ndarray (N, 2)
+        x (m), y (m), theta (rad) at t = 0 (read-only; (N, 2) is taken as theta = 0); for a
+        :class:`~formation.spatial.Formation3D` the positions x, y, z (m).
+    desired_shape : ndarray (N, 2) or (N, 3)
         The shape the experiment aims at (m), any placement (read-only).
     geometry : MecanumGeometry, OmniGeometry, DifferentialDriveGeometry or Team
         The platform of every robot, or a Team of one per robot.
@@ -262,14 +288,17 @@ class Scenario:
 
     def __post_init__(self):
         set_ = object.__setattr__
-        if not isinstance(self.formation, Formation):
-            raise OptionError(f"formation must be a formation.Formation, got {self.formation!r}")
-        n = self.formation.n_robots
+        if not isinstance(self.formation, Formation | Formation3D):
+            raise OptionError(
+                "formation must be a formation.Formation or a formation.Formation3D, got "
+                f"{self.formation!r}"
+            )
+        n, d = self.formation.n_robots, self.dimension
         poses = np.array(self.initial_poses, dtype=float)
-        if poses.shape == (n, 2):
+        if d == 2 and poses.shape == (n, 2):
             poses = np.column_stack([poses, np.zeros(n)])
         shape = np.array(self.desired_shape, dtype=float)
-        for what, arr, want in (("initial_poses", poses, 3), ("desired_shape", shape, 2)):
+        for what, arr, want in (("initial_poses", poses, 3), ("desired_shape", shape, d)):
             if arr.shape != (n, want):
                 raise StateError(f"{what} must have shape ({n}, {want}), got {arr.shape}")
             arr.setflags(write=False)
@@ -299,12 +328,28 @@ class Scenario:
         -------
         LoopSpec
         """
-        return LoopSpec(geometry=self.geometry).replace(**{**self.loop, **changes})
+        if self.dimension == 3:  # point agents: the integrator plant
+            base = LoopSpec(plant="integrator")
+        else:
+            base = LoopSpec(geometry=self.geometry)
+        return base.replace(**{**self.loop, **changes})
+
+    @property
+    def dimension(self) -> int:
+        """2 (planar robots) or 3 (a :class:`~formation.spatial.Formation3D` of point agents)."""
+        return 3 if isinstance(self.formation, Formation3D) else 2
 
     @property
     def desired_lengths(self) -> np.ndarray:
         """(E,) edge lengths of the desired shape, m."""
+        if self.dimension == 3:
+            return spatial.edge_lengths(self.formation, self.desired_shape)
         return geometry.edge_lengths(self.formation, self.desired_shape)
+
+    @property
+    def desired_volumes(self) -> np.ndarray:
+        """(T,) signed volumes of the desired shape's tetrahedra (3D scenarios), m^3."""
+        return spatial.signed_volumes(self.formation, self.desired_shape)
 
     @property
     def desired_areas(self) -> np.ndarray:
@@ -388,10 +433,17 @@ def _designed_exactly(s: Scenario) -> bool:
     from formation.design import design_from_shape
 
     f = s.formation
-    k, s_star = design_from_shape(s.desired_shape, f.edges, f.triplets, f.delta, s.design)
+    if s.dimension == 3:
+        k, star = spatial.design_from_shape(
+            s.desired_shape, f.edges, f.tetrahedra, f.delta, s.design
+        )
+        given = f.v_star
+    else:
+        k, star = design_from_shape(s.desired_shape, f.edges, f.triplets, f.delta, s.design)
+        given = f.s_star
     same = [
         np.array_equal(np.asarray(a).view(np.int64), np.asarray(b, float).view(np.int64))
-        for a, b in ((k, f.k), (s_star, f.s_star))
+        for a, b in ((k, f.k), (star, given))
     ]
     return all(same)
 
@@ -409,6 +461,7 @@ _NOTES = {
     "control_period": "s; unset: continuous control",
     "delay_steps": "control periods",
     "max_wheel_speed": "rad/s; unset: no limit",
+    "max_speed": "m/s per robot (integrator plant); unset: no limit",
     "motor_time_constant": "s; unset: ideal motors",
     "sensor_noise": "m",
     "stopped_robot": "robot number, from 1; unset: none",
@@ -435,29 +488,38 @@ def _write(s: Scenario) -> str:
     lines = [_HEADER.rstrip("\n")]
     lines += [f"name = {_value(s.name)}", f"description = {_value(s.description)}"]
     lines.append(f"t_final = {_value(s.t_final)}")
-    team = Team.of(s.geometry, f.n_robots)
+    solid = s.dimension == 3
+    team = None if solid else Team.of(s.geometry, f.n_robots)
     for i in range(f.n_robots):
-        g = team.geometries[i]
-        name = next(name for name, kind in PLATFORMS.items() if isinstance(g, kind))
-        platform = {"platform": name, **dataclasses.asdict(g)}
         lines += ["", "[[robots]]"]
         if f.labels[i] != str(i + 1):
             lines.append(f"label = {_value(f.labels[i])}")
-        lines.append(f"initial_pose = {_value(s.initial_poses[i])}")
+        start = "initial_position" if solid else "initial_pose"
+        lines.append(f"{start} = {_value(s.initial_poses[i])}")
         lines.append(f"desired_position = {_value(s.desired_shape[i])}")
-        lines.append(f"geometry = {_value(platform)}")
+        if not solid:
+            g = team.geometries[i]
+            name = next(name for name, kind in PLATFORMS.items() if isinstance(g, kind))
+            lines.append(f"geometry = {_value({'platform': name, **dataclasses.asdict(g)})}")
+    simplices, star, gain = (
+        ("tetrahedra", "v_star", "k_v") if solid else ("triangles", "s_star", "k_t")
+    )
     lines += ["", "[graph]"]
     lines.append(f"edges = {_value([[i + 1, j + 1] for i, j in f.edges])}")
-    lines.append(f"triangles = {_value([[v + 1 for v in t] for t in f.triplets])}")
+    rows = f.tetrahedra if solid else f.triplets
+    lines.append(f"{simplices} = {_value([[v + 1 for v in t] for t in rows])}")
     lines += ["", "[parameters]"]
     if _designed_exactly(s):
-        lines.append(f"design = {_value(s.design)}  # k and S* designed from the desired positions")
+        what = "V*" if solid else "S*"
+        lines.append(
+            f"design = {_value(s.design)}  # k and {what} designed from the desired positions"
+        )
     else:
         lines.append(f"k = {_value(_one_or_each(f.k))}")
-        lines.append(f"s_star = {_value(_one_or_each(f.s_star))}")
+        lines.append(f"{star} = {_value(_one_or_each(getattr(f, star)))}")
     lines.append(f"delta = {_value(f.delta)}")
     lines.append(f"alpha = {_value(_one_or_each(f.alpha))}")
-    lines.append(f"k_t = {_value(_one_or_each(f.k_t))}")
+    lines.append(f"{gain} = {_value(_one_or_each(getattr(f, gain)))}")
     law = {k: getattr(s.law, k) for k in _LAW_KEYS}
     law_type = _law_type()
     law = {k: v for k, v in law.items() if v != getattr(law_type(), k)}
@@ -465,7 +527,13 @@ def _write(s: Scenario) -> str:
     loop = dict(s.loop)
     if loop.get("stopped_robot") is not None:
         loop["stopped_robot"] += 1  # the file counts robots from 1
-    lines += _defaults_table("loop", LoopSpec(), loop, skip=("geometry",))
+    base = LoopSpec(plant="integrator") if solid else LoopSpec()
+    if solid:
+        loop = {k: v for k, v in loop.items() if k != "plant" or v != "integrator"}
+    wheels_only = ("plant", "heading_gain", "max_wheel_speed", "motor_time_constant")
+    lines += _defaults_table(
+        "loop", base, loop, skip=("geometry",) + (wheels_only if solid else ())
+    )
     return "\n".join(lines) + "\n"
 
 
@@ -509,6 +577,20 @@ _GEOMETRY = {
     },
 }
 _GRAPH = {"edges": "a list of robot pairs [i, j]", "triangles": "a list of robot triples"}
+#: A 3D scenario: robots are point agents (no geometry), the graph has oriented tetrahedra.
+_ROBOT_3D = {"label": None, "initial_position": "[x, y, z]", "desired_position": "[x, y, z]"}
+_GRAPH_3D = {
+    "edges": "a list of robot pairs [i, j]",
+    "tetrahedra": "a list of robot quadruples [i, j, k, l] (right-handed: V > 0)",
+}
+_PARAMETERS_3D = {
+    "k": None,
+    "v_star": None,
+    "design": None,
+    "delta": "the safety distance, m",
+    "alpha": None,
+    "k_v": None,
+}
 _PARAMETERS = {
     "k": None,
     "s_star": None,
@@ -611,11 +693,15 @@ class _Reader:
         t_final = self.number("t_final", data.get("t_final", 30.0), "s")
         if t_final <= 0:
             self.fail("t_final", f"the horizon must be > 0 s, got {t_final!r}")
-        labels, poses, shape, geom = self.robots(data["robots"])
-        edges, triangles = self.graph(data["graph"], labels)
-        formation, design = self.parameters(data["parameters"], edges, triangles, labels, shape)
+        solid = isinstance(data["graph"], dict) and "tetrahedra" in data["graph"]
+        labels, poses, shape, geom = self.robots(data["robots"], solid)
+        if solid:
+            formation, design = self.solid(data["graph"], data["parameters"], labels, shape)
+        else:
+            edges, triangles = self.graph(data["graph"], labels)
+            formation, design = self.parameters(data["parameters"], edges, triangles, labels, shape)
         law = self.law(data.get("law", {}))
-        loop = self.loop(data.get("loop", {}), geom, len(labels))
+        loop = self.loop(data.get("loop", {}), geom, len(labels), solid)
         return Scenario(
             name,
             data.get("description", ""),
@@ -629,19 +715,18 @@ class _Reader:
             design,
         )
 
-    def robots(self, robots) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, object]:
+    def robots(self, robots, solid=False) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, object]:
         if isinstance(robots, dict):  # [robots] instead of [[robots]]
             self.fail("robots", "expected one [[robots]] table per robot, got a single [robots]")
         if not isinstance(robots, list) or not all(isinstance(r, dict) for r in robots):
             self.fail("robots", f"expected [[robots]] tables, got {_kind(robots)}")
-        if len(robots) < 3:
-            self.fail(
-                "robots", f"a formation needs at least 3 robots (a triangle), got {len(robots)}"
-            )
+        if len(robots) < 3 + solid:
+            least = "4 robots (a tetrahedron)" if solid else "3 robots (a triangle)"
+            self.fail("robots", f"a formation needs at least {least}, got {len(robots)}")
         labels, poses, shape, geoms = [], [], [], []
         for i, r in enumerate(robots):
             key = f"robots[{i + 1}]"
-            self.table(key, r, _ROBOT)
+            self.table(key, r, _ROBOT_3D if solid else _ROBOT)
             label = r.get("label", str(i + 1))
             if not isinstance(label, str) or not label:
                 self.fail(f"{key}.label", f"expected a non-empty string, got {label!r}")
@@ -650,6 +735,13 @@ class _Reader:
                     f"{key}.label", f"{label!r} is robot {labels.index(label) + 1}'s label too"
                 )
             labels.append(label)
+            if solid:
+                where = f"{key}.initial_position"
+                what = "3 numbers [x (m), y (m), z (m)]"
+                poses.append(self.numbers(where, r["initial_position"], (3,), what))
+                where = f"{key}.desired_position"
+                shape.append(self.numbers(where, r["desired_position"], (3,), what))
+                continue
             pose = self.numbers(
                 f"{key}.initial_pose",
                 r["initial_pose"],
@@ -666,6 +758,8 @@ class _Reader:
                 )
             )
             geoms.append(self.geometry(f"{key}.geometry", r.get("geometry")))
+        if solid:
+            return tuple(labels), np.array(poses), np.array(shape), DEFAULT_GEOMETRY
         team = geoms[0] if len(set(geoms)) == 1 else Team(geoms)
         return tuple(labels), np.array(poses), np.array(shape), team
 
@@ -696,6 +790,50 @@ class _Reader:
         except FormationError as err:  # name the key whose value the geometry refused
             bad = [name for name in values if f".{name} " in str(err)]
             self.fail(f"{key}.{bad[0]}" if bad else key, str(err))
+
+    def solid(self, g, p, labels, shape) -> tuple[Formation3D, str | None]:
+        """The [graph] (edges, tetrahedra) and [parameters] of a 3D scenario; the graph's rules
+        are Formation3D's (its message names the edge or tetrahedron)."""
+        self.table("graph", g, _GRAPH_3D)
+        self.table("parameters", p, _PARAMETERS_3D)
+        n = len(labels)
+        rows = {}
+        for name, size in (("edges", 2), ("tetrahedra", 4)):
+            if not isinstance(g[name], list):
+                self.fail(f"graph.{name}", f"expected {_GRAPH_3D[name]}, got {_kind(g[name])}")
+            rows[name] = [
+                self.robots_of(f"graph.{name}[{i + 1}]", e, size, n) for i, e in enumerate(g[name])
+            ]
+        design = p.get("design")
+        given = [k for k in ("k", "v_star") if k in p]
+        if design is not None and given:
+            self.fail(f"parameters.{given[0]}", "give either k and v_star, or design, not both")
+        if design is None and len(given) < 2:
+            self.fail(
+                "parameters",
+                'give k (per edge) and v_star (per tetrahedron), or design = "quadratic" to '
+                "design them from the desired positions",
+            )
+        values = {"delta": self.number("parameters.delta", p["delta"], "m")}
+        for key, count, items in (
+            ("k", len(rows["edges"]), "graph.edges"),
+            ("v_star", len(rows["tetrahedra"]), "graph.tetrahedra"),
+            ("alpha", len(rows["edges"]), "graph.edges"),
+            ("k_v", len(rows["tetrahedra"]), "graph.tetrahedra"),
+        ):
+            if key in p:
+                values[key] = self.per_item(f"parameters.{key}", p[key], count, items)
+        try:
+            if design is not None:
+                values["k"], values["v_star"] = spatial.design_from_shape(
+                    shape, rows["edges"], rows["tetrahedra"], values["delta"], design, labels=labels
+                )
+            formation = Formation3D(n, rows["edges"], rows["tetrahedra"], labels=labels, **values)
+        except FormationError as err:
+            head = str(err).split(" ", 1)[0]
+            where = f"parameters.{head}" if head in _PARAMETERS_3D else "graph"
+            self.fail(where, str(err))
+        return formation, design
 
     def graph(self, g, labels) -> tuple[list, list]:
         self.table("graph", g, _GRAPH)
@@ -835,9 +973,15 @@ class _Reader:
     def law(self, table):
         return self.options("law", table, _LAW_KEYS, _law_type())
 
-    def loop(self, table, geom, n: int) -> dict:
+    def loop(self, table, geom, n: int, solid: bool = False) -> dict:
         if isinstance(table, dict) and "geometry" in table:
             self.fail("loop.geometry", "the geometry is per robot: set robots[i].geometry")
+        if solid and isinstance(table, dict) and table.get("plant", "integrator") != "integrator":
+            self.fail(
+                "loop.plant",
+                "a 3D formation's robots are point agents (velocity-controlled): the plant is "
+                '"integrator"; remove the key',
+            )
         table = dict(table) if isinstance(table, dict) else table
         if isinstance(table, dict) and table.get("stopped_robot") is not None:
             robot = table["stopped_robot"]
@@ -848,7 +992,9 @@ class _Reader:
                     f"as in the graph), got {robot!r}",
                 )
             table["stopped_robot"] = robot - 1  # LoopSpec counts from 0
-        build = functools.partial(LoopSpec, geometry=geom)
+        build = functools.partial(
+            LoopSpec, geometry=geom, **({"plant": "integrator"} if solid else {})
+        )
         self.options("loop", table, _LOOP_KEYS, build, {"control_period": 1.0})
         return table
 

@@ -27,6 +27,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from formation import geometry
 from formation import graph as planar  # its validation helpers, shared (see Formation3D)
 from formation._generated import volumes as gen
 from formation._mathns import NUMPY
@@ -316,9 +317,7 @@ def _shaped(formation: Formation3D, positions, check: bool) -> np.ndarray:
     return p
 
 
-def _lengths(p: np.ndarray, i, j) -> np.ndarray:
-    d = p[..., i, :] - p[..., j, :]
-    return np.sqrt(np.sum(d * d, axis=-1))
+_lengths = geometry._distances  # |P_i - P_j|, one implementation in any dimension
 
 
 def _volumes(p: np.ndarray, tet: np.ndarray) -> np.ndarray:
@@ -405,18 +404,7 @@ def desired_positions(formation: Formation3D, positions) -> np.ndarray:
     ...
     formation.errors.GraphError: desired positions must have shape (4, 3) (x, y, z in m), got (4, 2)
     """
-    want = (formation.n_robots, 3)
-    try:
-        p = np.asarray(positions, dtype=float)
-    except (TypeError, ValueError):
-        raise GraphError(
-            f"desired positions must be {want} numbers in m, got {positions!r}"
-        ) from None
-    if p.shape != want:
-        raise GraphError(f"desired positions must have shape {want} (x, y, z in m), got {p.shape}")
-    if not np.all(np.isfinite(p)):
-        raise GraphError("desired positions hold NaN or inf; give finite positions in m")
-    return p
+    return geometry.desired_positions(formation, positions)
 
 
 def edge_lengths(formation: Formation3D, positions, *, check: bool = True) -> np.ndarray:
@@ -490,20 +478,7 @@ def _points(points) -> np.ndarray:
     return p
 
 
-def _rows(name: str, value, width: int, n_points: int) -> np.ndarray:
-    arr = np.asarray(value)
-    if arr.size == 0:
-        return np.zeros((0, width), dtype=np.intp)
-    if arr.ndim != 2 or arr.shape[1] != width or not np.issubdtype(arr.dtype, np.integer):
-        raise GraphError(
-            f"{name} must be an integer array of shape (M, {width}) of point indices, got "
-            f"shape {arr.shape} of {arr.dtype}"
-        )
-    if np.any((arr < 0) | (arr >= n_points)):
-        raise GraphError(
-            f"{name} hold a point index outside 0..{n_points - 1} (indices are 0-based)"
-        )
-    return arr.astype(np.intp, copy=False)
+_rows = geometry._index_array  # (M, width) point indices, checked: one implementation
 
 
 def edge_lengths_of(points, edges) -> np.ndarray:

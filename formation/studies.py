@@ -10,9 +10,15 @@ threads or processes, or on a ``dask.distributed`` cluster) and reduces it with
 stream and the chunks are fixed whatever executes them, so the same seed gives the same table
 on every path.
 
-Grid keys (``params``) may be fields of the Formation (``k_t``, ``alpha``, ...), of the Law
-(``avoid_radius``, ``name``, ...) or of the LoopSpec (``control_period``, ``sensor_noise``, ...);
-every combination runs on the same starts, each against its own reference equilibrium.
+Grid keys (``params``) may be fields of the Formation (``k_t``, ``alpha``, ...; ``k_v`` and
+``v_star`` of a Formation3D), of the Law (``avoid_radius``, ``name``, ...) or of the LoopSpec
+(``control_period``, ``sensor_noise``, ...); every combination runs on the same starts, each
+against its own reference equilibrium.
+
+In 3D the source is a :class:`~formation.solids.Solid` (or a Formation3D with its desired
+shape, or a 3D scenario): random starts fill a cube, the robots are point agents (the
+integrator plant), and the table has signed volumes ``volume_<i-j-k-l>`` (m^3) and final
+``z_<robot>``. :func:`ambiguity_study` is the issue-15 study of the mirror ambiguity.
 """
 
 from __future__ import annotations
@@ -47,17 +53,23 @@ from formation.errors import (
     check_seed,
     plain,
 )
+from formation.geometry import dimension
 from formation.graph import Formation
 from formation.law import Law
 from formation.loop import LoopSpec
 from formation.native import CompiledLaw
 from formation.scenarios import Scenario, get_scenario
+from formation.spatial import Formation3D
 
 __all__ = [
     "STATISTICS",
     "TABLE_SUFFIXES",
+    "AMBIGUITY_GAINS",
+    "AMBIGUITY_LAWS",
     "Study",
     "StudyTable",
+    "ambiguity_markdown",
+    "ambiguity_study",
     "random_starts",
     "resolve_source",
     "run_study",
@@ -86,7 +98,7 @@ STATISTICS = {
 }
 _LAW_FIELDS = {f.name for f in dataclasses.fields(Law)}
 _SPEC_FIELDS = {f.name for f in dataclasses.fields(LoopSpec)}
-_FORMATION_FIELDS = {"k", "s_star", "delta", "alpha", "k_t"}
+_FORMATION_FIELDS = {"k", "s_star", "delta", "alpha", "k_t", "k_v", "v_star"}
 _TRIAL_VALUES = 1 << 22  # pair distances of the random-start trials checked at a time
 
 
@@ -95,18 +107,20 @@ def resolve_source(source, desired=None) -> tuple[str, Formation, np.ndarray, Lo
 
     Parameters
     ----------
-    source : str, Scenario, Blueprint or Formation
-        A scenario name or object, a builder's Blueprint, or a bare Formation.
-    desired : array_like (N, 2), optional
-        The desired shape, m; needed for a bare Formation, else taken from the source.
+    source : str, Scenario, Blueprint, Solid, Formation or Formation3D
+        A scenario name or object, a builder's Blueprint, a 3D builder's Solid, or a bare
+        Formation or Formation3D.
+    desired : array_like (N, 2), or (N, 3) in 3D, optional
+        The desired shape, m; needed for a bare formation, else taken from the source.
 
     Returns
     -------
     name : str
-    formation : Formation
-    desired : ndarray (N, 2)
+    formation : Formation or Formation3D
+    desired : ndarray (N, d)
     spec : LoopSpec
-        The source's robots (a scenario's geometry), otherwise the default spec.
+        The source's robots (a scenario's geometry), otherwise the default spec (the
+        integrator plant in 3D).
 
     Raises
     ------
@@ -118,8 +132,13 @@ def resolve_source(source, desired=None) -> tuple[str, Formation, np.ndarray, Lo
     >>> name, formation, desired, spec = resolve_source("paper-1")
     >>> name, formation.n_robots, desired.shape, spec.label()
     ('paper-1', 4, (4, 2), 'continuous')
+    >>> from formation.solids import octahedron
+    >>> name, formation, desired, spec = resolve_source(octahedron())
+    >>> name, desired.shape, spec.label()
+    ('6-robot solid', (6, 3), 'integrator, continuous')
     """
     from formation.builders import Blueprint
+    from formation.solids import Solid
 
     if isinstance(source, str):
         source = get_scenario(source)
@@ -137,20 +156,30 @@ def resolve_source(source, desired=None) -> tuple[str, Formation, np.ndarray, Lo
             else geometry.desired_positions(source.formation, desired, OptionError)
         )
         return f"{source.n_robots}-robot blueprint", source.formation, np.asarray(shape), LoopSpec()
-    if isinstance(source, Formation):
+    points = LoopSpec(plant="integrator")  # a Formation3D's robots: point agents
+    if isinstance(source, Solid):
+        shape = (
+            source.positions
+            if desired is None
+            else geometry.desired_positions(source.formation, desired, OptionError)
+        )
+        return f"{source.n_robots}-robot solid", source.formation, np.array(shape), points
+    if isinstance(source, Formation | Formation3D):
         if desired is None:
+            d = dimension(source)
             raise OptionError(
-                "a study of a bare Formation needs its desired shape: pass desired=(N, 2) "
-                "positions, or use a Blueprint or a Scenario"
+                f"a study of a bare formation needs its desired shape: pass desired=(N, {d}) "
+                "positions, or use a Blueprint, a Solid or a Scenario"
             )
         return (
             f"{source.n_robots}-robot formation",
             source,
             geometry.desired_positions(source, desired, OptionError),
-            LoopSpec(),
+            points if isinstance(source, Formation3D) else LoopSpec(),
         )
     raise OptionError(
-        f"a study runs a scenario name, Scenario, Blueprint or Formation, got {type(source)!r}"
+        "a study runs a scenario name, Scenario, Blueprint, Solid, Formation or Formation3D, "
+        f"got {type(source)!r}"
     )
 
 
@@ -161,7 +190,13 @@ def _checked_starts(formation: Formation, starts) -> int:
         arr = np.asarray(starts, dtype=float)
     except (TypeError, ValueError):
         raise OptionError("starts must be numbers: x, y in m (and theta in rad)") from None
-    if arr.ndim != 3 or arr.shape[1:] not in ((n, 2), (n, 3)) or len(arr) == 0:
+    if isinstance(formation, Formation3D):
+        if arr.ndim != 3 or arr.shape[1:] != (n, 3) or len(arr) == 0:
+            raise OptionError(
+                f"starts of a 3D formation must have shape (B, {n}, 3), B >= 1 runs of x, y, "
+                f"z (m) per robot; got {arr.shape}"
+            )
+    elif arr.ndim != 3 or arr.shape[1:] not in ((n, 2), (n, 3)) or len(arr) == 0:
         raise OptionError(
             f"starts must have shape (B, {n}, 2) or (B, {n}, 3), B >= 1 runs of x, y (m) and "
             f"optionally theta (rad) per robot; got {arr.shape}"
@@ -171,11 +206,11 @@ def _checked_starts(formation: Formation, starts) -> int:
     return len(arr)
 
 
-def _check_runs(runs: int, n: int) -> None:
-    """Refuse more random starts (runs, n, 2) than MAX_ARRAY_BYTES holds, naming the most."""
-    most = MAX_ARRAY_BYTES // (8 * n * 2)
+def _check_runs(runs: int, n: int, d: int = 2) -> None:
+    """Refuse more random starts (runs, n, d) than MAX_ARRAY_BYTES holds, naming the most."""
+    most = MAX_ARRAY_BYTES // (8 * n * d)
     check_array_size(
-        f"{runs} random starts of {n} robots", (runs, n, 2), f"use at most {most} runs"
+        f"{runs} random starts of {n} robots", (runs, n, d), f"use at most {most} runs"
     )
 
 
@@ -186,23 +221,24 @@ def random_starts(
 
     Trials are drawn from ``numpy.random.default_rng(seed)`` and the first ``runs`` that keep
     the gap are returned (at most 2000 x ``runs`` trials); they are checked in blocks, so the
-    memory used stays small whatever ``runs`` is.
+    memory used stays small whatever ``runs`` is. A Formation3D's robots fill a cube.
 
     Parameters
     ----------
-    formation : Formation
+    formation : Formation or Formation3D
     runs : int
         Number of starts (>= 1).
     seed : int
         Seed of ``numpy.random.default_rng`` (a non-negative integer).
     spread : float
-        Half-width of the square around the origin the robots are placed in, m (> 0).
+        Half-width of the square (3D: the cube) around the origin the robots are placed in,
+        m (> 0).
     min_gap : float, optional
         Smallest distance between any two robots, m (>= 0; default 1.2 delta).
 
     Returns
     -------
-    ndarray (runs, N, 2)
+    ndarray (runs, N, 2), or (runs, N, 3) for a Formation3D
         m.
 
     Raises
@@ -221,31 +257,34 @@ def random_starts(
     >>> gaps = np.linalg.norm(starts[:, :, None] - starts[:, None], axis=-1)
     >>> bool(np.all(gaps[:, [0, 0, 0, 1, 1, 2], [1, 2, 3, 2, 3, 3]] > 1.2 * f.delta))
     True
+    >>> from formation.solids import octahedron
+    >>> random_starts(octahedron().formation, 3, seed=1, spread=1.5).shape
+    (3, 6, 3)
     """
-    n = formation.n_robots
+    n, d = formation.n_robots, dimension(formation)
     runs = check_number("runs", runs, "", integer=True, minimum=1, strict=False)
     seed = check_seed(seed)
     spread = check_number("spread", spread, "m")
     min_gap = 1.2 * formation.delta if min_gap is None else min_gap
     min_gap = check_number("min_gap", min_gap, "m", strict=False)
-    _check_runs(runs, n)
+    _check_runs(runs, n, d)
     rng = np.random.default_rng(seed)
     block = max(1, min(2 * runs, _TRIAL_VALUES // (n * n)))  # trials checked at a time
     accepted: list[np.ndarray] = []
     count, left = 0, 2000 * runs  # as many trials as 1000 rounds of 2 x runs
     while left > 0:
-        trial = rng.uniform(-spread, spread, size=(min(block, left), n, 2))
+        trial = rng.uniform(-spread, spread, size=(min(block, left), n, d))
         left -= len(trial)
-        d = np.linalg.norm(trial[:, :, None] - trial[:, None], axis=-1)
-        d[:, np.arange(n), np.arange(n)] = np.inf
-        ok = trial[d.min(axis=(1, 2)) > min_gap]
+        gaps = np.linalg.norm(trial[:, :, None] - trial[:, None], axis=-1)
+        gaps[:, np.arange(n), np.arange(n)] = np.inf
+        ok = trial[gaps.min(axis=(1, 2)) > min_gap]
         accepted.append(ok[: runs - count])
         count += len(accepted[-1])
         if count >= runs:
             return np.concatenate(accepted)
     raise OptionError(
-        f"could not place {n} robots {min_gap:g} m apart in a square of half-width "
-        f"{spread:g} m; increase spread"
+        f"could not place {n} robots {min_gap:g} m apart in a {'cube' if d == 3 else 'square'} "
+        f"of half-width {spread:g} m; increase spread"
     )
 
 
@@ -255,7 +294,7 @@ class Study:
 
     Parameters
     ----------
-    source : str, Scenario, Blueprint or Formation
+    source : str, Scenario, Blueprint, Solid, Formation or Formation3D
         See :func:`resolve_source`.
     runs : int, optional
         Number of random starts (:func:`random_starts`); not with ``starts``. The starts
@@ -263,7 +302,8 @@ class Study:
         settings rows) must each fit in :data:`formation.engines.MAX_ARRAY_BYTES` (2 GiB of
         float64); a larger study is refused when it is made, naming the limit.
     starts : array_like (B, N, 2) or (B, N, 3), optional
-        Explicit starts (positions, optionally headings), m and rad.
+        Explicit starts (positions, optionally headings), m and rad; in 3D the positions
+        (B, N, 3), m.
     seed : int
         Seed of the random starts (a non-negative integer, numpy's rule).
     law : Law, str or None
@@ -277,14 +317,15 @@ class Study:
     dt : float, optional
         Recording period of continuous control, s (default
         :data:`formation.engines.SAMPLE_PERIOD`).
-    desired : array_like (N, 2), optional
-        The desired shape (a bare Formation needs it).
+    desired : array_like (N, 2), or (N, 3) in 3D, optional
+        The desired shape (a bare formation needs it).
     spread : float, optional
         Half-width of the start square, m; default 1.2 x the largest desired edge.
     min_gap : float, optional
         Smallest start distance between robots, m; default 1.2 delta.
     params : dict
-        Grid, e.g. ``{"k_t": [0.0, 5.0]}``; keys are Formation, Law or LoopSpec fields.
+        Grid, e.g. ``{"k_t": [0.0, 5.0]}``; keys are Formation (Formation3D: ``k_v``,
+        ``v_star``, ...), Law or LoopSpec fields.
     tol : float
         Shape tolerance of the classification, m (:data:`formation.metrics.SHAPE_TOL`).
     chunk_size : int
@@ -360,13 +401,14 @@ class Study:
     def _check_size(self) -> None:
         """Refuse a study whose starts, chunk positions or table exceed MAX_ARRAY_BYTES."""
         f = self.formation
-        n, runs = f.n_robots, self.runs
+        n, runs, d = f.n_robots, self.runs, dimension(self.formation)
         if runs is None:
             runs = _checked_starts(f, self.starts)
         else:
-            _check_runs(runs, n)
+            _check_runs(runs, n, d)
         settings = math.prod(len(np.atleast_1d(v)) for v in self.params.values())
-        columns = 10 + len(self.params) + len(f.edges) + len(f.triplets) + 2 * n
+        signed = f.tetrahedra if isinstance(f, Formation3D) else f.triplets
+        columns = 10 + len(self.params) + len(f.edges) + len(signed) + d * n
         check_array_size(
             f"the table of {runs} runs x {settings} grid settings ({columns} columns)",
             (runs * settings, columns),
@@ -382,7 +424,7 @@ class Study:
             samples = len(time_grid(self.t_final, spec, None if spec.sampled else self.dt))
             check_array_size(
                 f"the positions of one chunk ({chunk} runs x {samples} samples)",
-                (chunk, samples, n, 2),
+                (chunk, samples, n, d),
                 "use a smaller chunk_size, a shorter horizon or a coarser dt",
             )
 
@@ -398,7 +440,7 @@ class Study:
 
     @property
     def desired_shape(self) -> np.ndarray:
-        """(N, 2) the desired shape, m."""
+        """(N, d) the desired shape, m."""
         return self._resolved[2]
 
     def settings(self) -> list[dict]:
@@ -432,7 +474,7 @@ class Study:
         return f, self.law.replace(**law_changes), self.spec.replace(**spec_changes)
 
     def start_states(self) -> np.ndarray:
-        """(B, N, 2|3) the starts: the given ones, or :func:`random_starts`.
+        """(B, N, 2|3) the starts: the given ones, or :func:`random_starts` ((B, N, 3) in 3D).
 
         Returns
         -------
@@ -454,12 +496,12 @@ def _run_chunk(study: Study, setting: dict, first: int, starts: np.ndarray, refe
     traj = simulate(f, starts, study.t_final, law=law, spec=spec, dt=dt, **options)
     final = traj.final_positions
     lengths = geometry.edge_lengths(f, final, check=False)  # NaN for diverged runs
-    areas = geometry.signed_areas(f, final, check=False)
+    areas, sign_tol = metrics.signed_measures(f, final)  # areas, or volumes in 3D
     columns = {"run": first + np.arange(len(starts))}
     columns.update({f"param_{k}": np.full(len(starts), plain(v)) for k, v in setting.items()})
     columns.update(
         outcome=metrics.classify(traj, reference, study.tol),
-        final_shape=metrics.classify_shapes(lengths, areas, reference, study.tol),
+        final_shape=metrics.classify_shapes(lengths, areas, reference, study.tol, sign_tol),
         converged=metrics.converged(traj),
         diverged=traj.diverged.copy(),
         settling_time=metrics.settling_time(traj),
@@ -469,9 +511,15 @@ def _run_chunk(study: Study, setting: dict, first: int, starts: np.ndarray, refe
         equilibrium_error=np.abs(lengths - reference.edge_lengths).max(axis=1),
     )
     columns.update({f"edge_{n}": lengths[:, e] for e, n in enumerate(f.edge_names())})
-    columns.update({f"area_{n}": areas[:, t] for t, n in enumerate(f.triplet_names())})
+    if isinstance(f, Formation3D):
+        names = (f"volume_{n}" for n in f.tetrahedron_names())
+    else:
+        names = (f"area_{n}" for n in f.triplet_names())
+    columns.update({name: areas[:, t] for t, name in enumerate(names)})
     for r, label in enumerate(f.labels):
-        columns.update({f"x_{label}": final[:, r, 0], f"y_{label}": final[:, r, 1]})
+        columns.update(
+            {f"{a}_{label}": final[:, r, k] for k, a in enumerate("xyz"[: dimension(f)])}
+        )
     return columns
 
 
@@ -486,7 +534,8 @@ class StudyTable:
     ``min_edge_distance`` (m, neighbours),
     ``max_edge_error`` (m, final edges against the desired shape), ``equilibrium_error`` (m,
     against the reference equilibrium), ``edge_<i-j>`` (m), ``area_<i-j-k>`` (m^2) and
-    ``x_<robot>``, ``y_<robot>`` (m) at the end (:meth:`final_positions`).
+    ``x_<robot>``, ``y_<robot>`` (m) at the end (:meth:`final_positions`). A Formation3D's
+    table has ``volume_<i-j-k-l>`` (m^3) instead of areas, and ``z_<robot>`` (m) too.
 
     Examples
     --------
@@ -514,11 +563,12 @@ class StudyTable:
 
         Returns
         -------
-        ndarray (rows, N, 2)
-            m.
+        ndarray (rows, N, d)
+            m (d = 3 for a Formation3D).
         """
-        labels = self.study.formation.labels
-        xy = [[self.columns[f"{a}_{r}"] for a in "xy"] for r in labels]
+        f = self.study.formation
+        axes = "xyz"[: dimension(f)]
+        xy = [[self.columns[f"{a}_{r}"] for a in axes] for r in f.labels]
         out = np.moveaxis(np.asarray(xy, dtype=float), -1, 0)
         return out if mask is None else out[np.asarray(mask, bool)]
 
@@ -695,6 +745,131 @@ class StudyTable:
         return path
 
 
+#: The volume gains K_V of :func:`ambiguity_study` (0: distance only), m^-4 s^-1. The solids'
+#: default K_V = 1 is weak against the edge terms (a 1 m tetrahedron's volume term is ~2 %
+#: of its edge terms), so stronger ones are tried too.
+AMBIGUITY_GAINS = (0.0, 1.0, 10.0, 100.0)
+#: The laws it compares.
+AMBIGUITY_LAWS = ("printed", "gradient")
+
+
+def ambiguity_study(
+    source,
+    runs: int = 200,
+    seed: int = 1,
+    t_final: float = 30.0,
+    *,
+    laws=AMBIGUITY_LAWS,
+    k_v=AMBIGUITY_GAINS,
+    workers: int | None = 1,
+    **study_options,
+) -> StudyTable:
+    """Issue 15's ambiguity study: where random starts of a 3D formation end, per law and K_V.
+
+    Runs :class:`Study` on ``source`` with the grid ``{"name": laws, "k_v": k_v}`` (every
+    setting on the same random starts in a cube, :func:`random_starts`); each run ends
+    "desired" (edges within ``tol`` of the setting's reference equilibrium, every signed volume
+    of the designed sign), "mirrored" (every volume flipped), "other" (some flipped, or a
+    flat tetrahedron), "not converged" or "diverged" (:func:`formation.metrics.classify`).
+    :func:`ambiguity_markdown` tabulates it.
+
+    Parameters
+    ----------
+    source : Solid, Formation3D, or a 3D scenario
+        See :func:`resolve_source` (a bare Formation3D needs ``desired=`` in
+        ``study_options``).
+    runs : int
+        Random starts (the same for every setting).
+    seed : int
+        Seed of the starts.
+    t_final : float
+        Horizon, s.
+    laws : sequence of {"printed", "gradient"}
+        The laws compared.
+    k_v : sequence of float
+        Volume gains K_V (the same for every tetrahedron), m^-4 s^-1; 0 is the distance-only
+        law.
+    workers : int or None
+        As in :func:`run_study` (1: in this process).
+    **study_options
+        Other :class:`Study` fields (``spread``, ``spec``, ``rtol``, ``chunk_size``, ...).
+
+    Returns
+    -------
+    StudyTable
+
+    Examples
+    --------
+    Twelve starts of the designed tetrahedron: without the volume term three end in its exact
+    mirror image; with K_V = 10 all twelve reach the designed shape (from these starts: the
+    shrunk mirror image is still a stable equilibrium, reached from the mirror of a
+    designed start):
+
+    >>> from formation.solids import tetrahedron
+    >>> table = ambiguity_study(tetrahedron(), runs=12, t_final=10.0, laws=["gradient"],
+    ...                         k_v=[0.0, 10.0])
+    >>> print(ambiguity_markdown(table))
+    | law | K_V | runs | desired | mirrored | mirrored, exact edges | other | not converged
+      | diverged | closer than delta |
+    |---|---|---|---|---|---|---|---|---|---|
+    | gradient | 0 | 12 | 9 | 3 | 3 | 0 | 0 | 0 | 0 |
+    | gradient | 10 | 12 | 12 | 0 | 0 | 0 | 0 | 0 | 0 |
+    """
+    params = {"name": list(laws), "k_v": [float(v) for v in k_v]}
+    study = Study(source, runs=runs, seed=seed, t_final=t_final, params=params, **study_options)
+    if not isinstance(study.formation, Formation3D):
+        raise OptionError("ambiguity_study takes a 3D formation (a Solid or a Formation3D)")
+    return run_study(study, workers=workers)
+
+
+def ambiguity_markdown(table: StudyTable) -> str:
+    """A Markdown table of an :func:`ambiguity_study`: outcome counts per law and K_V.
+
+    Columns: the law, K_V (m^-4 s^-1), runs, the counts of :data:`formation.metrics.OUTCOMES`,
+    "mirrored, exact edges" (mirrored runs whose edges are all within the study's tolerance of
+    the desired lengths: the exact mirror image), and "closer than delta" (runs in which two
+    robots, neighbours or not, came closer than the safety distance).
+
+    Parameters
+    ----------
+    table : StudyTable
+        Of a study whose grid has the keys ``name`` and ``k_v``.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    Four starts of the tetrahedron under a 20 ms hold (the zoh engine), distance only:
+
+    >>> from formation.loop import LoopSpec
+    >>> from formation.solids import tetrahedron
+    >>> held = LoopSpec(plant="integrator", control_period=0.02)
+    >>> table = ambiguity_study(tetrahedron(), runs=4, t_final=5.0, laws=["printed"], k_v=[0.0],
+    ...                         spec=held)
+    >>> print(ambiguity_markdown(table).splitlines()[-1])
+    | printed | 0 | 4 | 3 | 1 | 1 | 0 | 0 | 0 | 0 |
+    """
+    study = table.study
+    if sorted(study.params) != ["k_v", "name"]:
+        raise OptionError("ambiguity_markdown needs a study with the grid keys 'name' and 'k_v'")
+    c = table.columns
+    head = ["law", "K_V", "runs", *metrics.OUTCOMES, "closer than delta"]
+    head.insert(5, "mirrored, exact edges")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for setting in study.settings():
+        mask = table.where(**setting)
+        counts = table.counts(mask)
+        exact = (c["outcome"] == "mirrored") & (c["max_edge_error"] < study.tol) & mask
+        closer = int(np.sum(c["min_pair_distance"][mask] < study.formation.delta))
+        cells = [str(setting["name"]), f"{setting['k_v']:g}", str(int(mask.sum()))]
+        cells += [str(counts[o]) for o in metrics.OUTCOMES]
+        cells.insert(5, str(int(exact.sum())))
+        lines.append("| " + " | ".join(cells + [str(closer)]) + " |")
+    return "\n".join(lines)
+
+
 def _quantile(values: np.ndarray, q: float) -> float:
     return float(np.percentile(values, q)) if values.size else np.nan
 
@@ -711,7 +886,8 @@ def _without_gil(study: Study) -> bool:
     """Whether every chunk runs in the batch engine's compiled DOPRI5, which frees the GIL."""
     for setting in study.settings():
         f, law, spec = study.setup(setting)
-        engine = choose_engine(spec, study.chunk_size) if study.engine == "auto" else study.engine
+        engine = study.engine
+        engine = choose_engine(spec, study.chunk_size, f) if engine == "auto" else engine
         compiled = isinstance(law.function(f), CompiledLaw)
         if engine != "batch" or law.avoid_radius is not None or not compiled:
             return False

@@ -3,6 +3,10 @@
 A single run is a batch of one. Metrics (edge lengths, areas, settling, classification) are
 computed from a trajectory by :mod:`formation.metrics`; the properties below that name a metric
 only call it, on first access.
+
+A :class:`~formation.spatial.Formation3D` moves point agents: positions (B, T, N, 3) and no
+headings (``headings`` is None, and so are the wheel commands); signed volumes take the place
+of signed areas.
 """
 
 from __future__ import annotations
@@ -13,10 +17,11 @@ from functools import cached_property
 import numpy as np
 
 from formation import metrics
+from formation.errors import StateError
 from formation.graph import Formation
 from formation.kinematics import MecanumGeometry
 from formation.law import Law
-from formation.loop import LoopSpec
+from formation.loop import LoopSpec, saturate_speed
 
 __all__ = ["Trajectory"]
 
@@ -44,17 +49,18 @@ class Trajectory:
 
     Attributes
     ----------
-    formation : Formation
+    formation : Formation or Formation3D
     law : Law
     spec : LoopSpec
     engine : str
         The engine that made it ("cvodes", "batch", "zoh", "mujoco").
     time : ndarray (T,)
         Sample times, s: the recording grid, or the control instants of a zero-order hold.
-    positions : ndarray (B, T, N, 2)
-        World positions, m (NaN after a run diverged).
-    headings : ndarray (B, T, N)
-        Headings theta, rad.
+    positions : ndarray (B, T, N, d)
+        World positions, m (NaN after a run diverged); d = 2, or 3 (x, y, z) for a
+        Formation3D.
+    headings : ndarray (B, T, N) or None
+        Headings theta, rad; None for a Formation3D (point agents have no heading).
     recorded_commands, recorded_speeds : ndarray (B, T, N, W) or None
         Wheel commands and speeds as the engine recorded them (None: not recorded); read
         :attr:`wheel_commands` and :attr:`wheel_speeds`.
@@ -89,6 +95,15 @@ class Trajectory:
     >>> second = traj.run(1)  # a batch of one
     >>> second.n_runs, float(second.settling_time[0])
     (1, 0.5)
+
+    In 3D: positions (B, T, N, 3), no headings, signed volumes instead of areas (the mirror
+    image of the tetrahedron stays mirrored, slightly shrunk):
+
+    >>> from formation.solids import tetrahedron
+    >>> f, p = tetrahedron()
+    >>> traj = fm.simulate(f, np.stack([p * 1.3, p * [1.3, 1.3, -1.3]]), 5.0)
+    >>> traj.positions.shape, traj.headings, traj.signed_volumes[:, -1].round(4).tolist()
+    ((2, 501, 4, 3), None, [[0.1179], [-0.1139]])
     """
 
     formation: Formation
@@ -110,12 +125,17 @@ class Trajectory:
 
     @property
     def poses(self) -> np.ndarray:
-        """(B, T, N, 3) x (m), y (m), theta (rad)."""
+        """(B, T, N, 3) x (m), y (m), theta (rad); a Formation3D has none (StateError)."""
+        if self.headings is None:
+            raise StateError(
+                "a Formation3D's point agents have no headings, so no poses: read positions "
+                "(B, T, N, 3), x, y, z in m"
+            )
         return np.concatenate([self.positions, self.headings[..., None]], axis=-1)
 
     @property
     def final_positions(self) -> np.ndarray:
-        """(B, N, 2) positions at the last sample, m."""
+        """(B, N, d) positions at the last sample, m."""
         return self.positions[:, -1]
 
     @cached_property
@@ -162,8 +182,15 @@ class Trajectory:
 
         Measured (physics engine), else the forward kinematics (Eq. 5) of the wheel speeds,
         else (no wheels recorded) the law's command at every sample in the body frame: the
-        integrator plant, and the wheel plant without actuators, move exactly with it.
+        integrator plant (its speed limit applied), and the wheel plant without actuators,
+        move exactly with it. A Formation3D's point agents have no body frame (StateError:
+        read :attr:`world_velocities`).
         """
+        if self.headings is None:
+            raise StateError(
+                "a Formation3D's point agents have no heading, so no body twists: read "
+                "world_velocities (B, T, N, 3), m/s"
+            )
         if self.measured_twists is not None:
             return self.measured_twists
         if self.recorded_speeds is not None:  # NaN after a divergence stays NaN
@@ -172,14 +199,18 @@ class Trajectory:
             finite = np.isfinite(speeds[..., : min(team.wheel_counts)]).all(-1, keepdims=True)
             twists = team.forward(np.where(finite, speeds, 0.0))
             return np.where(finite, twists, np.nan)
-        u = self.law.function(self.formation)(self.positions)
+        u = saturate_speed(self.law.function(self.formation)(self.positions), self.spec.max_speed)
         rates = np.concatenate([u, np.zeros(u.shape[:-1] + (1,))], axis=-1)
         return MecanumGeometry.world_to_body(self.headings, rates)  # Eq. 6, any platform
 
     @cached_property
     def world_velocities(self) -> np.ndarray:
         """(B, T, N, 2) achieved world velocities of the formation points, m/s (Eq. 6 of the
-        points' body velocities in :attr:`twists`)."""
+        points' body velocities in :attr:`twists`); (B, T, N, 3) for a Formation3D: the law's
+        command at every sample, speed limit applied (the point agents move with it)."""
+        if self.headings is None:
+            velocity = self.law.function(self.formation)
+            return saturate_speed(velocity(self.positions), self.spec.max_speed)
         team = self.spec.team(self.formation.n_robots)
         return team.twist_rates(self.headings, self.twists)[..., :2]
 
@@ -203,6 +234,7 @@ class Trajectory:
     pair_distances = _metric(metrics.pair_distances, "(B, T, P) m, all pairs; None if large")
     edge_lengths = _metric(metrics.edge_lengths, "(B, T, E) m")
     signed_areas = _metric(metrics.signed_areas, "(B, T, Tr) m^2")
+    signed_volumes = _metric(metrics.signed_volumes, "(B, T, T) m^3, a Formation3D's")
     potential = _metric(metrics.potential, "(B, T) the function the law descends")
     min_pair_distance = _metric(
         lambda t: metrics.min_pair_distance(t)[0],

@@ -43,6 +43,7 @@ def test_simulate_json_matches_the_api(capsys):
 KEYS = {
     "scenario",
     "law",
+    "loop",
     "engine",
     "t_final",
     "final_edge_lengths",
@@ -68,6 +69,8 @@ def test_every_engine_gives_the_same_json_keys(capsys, engine, extra):
     out = run_json(capsys, *argv)
     assert set(out) == KEYS
     assert out["engine"] == ("cvodes" if engine == "kinematic" else engine)
+    if engine == "mujoco":  # the CoppeliaSim setting unless told otherwise
+        assert out["loop"] == "ZOH 50 ms, max wheel 10 rad/s"
     tol = 2e-3 if engine == "mujoco" else 1e-6  # physics: rollers slip and the servos lag
     np.testing.assert_allclose(list(out["final_edge_lengths"].values()), 1.0, atol=tol)
 
@@ -436,3 +439,22 @@ def test_a_grid_sweep_gives_the_same_table_in_processes(capsys, tmp_path):
         k: v for k, v in pooled.items() if k != "table"
     }
     assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
+
+
+def test_3d_scenarios_run_from_the_command_line(capsys):
+    """The issue's check: the designed octahedron reaches its edges with every volume of the
+    desired sign; equilibrium and stability work on 3D scenarios."""
+    out = run_json(capsys, "simulate", "octahedron-designed")
+    s = get_scenario("octahedron-designed")
+    assert set(out) == KEYS - {"final_signed_areas"} | {"final_signed_volumes"}
+    np.testing.assert_allclose(
+        list(out["final_edge_lengths"].values()), s.desired_lengths, atol=1e-4
+    )
+    assert all(v > 0 for v in out["final_signed_volumes"].values())
+    assert out["loop"] == "integrator, continuous"
+    eq = run_json(capsys, "equilibrium", "tetrahedron")
+    assert list(eq["signed_volumes"]) == ["1-2-3-4"] and eq["residual"] < 1e-9
+    st = run_json(capsys, "stability", "octahedron-designed")
+    assert st["zero_modes"] == 6  # 3 translations, 3 rotations
+    assert main(["simulate", "octahedron-designed", "--engine", "mujoco"]) == 2
+    assert "wheeled robots on a floor" in capsys.readouterr().err

@@ -4,6 +4,7 @@ identically, and a bad file gets a one-line error naming the key and what is exp
 import json
 import math
 import pickle
+import re
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,7 @@ from formation.kinematics import DifferentialDriveGeometry, MecanumGeometry, Omn
 from formation.law import Law
 from formation.scenarios import SCENARIOS, Scenario, get_scenario
 
-BUILTIN = (
+PLANAR = (
     "paper-1",
     "paper-1-designed",
     "paper-1-diffdrive",
@@ -30,6 +31,8 @@ BUILTIN = (
     "paper-2",
     "paper-2-designed",
 )
+SOLID = ("cube-lattice-designed", "octahedron-designed", "tetrahedron")
+BUILTIN = tuple(sorted(PLANAR + SOLID))
 MECANUM = MecanumGeometry(0.05, 0.15, 0.20)
 KIWI = OmniGeometry(3, robot_radius=0.2, wheel_radius=0.05)
 TURTLEBOT3 = DifferentialDriveGeometry(wheel_separation=0.16, wheel_radius=0.033, look_ahead=0.1)
@@ -55,13 +58,15 @@ def assert_identical(a: Scenario, b: Scenario) -> None:
         b.t_final,
         b.design,
     )
-    assert (fa.n_robots, fa.edges, fa.triplets, fa.labels) == (
+    solid = a.dimension == 3
+    simplices, *fields = ("tetrahedra", "v_star", "k_v") if solid else ("triplets", "s_star", "k_t")
+    assert (fa.n_robots, fa.edges, getattr(fa, simplices), fa.labels) == (
         fb.n_robots,
         fb.edges,
-        fb.triplets,
+        getattr(fb, simplices),
         fb.labels,
     )
-    for field in ("k", "s_star", "alpha", "k_t", "delta"):
+    for field in ("k", fields[0], "alpha", fields[1], "delta"):
         assert bits(getattr(fa, field)) == bits(getattr(fb, field)), field
     assert bits(a.initial_poses) == bits(b.initial_poses)
     assert bits(a.desired_shape) == bits(b.desired_shape)
@@ -104,11 +109,11 @@ def test_the_built_in_scenarios_are_the_shipped_files():
     assert tuple(SCENARIOS) == BUILTIN
     folder = Path(sc.__file__).parent / "scenarios_data"
     assert sorted(p.stem for p in folder.glob("*.toml")) == list(BUILTIN)
-    assert "paper-1" in SCENARIOS and "nope" not in SCENARIOS and len(SCENARIOS) == 10
+    assert "paper-1" in SCENARIOS and "nope" not in SCENARIOS and len(SCENARIOS) == 13
     assert get_scenario("paper-1") is get_scenario("paper-1") is SCENARIOS["paper-1"]
 
 
-@pytest.mark.parametrize("name", BUILTIN)
+@pytest.mark.parametrize("name", PLANAR)
 def test_built_in_values_are_the_papers(name):
     s, ref = get_scenario(name), _reference(name)
     f = s.formation
@@ -552,3 +557,73 @@ def test_show_then_simulate_the_file_gives_the_same_output(tmp_path, capsys):
     assert main(["simulate", "paper-1", "--json"]) == 0
     assert from_file == capsys.readouterr().out
     assert json.loads(from_file)["scenario"] == "paper-1"
+
+
+def test_the_3d_scenarios_are_the_solids_they_name():
+    """Independent values: a regular tetrahedron and octahedron of 1 m have V = 1 / (6 sqrt 2)
+    per tetrahedron (the octahedron's 1-2 axis, sqrt 2 m long, splits it into four); a unit cube
+    cut into 6 tetrahedra has V = 1/6 each."""
+    tet, octa, cube = (
+        get_scenario(n) for n in ("tetrahedron", "octahedron-designed", "cube-lattice-designed")
+    )
+    regular = 1.0 / (6.0 * math.sqrt(2.0))
+    assert (tet.dimension, tet.formation.n_robots, len(tet.formation.edges)) == (3, 4, 6)
+    np.testing.assert_allclose(tet.desired_lengths, 1.0, rtol=1e-12)
+    np.testing.assert_allclose(tet.formation.v_star, regular, rtol=1e-12)
+    assert tet.formation.k.tolist() == [0.85175781] * 6 and tet.design is None
+    np.testing.assert_allclose(sorted(octa.desired_lengths)[-1], math.sqrt(2.0), rtol=1e-12)
+    np.testing.assert_allclose(octa.desired_volumes, regular, rtol=1e-12)
+    np.testing.assert_allclose(octa.formation.v_star, octa.desired_volumes, rtol=0, atol=0)
+    assert cube.formation.n_robots == 64 and cube.design == "quadratic"
+    np.testing.assert_allclose(np.abs(cube.desired_volumes), 1.0 / 6.0, rtol=1e-12)
+    for s in (tet, octa, cube):
+        assert s.spec().plant == "integrator" and s.initial_poses.shape == (s.formation.n_robots, 3)
+
+
+SOLID_TEXT = """
+name = "t"
+[[robots]]
+initial_position = [0.0, 0.0, 0.0]
+desired_position = [0.0, 0.0, 0.0]
+[[robots]]
+initial_position = [1.0, 0.0, 0.0]
+desired_position = [1.0, 0.0, 0.0]
+[[robots]]
+initial_position = [0.0, 1.0, 0.0]
+desired_position = [0.0, 1.0, 0.0]
+[[robots]]
+initial_position = [0.0, 0.0, 1.0]
+desired_position = [0.0, 0.0, 1.0]
+[graph]
+edges = [[1, 2], [1, 3], [1, 4], [2, 3], [2, 4], [3, 4]]
+tetrahedra = [[1, 2, 3, 4]]
+[parameters]
+design = "quadratic"
+delta = 0.5
+"""
+
+
+@pytest.mark.parametrize(
+    "old, new, message",
+    [
+        ("[3, 4]]\ntetra", "]\ntetra", "graph: "),
+        ("[1, 2, 3, 4]", "[1, 2, 3, 5]", "graph.tetrahedra[1]: robot 5 does not exist"),
+        (
+            "[1.0, 0.0, 0.0]\ndesired_position = [1.0",
+            "[1.0, 0.0]\ndesired_position = [1.0",
+            "robots[2].initial_position: expected 3 numbers",
+        ),
+        ('design = "quadratic"', 'design = "quadratic"\nk = 1.0', "parameters.k: give either"),
+        ("delta = 0.5", 'delta = 0.5\n[loop]\nplant = "wheels"', "loop.plant: a 3D formation"),
+        (
+            "initial_position = [0.0, 0.0, 1.0]",
+            "initial_pose = [0.0, 0.0, 1.0]",
+            "robots[4].initial_pose: unknown key",
+        ),
+    ],
+)
+def test_a_bad_3d_file_names_the_key(old, new, message):
+    assert Scenario.from_toml(SOLID_TEXT).formation.v_star.round(6).tolist() == [0.166667]
+    assert SOLID_TEXT.count(old) == 1, old
+    with pytest.raises(ScenarioFileError, match=re.escape(message)):
+        Scenario.from_toml(SOLID_TEXT.replace(old, new))

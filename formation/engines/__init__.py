@@ -15,6 +15,12 @@
 An engine asked for a part it does not implement raises
 :class:`~formation.errors.UnsupportedError` naming the part and the engines that can;
 ``engine="auto"`` picks one that can.
+
+A :class:`~formation.spatial.Formation3D` moves point agents (velocity-controlled aerial
+robots): the integrator plant (the default spec for it), positions (N, 3), with the engines
+``batch`` (SciPy DOP853 on the numpy law: the compiled kernels are planar), ``zoh`` and
+``cvodes`` (3N states); a speed limit ``LoopSpec.max_speed`` (zoh, cvodes) applies in 2D
+and 3D. The wheel plant and ``mujoco`` refuse it.
 """
 
 from __future__ import annotations
@@ -26,9 +32,11 @@ import numpy as np
 
 from formation import native
 from formation.errors import OptionError, StateError, UnsupportedError, check_choice, check_number
+from formation.geometry import dimension
 from formation.graph import Formation
 from formation.law import Law, check_positions
 from formation.loop import PARTS, LoopSpec
+from formation.spatial import Formation3D
 from formation.trajectory import Trajectory
 
 __all__ = [
@@ -39,6 +47,7 @@ __all__ = [
     "SAMPLE_PERIOD",
     "SUPPORT",
     "check_array_size",
+    "check_dimension",
     "check_support",
     "choose_engine",
     "simulate",
@@ -65,9 +74,10 @@ SUPPORT = {
 SAMPLE_PERIOD = 0.01
 #: Integrator tolerances of the continuous engines (relative, absolute in m).
 RTOL, ATOL = 1e-10, 1e-12
-#: Largest array a simulation or study allocates, bytes (2 GiB): the positions (B, T, N, 2)
+#: Largest array a simulation or study allocates, bytes (2 GiB): the positions (B, T, N, d)
 #: float64 one call of :func:`simulate` (one study chunk) records, and a study's starts
-#: (runs, N, 2) and table. Larger requests are refused before anything is allocated.
+#: (runs, N, d) and table (d = 2, or 3 for a Formation3D). Larger requests are refused
+#: before anything is allocated.
 MAX_ARRAY_BYTES = 2**31
 
 
@@ -153,18 +163,21 @@ def check_support(engine: str, spec: LoopSpec) -> None:
             raise UnsupportedError(f"engine {engine!r} cannot simulate the {part}; {hint}")
 
 
-def choose_engine(spec: LoopSpec, n_runs: int) -> str:
+def choose_engine(spec: LoopSpec, n_runs: int, formation=None) -> str:
     """The engine ``"auto"`` means: batch for continuous control without actuators, else cvodes
     for one run and zoh for many.
 
     The batch engine's compiled DOPRI5 runs one rhombus for 30 s, wheel commands included,
     in about a fifth of the time the cvodes engine takes (0.92 against 5.18 ms in ``make
-    bench``); without a C compiler one run goes to cvodes.
+    bench``); without a C compiler, and for a Formation3D (whose law the compiled kernels do
+    not have), one run goes to cvodes.
 
     Parameters
     ----------
     spec : LoopSpec
     n_runs : int
+    formation : Formation or Formation3D, optional
+        A Formation3D has no compiled law.
 
     Returns
     -------
@@ -184,7 +197,8 @@ def choose_engine(spec: LoopSpec, n_runs: int) -> str:
     >>> choose_engine(held.replace(sensor_noise=0.005), 1)  # only zoh has sensor noise
     'zoh'
     """
-    if native.available():  # the batch engine's compiled DOPRI5: fastest for one run too
+    compiled = native.available() and not isinstance(formation, Formation3D)
+    if compiled:  # the batch engine's compiled DOPRI5: fastest for one run too
         preferred = ("batch", "cvodes", "zoh") if n_runs == 1 else ("batch", "zoh", "cvodes")
     else:
         preferred = ("cvodes", "zoh") if n_runs == 1 else ("batch", "zoh", "cvodes")
@@ -197,13 +211,15 @@ def starting_poses(formation: Formation, initial) -> np.ndarray:
 
     Parameters
     ----------
-    formation : Formation
+    formation : Formation or Formation3D
     initial : array_like (N, 2), (N, 3), (B, N, 2) or (B, N, 3)
-        x, y (m) and optionally theta (rad, default 0) per robot.
+        x, y (m) and optionally theta (rad, default 0) per robot; for a Formation3D the
+        positions x, y, z (m), (N, 3) or (B, N, 3) (point agents have no heading).
 
     Returns
     -------
     ndarray (B, N, 3)
+        x, y, theta; for a Formation3D x, y, z.
 
     Raises
     ------
@@ -226,7 +242,26 @@ def starting_poses(formation: Formation, initial) -> np.ndarray:
         ...
     formation.errors.SafetyDistanceError: robots 1 and 2 are 0.3 m apart in batch item (0,), at
     or inside the safety distance delta = 0.5 m where Eq. 8 is undefined; start them further apart
+
+    In 3D an (N, 3) start is the positions x, y, z:
+
+    >>> from formation.solids import tetrahedron
+    >>> f, p = tetrahedron()
+    >>> starting_poses(f, p).shape, starting_poses(f, [p, 2 * p]).shape
+    ((1, 4, 3), (2, 4, 3))
     """
+    if isinstance(formation, Formation3D):
+        try:
+            p = np.array(initial, dtype=float, ndmin=3)
+        except (TypeError, ValueError):
+            raise StateError("initial positions must be numbers: x, y, z in m") from None
+        n = formation.n_robots
+        if p.ndim != 3 or p.shape[1:] != (n, 3):
+            raise StateError(
+                f"initial positions of a 3D formation must have shape ({n}, 3) (x, y, z in m "
+                f"per robot), or (B, {n}, 3) for a batch of B runs; got {np.shape(initial)}"
+            )
+        return check_positions(formation, p)
     p = np.array(initial, dtype=float, ndmin=3)  # one run: a batch of one
     n = formation.n_robots
     if p.ndim != 3 or p.shape[1] != n or p.shape[2] not in (2, 3):
@@ -240,6 +275,54 @@ def starting_poses(formation: Formation, initial) -> np.ndarray:
     if p.shape[2] == 3:
         return p
     return np.concatenate([p, np.zeros(p.shape[:2] + (1,))], axis=2)  # headings default to 0
+
+
+def check_dimension(formation, spec: LoopSpec, engine: str) -> None:
+    """Refuse a Formation3D in a loop its point agents cannot run in.
+
+    Parameters
+    ----------
+    formation : Formation or Formation3D
+    spec : LoopSpec or None
+        None: the default for a Formation3D (the integrator plant).
+    engine : str
+        One of :data:`ENGINES`.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    UnsupportedError
+        A Formation3D with the wheel plant (its robots are single integrators) or with the
+        mujoco engine (wheeled robots on a floor).
+
+    Examples
+    --------
+    >>> from formation.engines import check_dimension
+    >>> from formation.loop import LoopSpec
+    >>> from formation.solids import tetrahedron
+    >>> f = tetrahedron().formation
+    >>> check_dimension(f, LoopSpec(plant="integrator"), "zoh")  # fine: nothing happens
+    >>> check_dimension(f, LoopSpec(plant="integrator"), "mujoco")
+    Traceback (most recent call last):
+        ...
+    formation.errors.UnsupportedError: engine 'mujoco' simulates wheeled robots on a floor; a
+    Formation3D moves point agents in 3D: use engine 'batch', 'zoh' or 'cvodes'
+    """
+    if not isinstance(formation, Formation3D):
+        return
+    if spec is not None and spec.plant != "integrator":
+        raise UnsupportedError(
+            "a Formation3D moves point agents (single integrators, P_dot = U): use "
+            "LoopSpec(plant='integrator'), or no spec"
+        )
+    if engine == "mujoco":
+        raise UnsupportedError(
+            "engine 'mujoco' simulates wheeled robots on a floor; a Formation3D moves point "
+            "agents in 3D: use engine 'batch', 'zoh' or 'cvodes'"
+        )
 
 
 def time_grid(t_final: float, spec: LoopSpec, dt: float | None) -> np.ndarray:
@@ -320,16 +403,18 @@ def simulate(
 
     Parameters
     ----------
-    formation : Formation
+    formation : Formation or Formation3D
     initial : array_like (N, 2), (N, 3), (B, N, 2) or (B, N, 3)
         Starting positions (m) and headings (rad, default 0; they are also the headings the
-        wheel plant holds), one run or a batch of B.
+        wheel plant holds), one run or a batch of B. For a Formation3D the positions
+        x, y, z (m), (N, 3) or (B, N, 3).
     t_final : float
         Horizon, s.
     law : Law, str or None
         The control law (default :class:`formation.Law`).
     spec : LoopSpec, optional
-        Plant, timing, actuators, faults (default :class:`formation.LoopSpec`).
+        Plant, timing, actuators, faults (default :class:`formation.LoopSpec`; for a
+        Formation3D ``LoopSpec(plant="integrator")``, the only plant it takes).
     engine : {"auto", "cvodes", "batch", "zoh", "mujoco"}
         Backend; "auto" picks one that implements ``spec`` (:func:`choose_engine`).
     dt : float, optional
@@ -346,7 +431,8 @@ def simulate(
     Raises
     ------
     UnsupportedError
-        The engine cannot implement part of ``spec``.
+        The engine cannot implement part of ``spec``; a Formation3D with the wheel plant or
+        the mujoco engine (:func:`check_dimension`).
     SimulationError
         The integrator failed (cvodes); the message names when and where.
 
@@ -378,20 +464,42 @@ def simulate(
         ...
     formation.errors.UnsupportedError: engine 'cvodes' cannot simulate the sensor noise;
     use engine 'zoh'
+
+    A 3D formation of point agents (single integrators): the designed octahedron from a
+    perturbed start, under a 20 ms hold (its largest safe period is 31.5 ms,
+    :func:`formation.analysis.max_control_period`) with a 1 m/s speed limit:
+
+    >>> import numpy as np
+    >>> from formation.loop import LoopSpec
+    >>> from formation.solids import octahedron
+    >>> f, p = octahedron()
+    >>> start = p + 0.2 * np.random.default_rng(1).normal(size=p.shape)
+    >>> held = LoopSpec(plant="integrator", control_period=0.02, max_speed=1.0)
+    >>> traj = simulate(f, start, 10.0, law="gradient", spec=held, engine="zoh")
+    >>> traj.positions.shape, traj.headings  # (B, T, N, 3); point agents have no headings
+    ((1, 501, 6, 3), None)
+    >>> from formation.spatial import edge_lengths
+    >>> bool(np.abs(traj.edge_lengths[0, -1] - edge_lengths(f, p)).max() < 1e-6)  # designed
+    True
+    >>> bool(np.all(traj.signed_volumes[0, -1] > 0))  # every volume of the desired sign
+    True
     """
     law = Law.coerce(law)
-    spec = LoopSpec() if spec is None else spec
+    spatial = isinstance(formation, Formation3D)
+    if spec is None:
+        spec = LoopSpec(plant="integrator") if spatial else LoopSpec()
     if not isinstance(spec, LoopSpec):
         raise OptionError(f"spec must be a formation.LoopSpec, got {spec!r}")
     law.barrier(formation)  # a radius inside delta is refused before anything runs
     spec.check_robots(formation.n_robots)
+    check_dimension(formation, spec, engine)
     poses = starting_poses(formation, initial)
-    engine = choose_engine(spec, len(poses)) if engine == "auto" else engine
+    engine = choose_engine(spec, len(poses), formation) if engine == "auto" else engine
     check_support(engine, spec)
     time = time_grid(t_final, spec, dt)
     check_array_size(
         f"the positions of {len(poses)} runs x {len(time)} samples",
-        (len(poses), len(time), formation.n_robots, 2),
+        (len(poses), len(time), formation.n_robots, dimension(formation)),
         "simulate fewer runs at a time, a shorter horizon or a coarser dt",
     )
     rtol, atol = check_number("rtol", rtol, ""), check_number("atol", atol, "")

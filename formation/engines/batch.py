@@ -1,10 +1,10 @@
 """The batch engine: many runs of continuous control integrated together.
 
-The runs' positions form one (B, N, 2) state; the law is evaluated for the whole batch at once
-(:meth:`formation.Law.function`: the compiled kernels, with or without the proximity barrier,
-or numpy without a C compiler). A run whose robots all move slower than ``speed_tol`` is frozen
-(its state is an equilibrium to that tolerance) and leaves the batch, so a few slow runs do not
-hold up the others.
+The runs' positions form one (B, N, d) state (d = 2, or 3 for a Formation3D); the law is
+evaluated for the whole batch at once (:meth:`formation.Law.function`: the compiled kernels,
+with or without the proximity barrier, or numpy without a C compiler). A run whose robots all
+move slower than ``speed_tol`` is frozen (its state is an equilibrium to that tolerance) and
+leaves the batch, so a few slow runs do not hold up the others.
 
 Which solver (``method``; ``"auto"`` by default):
 
@@ -30,6 +30,10 @@ Which solver (``method``; ``"auto"`` by default):
 Without actuators the wheel plant moves the positions exactly like the single integrator
 P_dot = U, and the heading hold keeps every heading at its start, so this engine implements
 both plants; it records no wheel speeds.
+
+A :class:`~formation.spatial.Formation3D` (point agents, positions (B, N, 3)) has no compiled
+law: ``"auto"`` takes DOP853 on its numpy law, the path a machine without a C compiler takes
+in 2D; the trajectory has no headings.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from formation.errors import OptionError, SimulationError, check_choice, check_number
+from formation.geometry import dimension
 from formation.native import RUN_FAILURES, CompiledLaw
 from formation.trajectory import Trajectory
 
@@ -71,7 +76,8 @@ def run(
     Parameters
     ----------
     formation, law, spec, poses
-        As :func:`formation.engines.simulate` passes them; poses (B, N, 3).
+        As :func:`formation.engines.simulate` passes them; poses (B, N, 3): x, y, theta, or
+        the positions x, y, z of a Formation3D.
     time : ndarray (T,)
         Recording grid, s.
     rtol, atol : float
@@ -127,7 +133,8 @@ def run(
     window = check_number("window", window, "s")
     threads = check_number("threads", threads, "", integer=True, minimum=1, strict=False)
     b, n = poses.shape[:2]
-    headings = np.broadcast_to(poses[:, None, :, 2], (b, len(time), n))
+    d = dimension(formation)
+    headings = None if d == 3 else np.broadcast_to(poses[:, None, :, 2], (b, len(time), n))
     if method == "DOPRI5":
         start = np.ascontiguousarray(poses[..., :2])
         positions, _, status = velocity.integrate(
@@ -145,23 +152,23 @@ def run(
     dt = float(time[1] - time[0])
     from scipy.integrate import solve_ivp  # here: the compiled path starts without SciPy
 
-    store = np.empty((b, n, 2, len(time)))  # time last: windows are written as whole rows
-    positions = np.moveaxis(store, -1, 1)  # the (B, T, N, 2) view the Trajectory holds
-    state = poses[..., :2].copy()
+    store = np.empty((b, n, d, len(time)))  # time last: windows are written as whole rows
+    positions = np.moveaxis(store, -1, 1)  # the (B, T, N, d) view the Trajectory holds
+    state = poses[..., :d].copy()
     store[..., 0] = state
     active = np.arange(b)
     start_k = 0
     while start_k < len(time) - 1 and active.size:
         stop_k = min(len(time) - 1, start_k + max(1, int(round(window / dt))))
         t_eval = time[start_k : stop_k + 1]
-        shape = (active.size, n, 2)
+        shape = (active.size, n, d)
 
         def rhs(_, y, shape=shape):
             return velocity(y.reshape(shape)).ravel()
 
         extra = {}
         if method == "LSODA":
-            band = 2 * n - 1  # one run's 2N coordinates: a block on the diagonal
+            band = d * n - 1  # one run's dN coordinates: a block on the diagonal
             extra = dict(lband=band, uband=band, jac=_banded_jacobian(velocity, shape))
 
         with np.errstate(all="ignore"):  # rejected trial steps may leave the domain
@@ -179,7 +186,7 @@ def run(
             raise SimulationError(
                 f"{method} failed between t = {t_eval[0]:g} and {t_eval[-1]:g} s: {sol.message}"
             )
-        traj = sol.y.reshape(*shape, len(t_eval))  # (B, N, 2, K)
+        traj = sol.y.reshape(*shape, len(t_eval))  # (B, N, d, K)
         store[active, ..., start_k + 1 : stop_k + 1] = traj[..., 1:]
         state[active] = traj[..., -1]
         speed = np.abs(velocity(state[active])).max(axis=(1, 2))
@@ -197,12 +204,12 @@ def run(
 def _banded_jacobian(velocity, shape):
     """LSODA's ``jac(t, y)`` in banded form, by forward differences in 2N batch evaluations.
 
-    Runs are independent, so the Jacobian of the run-major state is block diagonal with (2N,
-    2N) blocks: perturbing coordinate c of every run at once gives column c of every block.
+    Runs are independent, so the Jacobian of the run-major state is block diagonal with (dN,
+    dN) blocks: perturbing coordinate c of every run at once gives column c of every block.
     ODEPACK's own banded differences would take 4N - 1 evaluations (measured 10-20 % slower).
     """
-    runs, n, _ = shape
-    m = 2 * n
+    runs, n, d = shape
+    m = d * n
     step = np.sqrt(np.finfo(float).eps)
 
     def jac(_, y):

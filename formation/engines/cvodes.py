@@ -16,7 +16,9 @@ control period, held in between (zero-order hold):
    point's body velocity) give the pose rates.
 
 A mixed team (:class:`formation.kinematics.Team`) builds steps 2-5 once per distinct geometry,
-on that geometry's robots.
+on that geometry's robots. The integrator plant skips steps 2-5: P_dot = U, limited to
+``max_speed`` per robot when set (:func:`formation.loop.saturate_speed`); for a
+:class:`~formation.spatial.Formation3D` the state is its 3N coordinates x, y, z.
 
 How it is evaluated (paper-1, 30 s, 601 samples, rtol 1e-10, atol 1e-12, best of 30 on a
 shared 2-core machine; before: 8.3 ms continuous, 131 ms with a 50 ms hold at 10 rad/s):
@@ -62,10 +64,11 @@ import numpy as np
 
 from formation import geometry, metrics
 from formation.errors import SimulationError
+from formation.geometry import dimension
 from formation.graph import Formation
 from formation.kinematics import saturate
 from formation.law import Law
-from formation.loop import LoopSpec
+from formation.loop import LoopSpec, saturate_speed
 from formation.trajectory import Trajectory
 
 __all__ = ["ClosedLoop", "closed_loop", "run"]
@@ -85,11 +88,12 @@ class ClosedLoop:
     Attributes
     ----------
     n_states : int
-        2N (integrator plant), 3N (poses) or 3N + sum W_i (poses and the W_i wheel speeds of
-        robot i, with a motor lag).
-        Layout: [x_1..x_N, y_1..y_N, theta_1..theta_N, (wheel speeds, robot-major)].
+        2N (integrator plant; 3N for a Formation3D: x, y, z), 3N (poses) or 3N + sum W_i
+        (poses and the W_i wheel speeds of robot i, with a motor lag).
+        Layout: [x_1..x_N, y_1..y_N, theta_1..theta_N (or z_1..z_N), (wheel speeds,
+        robot-major)].
     n_inputs : int
-        Size of the held command: sum W_i wheel speeds, or 2N velocities (integrator plant).
+        Size of the held command: sum W_i wheel speeds, or dN velocities (integrator plant).
     command_fn : casadi.Function
         State -> command (wheel speeds after saturation, robot-major, or velocities).
     team : Team
@@ -127,6 +131,7 @@ class ClosedLoop:
     def __init__(self, formation: Formation, law: Law, spec: LoopSpec, heading_reference=None):
         self.formation, self.law, self.spec = formation, law, spec
         n = self.n = formation.n_robots
+        self.d = dimension(formation)
         self.wheels = spec.plant == "wheels"
         self.lag = spec.motor_time_constant is not None
         self.team = spec.team(n)
@@ -135,8 +140,8 @@ class ClosedLoop:
             [[0], np.cumsum(counts)]
         )  # robot i: [first[i], first[i+1])
         n_wheels = int(counts.sum())
-        self.n_states = (3 * n + (n_wheels if self.lag else 0)) if self.wheels else 2 * n
-        self.n_inputs = n_wheels if self.wheels else 2 * n
+        self.n_states = (3 * n + (n_wheels if self.lag else 0)) if self.wheels else self.d * n
+        self.n_inputs = n_wheels if self.wheels else self.d * n
         ref = np.zeros(n) if heading_reference is None else np.asarray(heading_reference, float)
         self.heading_reference = ref
         z = ca.SX.sym("z", self.n_states)
@@ -154,9 +159,11 @@ class ClosedLoop:
 
     def _command(self, z, reference):
         n, spec = self.n, self.spec
-        u = self.law.control(self.formation, ca.horzcat(z[0:n], z[n : 2 * n]))
+        u = self.law.control(
+            self.formation, ca.horzcat(*(z[a * n : (a + 1) * n] for a in range(self.d)))
+        )
         if not self.wheels:
-            return ca.vec(u)
+            return ca.vec(saturate_speed(u, spec.max_speed))
         theta = z[2 * n : 3 * n]
         wheels = [None] * n
         for robot, robots in self.team.groups:
@@ -212,7 +219,7 @@ class ClosedLoop:
         -------
         ndarray (n_states,)
         """
-        z = pose[:, :2].T.ravel() if not self.wheels else pose.T.ravel()
+        z = pose[:, : self.d].T.ravel() if not self.wheels else pose.T.ravel()
         if self.lag:  # commands depend on the poses only
             w0 = np.array(self.command_fn(np.concatenate([z, np.zeros(self.n_inputs)]))).ravel()
             z = np.concatenate([z, w0])
@@ -227,11 +234,15 @@ class ClosedLoop:
 
         Returns
         -------
-        ndarray (..., N, 2)
-            m.
+        ndarray (..., N, d)
+            m (d = 2, or 3 for a Formation3D).
         """
+        return np.stack(self._axes(states), axis=-1)
+
+    def _axes(self, states) -> list:
+        """The coordinates x, y (, z) of the robots: the first dN entries of the last axis."""
         n = self.n
-        return np.stack([states[..., :n], states[..., n : 2 * n]], axis=-1)
+        return [states[..., a * n : (a + 1) * n] for a in range(self.d)]
 
     def wheel_array(self, flat: np.ndarray) -> np.ndarray:
         """Robot-major wheel vectors (..., sum W_i) as (..., N, W), NaN where a robot of a mixed
@@ -477,13 +488,14 @@ def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
     lag = spec.motor_time_constant
     cvodes["linear_multistep_method"] = "bdf" if lag is not None and lag < STIFF_LAG else METHOD
     b, n, t_count = len(poses), formation.n_robots, len(time)
-    wheels = spec.plant == "wheels"
-    positions, headings = np.empty((b, t_count, n, 2)), np.empty((b, t_count, n))
+    wheels, d = spec.plant == "wheels", dimension(formation)
+    positions = np.empty((b, t_count, n, d))
+    headings = np.empty((b, t_count, n)) if d == 2 else None  # point agents: no heading
     per_robot = spec.team(n).n_wheels
     commands = np.empty((b, t_count, n, per_robot)) if wheels else None
     speeds = np.empty((b, t_count, n, per_robot)) if wheels else None
     for r, pose in enumerate(poses):
-        loop = closed_loop(formation, law, spec, pose[:, 2])
+        loop = closed_loop(formation, law, spec, pose[:, 2] if d == 2 else None)
         kernel, z0 = loop.kernel, loop.initial_state(pose)
         if spec.sampled:
             states, cmd = _integrate_held(loop, z0, time, cvodes)
@@ -492,7 +504,8 @@ def run(formation, law, spec, poses, time, *, rtol, atol) -> Trajectory:
             if wheels:
                 (cmd,) = kernel.command_map(t_count)(states, loop.heading_reference)
         positions[r] = loop.positions_of(states)
-        headings[r] = states[:, 2 * n : 3 * n] if wheels else pose[None, :, 2]
+        if headings is not None:
+            headings[r] = states[:, 2 * n : 3 * n] if wheels else pose[None, :, 2]
         if wheels:
             commands[r] = loop.wheel_array(cmd)
             speeds[r] = loop.wheel_array(states[:, 3 * n :] if loop.lag else cmd)

@@ -13,6 +13,10 @@ formation, holds the result for one period and drives its wheels:
 Holonomic robots only (mecanum and omni wheels, also mixed): a differential drive turns while
 it moves, so its update is not this exact one (the cvodes engine integrates it).
 
+The integrator plant (2D, and the point agents of a :class:`~formation.spatial.Formation3D`,
+positions (B, N, 3)) holds the law's velocity, limited to ``max_speed`` per robot when set
+(:func:`formation.loop.saturate_speed`): P_{k+1} = P_k + T sat(u_k), again exact.
+
 Exactness. The headings stay at their start values (the command has no heading rate, and every
 wheel-speed vector reached by saturation or the lag is a combination of such commands), so the
 map wheel speeds -> world velocity is one constant linear map W per robot. Then
@@ -48,7 +52,9 @@ from collections import deque
 import numpy as np
 
 from formation import metrics
+from formation.geometry import dimension
 from formation.kinematics import saturate
+from formation.loop import saturate_speed
 from formation.trajectory import Trajectory
 
 __all__ = ["run"]
@@ -109,11 +115,12 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
     ([False, False, False], True)
     """
     b, n = poses.shape[:2]
+    d = dimension(formation)
     steps = len(time) - 1
     period = float(spec.control_period)
     team, wheels = spec.team(poses.shape[1]), spec.plant == "wheels"
-    p = poses[..., :2].copy()
-    theta = poses[..., 2].copy()
+    p = poses[..., :d].copy()
+    theta = poses[..., 2].copy() if d == 2 else None  # point agents in 3D: no heading
     rng = np.random.default_rng(spec.seed)
     sigma, delay = spec.sensor_noise, spec.delay_steps
     tau, w_max = spec.motor_time_constant, spec.max_wheel_speed
@@ -122,7 +129,7 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
     limit = metrics.divergence_limit(formation, p)
     velocity = law.function(formation)
 
-    positions = np.full((b, steps + 1, n, 2), np.nan)
+    positions = np.full((b, steps + 1, n, d), np.nan)
     per_robot = team.n_wheels
     commands = np.full((b, steps + 1, n, per_robot), np.nan) if wheels else None
     speeds = np.full((b, steps + 1, n, per_robot), np.nan) if wheels else None
@@ -139,13 +146,15 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
             if sigma == 0.0 and delay == 0:
                 u = velocity(p)
             else:
-                views = np.repeat(history[0][:, None], n, axis=1)  # (B, viewer, N, 2)
+                views = np.repeat(history[0][:, None], n, axis=1)  # (B, viewer, N, d)
                 if sigma > 0.0:
                     views += rng.normal(0.0, sigma, size=views.shape)
                 views[:, diag, diag] = p  # own position: exact and current
                 u = velocity(views)[:, diag, diag]
         diverged |= ~np.isfinite(u).all(axis=(1, 2))
         u[diverged] = 0.0
+        if not wheels:
+            u = saturate_speed(u, spec.max_speed)
         stopped = spec.stopped_robot is not None and time[k] >= spec.stop_time - 1e-12
         if wheels:
             w_cmd = team.command(theta, u, 0.0, spec.heading_gain)
@@ -180,7 +189,7 @@ def run(formation, law, spec, poses, time, *, rtol=None, atol=None) -> Trajector
             omega[diverged] *= 0.0
         history.append(p.copy())
 
-    headings = np.broadcast_to(theta[:, None], (b, steps + 1, n))
+    headings = None if theta is None else np.broadcast_to(theta[:, None], (b, steps + 1, n))
     return Trajectory(
         formation, law, spec, "zoh", time, positions, headings, commands, speeds, diverged
     )
