@@ -1,0 +1,199 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Formations in 3D with signed volumes
+#
+# The paper's discussion names aerial robots "on a third-dimensional environment" with a
+# "signed volume" as a possible next step. In 3D a distance-only formation has the ambiguity
+# the signed area fixes in 2D: the mirror image of a shape has the same edge lengths. Here the
+# vertex tension of Eq. 8 acts on 3D edges, and every oriented tetrahedron (i, j, k, l) of the
+# graph (a 4-clique) adds K_V (V - V*)^2 with V = det[P_j - P_i, P_k - P_i, P_l - P_i] / 6
+# (`derivations/volumes.py` derives the terms and their exact gradients; the printed law's
+# pattern, Eq. 16, has two readings that agree in 2D and differ by a factor 3 in 3D: the
+# package's "printed" law keeps the paper's dropped normalisation, so it acts like the
+# gradient law with 3 K_V). The robots are single integrators, P_dot = U (velocity-controlled
+# aerial robots), with an optional control period and speed limit.
+#
+# Set `FORMATION_FAST=1` for the short version the test suite runs.
+
+# %%
+import os
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from IPython.display import Image, Markdown, display
+
+from formation import simulate, solids, stability
+from formation.analysis import equilibrium
+from formation.equilibria import jacobian_eigenvalues
+from formation.plots import animate_3d, draw_solid, plot_positions_3d, robot_colors
+from formation.scenarios import get_scenario
+from formation.spatial import edge_lengths_of
+from formation.studies import ambiguity_markdown, ambiguity_study
+
+FAST = os.environ.get("FORMATION_FAST", "0") == "1"
+OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports")) / "formation_3d"
+OUT.mkdir(parents=True, exist_ok=True)
+
+# %% [markdown]
+# ## The shapes
+# The builders of `formation.solids` design k and V* so that the shape is an exact equilibrium.
+# The octahedron's graph has no 4-clique, so it gets its 1-2 axis (sqrt 2 m) and four
+# tetrahedra around it.
+
+# %%
+SHAPES = {
+    "tetrahedron": solids.tetrahedron(),
+    "triangular bipyramid": solids.triangular_bipyramid(),
+    "octahedron (+ axis 1-2)": solids.octahedron(),
+}
+fig = plt.figure(figsize=(13.0, 4.6), layout="constrained")
+for n, (name, (f, p)) in enumerate(SHAPES.items()):
+    ax = fig.add_subplot(1, 3, n + 1, projection="3d")
+    draw_solid(ax, f, p, color="0.2")
+    for r, c in enumerate(robot_colors(f.n_robots)):
+        ax.scatter(*p[r], color=c, s=30, depthshade=False)
+    ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
+    ax.set_box_aspect((1, 1, 1))
+    counts = f"{f.n_robots} robots, {len(f.edges)} edges, {len(f.tetrahedra)} tetrahedra"
+    ax.set_title(f"{name}\n{counts}", fontsize=10)
+fig.suptitle("Designed 3D formations, 1 m edges (numbers: robots)")
+fig.savefig(OUT / "shapes.png", dpi=90)
+plt.close(fig)
+display(Image(filename=str(OUT / "shapes.png")))
+
+# %% [markdown]
+# ## The designed octahedron
+# Scenario `octahedron-designed`: the desired shape moved by up to 0.25 m per axis, the
+# printed law, continuous control.
+
+# %%
+s = get_scenario("octahedron-designed")
+T_FINAL = 3.0 if FAST else s.t_final
+run = simulate(s.formation, s.initial_poses, T_FINAL)
+fig = plot_positions_3d(run)
+fig.savefig(OUT / "octahedron_run.png", dpi=90)
+display(Image(filename=str(OUT / "octahedron_run.png")))
+
+fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11.0, 4.0), layout="constrained", sharex=True)
+keep = run.time <= min(3.0, T_FINAL)
+for e, name in enumerate(s.formation.edge_names()):
+    ax1.plot(run.time[keep], run.edge_lengths[0, keep, e], lw=1.0, label=name)
+for v, name in enumerate(s.formation.tetrahedron_names()):
+    ax2.plot(run.time[keep], run.signed_volumes[0, keep, v], lw=1.2, label=name)
+ax2.axhline(s.desired_volumes[0], color="k", ls="--", lw=0.9, label="V* (designed)")
+ax1.set(xlabel="time [s]", ylabel="edge length [m]", title="Edge lengths (1 m; axis 1-2 sqrt 2 m)")
+ax2.set(xlabel="time [s]", ylabel="signed volume [m^3]", title="Signed volumes of the tetrahedra")
+ax1.legend(fontsize=6, ncol=3)
+ax2.legend(fontsize=7)
+for ax in (ax1, ax2):
+    ax.grid(True, alpha=0.3)
+fig.suptitle(f"octahedron-designed, first {min(3.0, T_FINAL):g} s of {T_FINAL:g} s")
+fig.savefig(OUT / "octahedron_edges_volumes.png", dpi=100)
+plt.close(fig)
+display(Image(filename=str(OUT / "octahedron_edges_volumes.png")))
+gif = animate_3d(run.run(0), OUT / "octahedron.gif", max_frames=12 if FAST else 60)
+display(Image(filename=str(gif)))
+
+# %%
+err = np.abs(run.edge_lengths[0, -1] - s.desired_lengths).max()
+st = stability(s.formation, s.desired_shape, spec=s.spec())
+display(
+    Markdown(
+        f"Largest edge error at {T_FINAL:g} s: {err:.1e} m; every volume positive: "
+        f"{bool((run.signed_volumes[0, -1] > 0).all())}. Linearised at the designed shape: "
+        f"{st.zero_modes} zero modes (3 translations, 3 rotations), slowest rate "
+        f"{st.slowest_rate:.2f} 1/s, largest safe control period "
+        f"{1e3 * st.max_control_period:.1f} ms."
+    )
+)
+
+# %% [markdown]
+# ## The mirror image is an equilibrium too
+# Start the tetrahedron from the mirror image of a larger copy of itself (z -> -z). The volume
+# term pushes V towards V* > 0, but crossing V = 0 means flattening the tetrahedron, which the
+# edge terms resist: the run ends in a slightly shrunk mirror image, and the linearisation
+# there has no unstable mode.
+
+# %%
+f, p = solids.tetrahedron(k_v=10.0)
+mirror = 1.3 * p * np.array([1.0, 1.0, -1.0])
+flipped = simulate(f, mirror, 10.0 if FAST else 30.0)
+end = flipped.positions[0, -1]
+eq = equilibrium(f, end)
+eig = jacobian_eigenvalues(f, eq.positions)
+rows = ["| | edge lengths [m] | signed volume [m^3] |", "|---|---|---|"]
+rows.append(f"| designed | {edge_lengths_of(p, f.edges).min():.3f} (all six) | {f.v_star[0]:.4f} |")
+rows.append(
+    f"| end of the mirrored start | {eq.edge_lengths.min():.3f}-{eq.edge_lengths.max():.3f} | "
+    f"{eq.signed_volumes[0]:.4f} |"
+)
+display(Markdown("\n".join(rows)))
+display(
+    Markdown(
+        f"Eigenvalues of dU/dP there: largest {eig.real.max():.1e} 1/s, "
+        f"{int((np.abs(eig) < 1e-8).sum())} zero (rigid motions), the others negative down to "
+        f"{eig.real.min():.1f} 1/s (K_V = 10, the "
+        "printed law): the mirror image is locally asymptotically stable."
+    )
+)
+
+# %% [markdown]
+# ## The ambiguity study
+# Random starts in a cube of half-width 1.2 times the longest desired edge (every pair at least
+# 1.2 delta apart), the same starts for every setting; continuous control, the batch engine.
+# A run ends "desired" (edges within 1 cm of the setting's equilibrium, every volume of the
+# designed sign), "mirrored" (every volume flipped), or "other" (some flipped or flat; often
+# two non-neighbours that collided: no barrier acts between them in 3D). "Closer than delta":
+# two robots came closer than the safety distance during the run.
+
+# %%
+RUNS = 6 if FAST else 30
+HORIZON = 10.0 if FAST else 20.0
+GAINS = [0.0, 10.0] if FAST else [0.0, 1.0, 10.0, 100.0]
+TABLES = {}
+for name in ("tetrahedron", "octahedron (+ axis 1-2)"):
+    table = ambiguity_study(
+        SHAPES[name], runs=RUNS, seed=1, t_final=HORIZON, k_v=GAINS, rtol=1e-8, atol=1e-10
+    )
+    TABLES[name] = table
+    display(Markdown(f"**{name}**, {RUNS} starts, {HORIZON:g} s\n\n" + ambiguity_markdown(table)))
+
+# %% [markdown]
+# With K_V = 0 (distances only) a good share of starts ends in the exact mirror image, and on
+# the octahedron most end in "other" shapes. The volume term shrinks the mirror's basin as K_V
+# grows, but does not remove the mirror equilibrium (above): the claim of the orthogonal-basis
+# paper, global convergence without ambiguity from distances plus signed volumes, does not
+# hold for this law. The issue's larger run (200 starts per setting, 30 s, three solids) is in
+# the closing note of issue 15.
+#
+# ## Many robots
+# `cube-lattice-designed`: 64 robots on a 4 x 4 x 4 lattice (each cube cut into 6 tetrahedra).
+
+# %%
+big = get_scenario("cube-lattice-designed")
+lattice = simulate(big.formation, big.initial_poses, 5.0 if FAST else big.t_final)
+err = np.abs(lattice.edge_lengths[0, -1] - big.desired_lengths).max()
+same_signs = bool((np.sign(lattice.signed_volumes[0, -1]) == np.sign(big.desired_volumes)).all())
+display(
+    Markdown(
+        f"{big.formation.n_robots} robots, {len(big.formation.edges)} edges, "
+        f"{len(big.formation.tetrahedra)} tetrahedra: largest edge error {err:.1e} m after "
+        f"{lattice.time[-1]:g} s, settled at {lattice.settling_time[0]:.2f} s, every volume "
+        f"of the designed sign: {same_signs}."
+    )
+)
+fig = plot_positions_3d(lattice)
+fig.savefig(OUT / "lattice_run.png", dpi=90)
+display(Image(filename=str(OUT / "lattice_run.png")))
