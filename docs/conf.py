@@ -68,7 +68,7 @@ REPORT_SECONDS = {
     "reports/paper_reproduction": 23,
     "reports/physics": 16,
     "reports/robot_families": 19,
-    "reports/formation_3d": 150,
+    "reports/formation_3d": 200,
     "reports/stability": 10,
     "reports/errata": 6,
 }
