@@ -1067,9 +1067,10 @@ def get_scenario(name_or_path: str | os.PathLike) -> Scenario:
     --------
     >>> from formation.scenarios import SCENARIOS, get_scenario
     >>> list(SCENARIOS)
-    ['paper-1', 'paper-1-designed', 'paper-1-diffdrive', 'paper-1-diffdrive-designed',
-     'paper-1-mixed', 'paper-1-mixed-designed', 'paper-1-omni3', 'paper-1-omni3-designed',
-     'paper-2', 'paper-2-designed']
+    ['cube-lattice-designed', 'octahedron-designed', 'paper-1', 'paper-1-designed',
+     'paper-1-diffdrive', 'paper-1-diffdrive-designed', 'paper-1-mixed',
+     'paper-1-mixed-designed', 'paper-1-omni3', 'paper-1-omni3-designed', 'paper-2',
+     'paper-2-designed', 'tetrahedron']
     >>> s = get_scenario("paper-1")
     >>> s.formation.n_robots, s.t_final, s.law.name, s.initial_poses.shape
     (4, 30.0, 'printed', (4, 3))
@@ -1090,8 +1091,8 @@ def get_scenario(name_or_path: str | os.PathLike) -> Scenario:
     >>> get_scenario("paper-3")
     Traceback (most recent call last):
         ...
-    formation.errors.UnknownNameError: unknown scenario 'paper-3'; choose one of: 'paper-1',
-    'paper-1-designed', ..., 'paper-2-designed', or give the path of a .toml scenario file
+    formation.errors.UnknownNameError: unknown scenario 'paper-3'; choose one of:
+    'cube-lattice-designed', ..., 'tetrahedron', or give the path of a .toml scenario file
     (formation scenarios --show NAME prints one)
     """
     text = os.fspath(name_or_path) if isinstance(name_or_path, os.PathLike) else name_or_path
