@@ -103,7 +103,7 @@ fig.suptitle(f"octahedron-designed, first {min(3.0, T_FINAL):g} s of {T_FINAL:g}
 fig.savefig(OUT / "octahedron_edges_volumes.png", dpi=100)
 plt.close(fig)
 display(Image(filename=str(OUT / "octahedron_edges_volumes.png")))
-gif = animate_3d(run.run(0), OUT / "octahedron.gif", max_frames=12 if FAST else 60)
+gif = animate_3d(run.run(0), OUT / "octahedron.gif", max_frames=5 if FAST else 60)
 display(Image(filename=str(gif)))
 
 # %%
@@ -159,11 +159,12 @@ display(
 # two robots came closer than the safety distance during the run.
 
 # %%
-RUNS = 6 if FAST else 30
-HORIZON = 10.0 if FAST else 20.0
+RUNS = 4 if FAST else 30
+HORIZON = 5.0 if FAST else 20.0
 GAINS = [0.0, 10.0] if FAST else [0.0, 1.0, 10.0, 100.0]
+STUDIED = ["tetrahedron"] if FAST else ["tetrahedron", "octahedron (+ axis 1-2)"]
 TABLES = {}
-for name in ("tetrahedron", "octahedron (+ axis 1-2)"):
+for name in STUDIED:
     table = ambiguity_study(
         SHAPES[name], runs=RUNS, seed=1, t_final=HORIZON, k_v=GAINS, rtol=1e-8, atol=1e-10
     )
