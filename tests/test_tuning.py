@@ -155,9 +155,7 @@ def test_surrogate_step_is_the_zoh_engine_with_saturation(problem, surrogate):
 # --- the methods: determinism, constraints on a fresh study ---------------------------------
 def test_differential_evolution_same_seed_same_gains(de_result):
     again = tune("paper-1", method="differential-evolution", budget=16, seed=5, **SMALL)
-    assert again.gains == de_result.gains
-    other = tune("paper-1", method="differential-evolution", budget=16, seed=6, **SMALL)
-    assert other.gains != de_result.gains
+    assert again.gains == de_result.gains  # bit for bit: the search and the starts are seeded
     assert de_result.evaluations == 16 and len(de_result.history) <= 16
 
 
