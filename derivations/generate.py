@@ -348,6 +348,12 @@ EDGE_3D_INPUTS = [
     (vol.dz, "z component of the edge vector l_ij = P_i - P_j, m"),
     *EDGE_INPUTS[2:],
 ]
+PROXIMITY_3D_INPUTS = [
+    (pot.dx, "x component of l_ij = P_i - P_j for a non-neighbour pair, m"),
+    (pot.dy, "y component of l_ij = P_i - P_j for a non-neighbour pair, m"),
+    (vol.dz, "z component of l_ij = P_i - P_j for a non-neighbour pair, m"),
+    *PROXIMITY_INPUTS[2:],
+]
 TETRA_INPUTS = [(s, f"{s.name[0]} of P_{s.name[1]}, m") for s in vol.COORDS]
 VOLUME_GAINS = [
     (vol.K_V, "volume gain K_V (>= 0), m^-4 s^-1"),
@@ -416,6 +422,23 @@ def volume_kernels() -> list[Kernel]:
                 "d(det)/dP_i = (P_l - P_j) x (P_k - P_j), the corners in an even order for each",
                 "vertex. This is 6 x -grad of 1/2 K_V (V - V*)^2 (det = 6 V).",
             ],
+        ),
+    ]
+    force = vol.proximity_force_3d()
+    kernels += [
+        Kernel(
+            "proximity_tension_3d",
+            "The proximity barrier psi(|l|) of proximity_tension on a 3D non-neighbour pair.",
+            PROXIMITY_3D_INPUTS,
+            [("tension", stable(vol.proximity_tension_3d()), "pair potential psi (>= 0)")],
+            PROXIMITY_NOTE,
+        ),
+        Kernel(
+            "proximity_force_3d",
+            "-d psi(|P_i - P_j|)/dP_i in 3D: the push on robot i away from j (j gets minus).",
+            PROXIMITY_3D_INPUTS,
+            [(f"f{c}", stable(force[n]), f"{c} push on robot i, m/s") for n, c in enumerate("xyz")],
+            PROXIMITY_NOTE,
         ),
     ]
     return kernels

@@ -40,6 +40,7 @@ from __future__ import annotations
 import sympy as sp
 
 from derivations import potentials as pot
+from derivations import proximity as prox
 
 dz = sp.Symbol("dz", real=True)
 K_V = sp.Symbol("k_v", real=True)
@@ -324,3 +325,25 @@ def findings() -> list[dict]:
             "pattern (edges twice, tetrahedra four times)",
         },
     ]
+
+
+def proximity_tension_3d() -> sp.Expr:
+    """The proximity barrier psi(|l_ij|) of :mod:`derivations.proximity` on a 3D pair vector
+    (dx, dy, dz), valid for delta < |l_ij| < R_s (zero beyond, where psi, psi', psi'' vanish)."""
+    return prox.pair_potential(edge_length_3d())
+
+
+def proximity_force_3d() -> sp.Matrix:
+    """-d psi(|P_i - P_j|) / dP_i in 3D: the push on robot i (robot j gets minus)."""
+    psi = proximity_tension_3d()
+    return -sp.Matrix([sp.diff(psi, v) for v in (pot.dx, pot.dy, dz)])
+
+
+def proximity_force_is_radial() -> bool:
+    """The 3D barrier push is -psi'(r) l / r, and its x, y part at dz = 0 is the 2D push."""
+    r3 = edge_length_3d()
+    radial = -sp.diff(prox.pair_potential(), pot.r).subs(pot.r, r3) / r3
+    force = proximity_force_3d()
+    same = all(sp.simplify(force[n] - radial * v) == 0 for n, v in enumerate((pot.dx, pot.dy, dz)))
+    planar = force[:2, 0].subs(dz, 0) - prox.proximity_force()
+    return same and sp.simplify(planar) == sp.zeros(2, 1)

@@ -27,8 +27,9 @@ and triangle coordinates, and the per-robot sums are scattered back with ``binco
 or a sparse selection product (CasADi).
 
 A :class:`~formation.spatial.Formation3D` (positions (N, 3)) is sent to
-:mod:`formation.spatial_law`: both laws and both attractions, the generated numpy kernels (the
-compiled ones and the proximity barrier are planar only, and refused with an OptionError).
+:mod:`formation.spatial_law`: both laws and both attractions, the proximity barrier on |l_ij| in 3D,
+the generated numpy and CasADi kernels (the compiled ones are planar only, and refused with an
+OptionError).
 """
 
 from __future__ import annotations
@@ -183,11 +184,6 @@ class Law:
         """
         if self.avoid_radius is None:
             return None
-        if isinstance(formation, Formation3D):
-            raise OptionError(
-                "the proximity barrier (avoid_radius) is implemented for planar formations "
-                "only; use avoid_radius=None with a Formation3D"
-            )
         if self.avoid_radius <= formation.delta:
             raise OptionError(
                 f"avoid_radius must be a sensing radius > delta = {formation.delta:g} m, "
@@ -247,7 +243,9 @@ class Law:
         """
         avoid = self.barrier(formation)
         if self._spatial(formation):
-            return spatial_law.control(formation, positions, self.name, self.attraction, validate)
+            return spatial_law.control(
+                formation, positions, self.name, self.attraction, validate, avoid
+            )
         if not is_casadi(positions):
             positions = self._checked(formation, positions, validate, avoid)
             if self._native():
@@ -278,7 +276,7 @@ class Law:
             with np.errstate(all="ignore"):  # trial states of an integrator may leave the domain
                 if isinstance(formation, Formation3D):
                     return spatial_law.control(
-                        formation, positions, self.name, self.attraction, validate=False
+                        formation, positions, self.name, self.attraction, False, avoid
                     )
                 return _control(formation, np.asarray(positions, dtype=float), self, avoid)
 
@@ -309,7 +307,7 @@ class Law:
         if self._spatial(formation):
             with np.errstate(all=None if validate else "ignore"):
                 return spatial_law.potential(
-                    formation, positions, self.name, self.attraction, validate
+                    formation, positions, self.name, self.attraction, validate, avoid
                 )
         if not is_casadi(positions):
             positions = self._checked(formation, positions, validate, avoid)
@@ -455,6 +453,8 @@ def check_pair_distances(formation: Formation, positions) -> None:
     ...
     formation.errors.SafetyDistanceError: robots 2 and 4 (not neighbours) are 0.1 m apart, ...
     """
+    if isinstance(formation, Formation3D):
+        return spatial_law.check_pair_distances(formation, positions)
     pairs = non_neighbour_pairs(formation)
     p = np.asarray(positions, dtype=float)
     _check_apart(formation, p, pairs, " (not neighbours)", "the proximity barrier")

@@ -96,8 +96,12 @@ def _kernel_args(kernel, rng, n=40):
             values.append(rng.uniform(0.2, 5.0, n))
         elif name == "delta":
             values.append(rng.uniform(0.0, 0.4, n))
-        elif name in ("alpha", "k_v"):
+        elif name in ("alpha", "k_v", "alpha_p"):
             values.append(rng.uniform(0.5, 2.0, n))
+        elif name == "k_p":
+            values.append(rng.uniform(0.2, 1.0, n))
+        elif name == "r_s":  # the barrier's radius: most pairs (|l| <= 2 sqrt 3) inside
+            values.append(rng.uniform(2.5, 4.0, n))
         else:
             values.append(rng.normal(size=n))
     return values
@@ -299,8 +303,8 @@ def test_positions_and_options_a_3d_formation_refuses():
     q[2, 1] = np.nan
     with pytest.raises(fm.StateError, match="positions of robots 3 are NaN or inf"):
         fm.potential(f, q)
-    with pytest.raises(fm.OptionError, match="proximity barrier .* planar formations only"):
-        fm.control(f, p, fm.Law(avoid_radius=2.0))
+    with pytest.raises(fm.OptionError, match="avoid_radius must be a sensing radius > delta"):
+        fm.control(f, p, fm.Law(avoid_radius=f.delta))
     with pytest.raises(fm.OptionError, match="backend='native'.* planar only"):
         fm.control(f, p, fm.Law(backend="native"))
     with pytest.raises(fm.UnsupportedError, match="plant='integrator'"):

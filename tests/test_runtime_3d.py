@@ -151,8 +151,8 @@ def test_the_wheel_plant_mujoco_and_planar_starts_refuse_a_3d_formation(bipyrami
         simulate(f, p, 1.0, spec=POINTS.replace(max_speed=1.0), engine="batch")
     with pytest.raises(OptionError, match="max_speed limits the velocity of the integrator"):
         LoopSpec(max_speed=1.0)
-    with pytest.raises(OptionError, match="barrier .* planar formations only"):
-        simulate(f, p, 1.0, law=fm.Law(avoid_radius=1.0))
+    with pytest.raises(OptionError, match="avoid_radius must be a sensing radius > delta"):
+        simulate(f, p, 1.0, law=fm.Law(avoid_radius=f.delta))
 
 
 def test_a_3d_trajectory_has_no_poses_twists_areas_or_heading_travel(bipyramid):

@@ -458,3 +458,92 @@ def eq16_volume_forces(m, xi, yi, zi, xj, yj, zj, xk, yk, zk, xl, yl, zl, k_v, v
     _t32 = _t24 + xj
     _t33 = -_t32
     return (-_t29*(_t11*_t8 - _t2*_t5), -_t29*(-_t11*_t33 + _t31*_t5), -_t29*(_t2*_t33 - _t31*_t8), -_t20*_t29, -_t27*_t29, -_t28*_t29, -_t29*(_t14*_t7 - _t16*_t4), -_t29*(-_t14*_t32 + _t25*_t4), -_t29*(_t16*_t32 - _t25*_t7), -_t29*(-_t1*_t18 + _t10*_t12), -_t29*(-_t10*_t22 + _t18*_t30), -_t29*(_t1*_t22 - _t12*_t30))
+
+
+def proximity_tension_3d(m, dx, dy, dz, k_p, delta, alpha_p, r_s):
+    """The proximity barrier psi(|l|) of proximity_tension on a 3D non-neighbour pair.
+
+    Valid for delta < |l_ij| < R_s; the caller sets it to 0 for |l_ij| >= R_s, where the
+    value, slope and curvature of psi all vanish (derivations/proximity.py).
+
+    Parameters
+    ----------
+    m : namespace
+        formation._mathns.NUMPY or formation._mathns.CASADI (elementwise over arrays / CasADi matrices).
+    dx : array_like or casadi
+        x component of l_ij = P_i - P_j for a non-neighbour pair, m
+    dy : array_like or casadi
+        y component of l_ij = P_i - P_j for a non-neighbour pair, m
+    dz : array_like or casadi
+        z component of l_ij = P_i - P_j for a non-neighbour pair, m
+    k_p : array_like or casadi
+        barrier width k_p (> 0), m
+    delta : array_like or casadi
+        safety distance delta, m
+    alpha_p : array_like or casadi
+        barrier gain alpha_p (> 0)
+    r_s : array_like or casadi
+        sensing radius R_s (> delta), m
+
+    Returns
+    -------
+    tension : array or casadi
+        pair potential psi (>= 0)
+    """
+    _t0 = 1/k_p
+    _t1 = delta - r_s
+    _t2 = -_t0*_t1
+    _t3 = -m.sqrt(dx**2 + dy**2 + dz**2)
+    _t4 = -_t3 - r_s
+    _t5 = _t0*_t1
+    return alpha_p*(_t0*_t4*m.csch(_t2)**2 + _t4**2*m.coth(_t5)*m.csch(_t5)**2/k_p**2 - m.coth(_t2) + m.coth(_t0*(-_t3 - delta)))
+
+
+def proximity_force_3d(m, dx, dy, dz, k_p, delta, alpha_p, r_s):
+    """-d psi(|P_i - P_j|)/dP_i in 3D: the push on robot i away from j (j gets minus).
+
+    Valid for delta < |l_ij| < R_s; the caller sets it to 0 for |l_ij| >= R_s, where the
+    value, slope and curvature of psi all vanish (derivations/proximity.py).
+
+    Parameters
+    ----------
+    m : namespace
+        formation._mathns.NUMPY or formation._mathns.CASADI (elementwise over arrays / CasADi matrices).
+    dx : array_like or casadi
+        x component of l_ij = P_i - P_j for a non-neighbour pair, m
+    dy : array_like or casadi
+        y component of l_ij = P_i - P_j for a non-neighbour pair, m
+    dz : array_like or casadi
+        z component of l_ij = P_i - P_j for a non-neighbour pair, m
+    k_p : array_like or casadi
+        barrier width k_p (> 0), m
+    delta : array_like or casadi
+        safety distance delta, m
+    alpha_p : array_like or casadi
+        barrier gain alpha_p (> 0)
+    r_s : array_like or casadi
+        sensing radius R_s (> delta), m
+
+    Returns
+    -------
+    fx : array or casadi
+        x push on robot i, m/s
+    fy : array or casadi
+        y push on robot i, m/s
+    fz : array or casadi
+        z push on robot i, m/s
+    """
+    _t0 = 1/k_p
+    _t1 = delta - r_s
+    _t2 = m.csch(_t0*_t1)**2
+    _t3 = m.sqrt(dx**2 + dy**2 + dz**2)
+    _t4 = 1/_t3
+    _t5 = _t0*_t4
+    _t6 = _t5*dx
+    _t7 = -_t3
+    _t8 = m.csch(_t0*(-_t7 - delta))**2
+    _t9 = _t0*_t1
+    _t10 = 2*_t4*(-_t7 - r_s)*m.coth(_t9)*m.csch(_t9)**2/k_p**2
+    _t11 = _t5*dy
+    _t12 = _t5*dz
+    return (-alpha_p*(_t10*dx + _t2*_t6 - _t6*_t8), -alpha_p*(_t10*dy + _t11*_t2 - _t11*_t8), -alpha_p*(_t10*dz + _t12*_t2 - _t12*_t8))

@@ -41,6 +41,7 @@ from formation.trajectory import Trajectory
 
 __all__ = [
     "ATOL",
+    "CVODES_3D_UP_TO",
     "ENGINES",
     "MAX_ARRAY_BYTES",
     "RTOL",
@@ -163,6 +164,12 @@ def check_support(engine: str, spec: LoopSpec) -> None:
             raise UnsupportedError(f"engine {engine!r} cannot simulate the {part}; {hint}")
 
 
+#: One run of a Formation3D goes to cvodes up to this many robots, to batch (SciPy DOP853 on
+#: the numpy law) above. Measured, cube lattices from their start + 0.1 m, cvodes / batch:
+#: 64 robots 20 s: 0.7 / 4.6 s; 216 robots 10 s: 5.1 / 3.2 s; 1000 robots 10 s: 355 / 8-11 s.
+CVODES_3D_UP_TO = 100
+
+
 def choose_engine(spec: LoopSpec, n_runs: int, formation=None) -> str:
     """The engine ``"auto"`` means: batch for continuous control without actuators, else cvodes
     for one run and zoh for many.
@@ -170,7 +177,7 @@ def choose_engine(spec: LoopSpec, n_runs: int, formation=None) -> str:
     The batch engine's compiled DOPRI5 runs one rhombus for 30 s, wheel commands included,
     in about a fifth of the time the cvodes engine takes (0.92 against 5.18 ms in ``make
     bench``); without a C compiler, and for a Formation3D (whose law the compiled kernels do
-    not have), one run goes to cvodes.
+    not have) of up to :data:`CVODES_3D_UP_TO` robots, one run goes to cvodes.
 
     Parameters
     ----------
@@ -196,9 +203,16 @@ def choose_engine(spec: LoopSpec, n_runs: int, formation=None) -> str:
     ('cvodes', 'zoh')
     >>> choose_engine(held.replace(sensor_noise=0.005), 1)  # only zoh has sensor noise
     'zoh'
+    >>> from formation.solids import cube_lattice, octahedron
+    >>> points = LoopSpec(plant="integrator")
+    >>> small, large = octahedron().formation, cube_lattice((6, 6, 6)).formation  # 6, 216 robots
+    >>> choose_engine(points, 1, small), choose_engine(points, 1, large)
+    ('cvodes', 'batch')
     """
-    compiled = native.available() and not isinstance(formation, Formation3D)
-    if compiled:  # the batch engine's compiled DOPRI5: fastest for one run too
+    solid = isinstance(formation, Formation3D)
+    compiled = native.available() and not solid
+    large = solid and formation.n_robots > CVODES_3D_UP_TO
+    if compiled or large:  # the batch engine: fastest for one run too
         preferred = ("batch", "cvodes", "zoh") if n_runs == 1 else ("batch", "zoh", "cvodes")
     else:
         preferred = ("cvodes", "zoh") if n_runs == 1 else ("batch", "zoh", "cvodes")
