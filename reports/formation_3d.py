@@ -155,8 +155,9 @@ display(
 # 1.2 delta apart), the same starts for every setting; continuous control, the batch engine.
 # A run ends "desired" (edges within 1 cm of the setting's equilibrium, every volume of the
 # designed sign), "mirrored" (every volume flipped), or "other" (some flipped or flat; often
-# two non-neighbours that collided: no barrier acts between them in 3D). "Closer than delta":
-# two robots came closer than the safety distance during the run.
+# two non-neighbours that collided: the paper's law has no barrier between them; the
+# package's proximity barrier, `Law(avoid_radius=1.0)`, works in 3D too and is off here).
+# "Closer than delta": two robots came closer than the safety distance during the run.
 
 # %%
 RUNS = 4 if FAST else 30
