@@ -22,7 +22,6 @@ from functools import lru_cache
 
 import casadi as ca
 import numpy as np
-import scipy.sparse as sp
 
 from formation import spatial
 from formation._generated import volumes as gen
@@ -69,7 +68,9 @@ def _incidence(formation: Formation3D, name: str, barrier: bool = False):
             width += len(plus)
         rows, cols, vals = (np.concatenate(v) for v in (rows, cols, vals))
         shape = (formation.n_robots, width)
-        matrix = sp.csr_matrix((vals, (rows, cols)), shape=shape)
+        from scipy.sparse import csr_matrix  # here: scipy costs the command line's start
+
+        matrix = csr_matrix((vals, (rows, cols)), shape=shape)
         dense = matrix.toarray() if formation.n_robots <= _DENSE_SCATTER_UP_TO else None
         casadi = ca.DM.triplet(rows.tolist(), cols.tolist(), vals.tolist(), *shape)
         cache[key] = (matrix, dense, casadi)
