@@ -23,11 +23,11 @@ venv: $(STAMP)  ## create .venv and install formation with its dev extras
 derive: $(STAMP)  ## regenerate formation/_generated from the sympy derivations
 	$(PY) -m derivations
 
-test: $(STAMP)  ## run the test suite (fast reports included, slow runs excluded)
-	$(PY) -m pytest -q
+test: $(STAMP)  ## run the test suite on every core (fast reports included, slow runs excluded)
+	$(PY) -m pytest -q -n auto --dist loadfile
 
 test-all: $(STAMP)  ## the test suite including the slow runs
-	$(PY) -m pytest -q -m ''
+	$(PY) -m pytest -q -n auto --dist loadfile -m ''
 
 reports: $(STAMP)  ## build the site: every report executed, API reference (build/site)
 	FORMATION_REPORT_DIR=$(CURDIR)/build/reports $(PY) -m sphinx -b html -j 2 -W --keep-going \
@@ -46,6 +46,7 @@ format: $(STAMP)  ## ruff format and autofix
 	$(PY) -m ruff check --fix .
 
 bench: $(STAMP)  ## benchmarks against the strongest alternatives; writes benchmarks/results.json and the README table
+	$(PY) -m pytest -q -m '' tests/test_baselines.py tests/test_benchmarks.py  # the baselines compute what formation computes
 	$(PY) -m benchmarks
 
 clean:  ## remove build output (keeps .venv)

@@ -215,10 +215,13 @@ class Stability:
         dz/dt = A z + B w, y = z: states x_i, y_i (m), theta_i (rad); inputs are velocity
         disturbances on every state (m/s, rad/s).
     eigenvalues : ndarray, 1/s (real: the law is a gradient flow, A's position block is -Hessian)
-    zero_modes : int, eigenvalues with |lambda| < ZERO_TOL (rigid translations and rotation)
+    zero_modes : int, eigenvalues with |lambda| < ZERO_TOL: the rigid motions of the positions
+        (2 translations and a rotation in 2D, 3 and 3 in 3D) plus ``free_headings``
     slowest_rate, fastest_rate : float, 1/s, smallest and largest |lambda| of the position modes
     max_control_period : float, s, the zero-order-hold period below which the sampled loop is
         locally stable: 2 / (largest |lambda| of all modes, heading hold included)
+    free_headings : int, zero modes outside the positions: headings the loop does not hold
+        (a differential drive at rest keeps any heading); 0 for holonomic robots and in 3D
 
     Examples
     --------
@@ -243,6 +246,7 @@ class Stability:
     slowest_rate: float
     fastest_rate: float
     max_control_period: float
+    free_headings: int = 0
 
     @property
     def predicted_settling_time(self) -> float:
@@ -407,7 +411,13 @@ def stability(formation: Formation, guess, law: Law | str | None = None, spec=No
     rates = np.abs(np.linalg.eigvals(system.A[:n, :n]).real)
     rates = rates[rates > ZERO_TOL]
     zero_modes, period = int(np.sum(np.abs(eig) < ZERO_TOL)), float(2.0 / np.abs(eig).max())
-    return Stability(system, eig, zero_modes, float(rates.min()), float(rates.max()), period)
+    # the positions' velocity does not depend on the headings at rest (each robot moves its
+    # point with the law's velocity), so A is block triangular: its zero modes are those of the
+    # position block plus those of the heading block
+    free_headings = zero_modes - (n - rates.size)
+    return Stability(
+        system, eig, zero_modes, float(rates.min()), float(rates.max()), period, free_headings
+    )
 
 
 def sampled_spectral_radius(system, period: float) -> float:

@@ -37,6 +37,7 @@ __all__ = [
     "ORIENTATIONS",
     "POLYGON_TRIANGULATIONS",
     "Blueprint",
+    "DesignedShape",
     "from_positions",
     "regular_polygon",
     "triangular_lattice",
@@ -50,7 +51,64 @@ DESIGN_OPTIONS = dict(orientation="ccw", delta=None, alpha=1.0, k_t=1.0, potenti
 
 # --- the return type ----------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class Blueprint:
+class DesignedShape:
+    """A designed formation and its desired positions: what Blueprint and Solid share.
+
+    The positions are checked against the formation ((N, 2) in the plane, (N, 3) in 3D) and
+    stored read-only; the pair unpacks as ``formation, positions = shape``.
+
+    Examples
+    --------
+    >>> from formation.builders import DesignedShape, regular_polygon
+    >>> from formation.solids import tetrahedron
+    >>> [isinstance(shape, DesignedShape) for shape in (regular_polygon(3), tetrahedron())]
+    [True, True]
+    >>> formation, positions = tetrahedron()
+    >>> DesignedShape(formation, positions[:, :2])
+    Traceback (most recent call last):
+    ...
+    formation.errors.GraphError: positions must have shape (4, 3), got (4, 2)
+    """
+
+    formation: object
+    positions: np.ndarray
+
+    def __post_init__(self):
+        p = np.array(self.positions, dtype=float)
+        shape = (self.formation.n_robots, geometry.dimension(self.formation))
+        if p.shape != shape:
+            raise GraphError(f"positions must have shape {shape}, got {p.shape}")
+        p.setflags(write=False)
+        object.__setattr__(self, "positions", p)
+
+    def __iter__(self) -> Iterator:
+        yield self.formation
+        yield self.positions
+
+    @property
+    def n_robots(self) -> int:
+        """Number of robots N.
+
+        Returns
+        -------
+        int
+        """
+        return self.formation.n_robots
+
+    @property
+    def edge_lengths(self) -> np.ndarray:
+        """Desired length of every edge.
+
+        Returns
+        -------
+        ndarray (E,)
+            m, in the order of ``formation.edges``.
+        """
+        return geometry.edge_lengths(self.formation, self.positions)
+
+
+@dataclass(frozen=True, eq=False)
+class Blueprint(DesignedShape):
     """A designed formation and the desired positions at which it is an exact equilibrium.
 
     Unpacks as ``formation, positions = blueprint``.
@@ -81,41 +139,6 @@ class Blueprint:
     """
 
     formation: Formation
-    positions: np.ndarray
-
-    def __post_init__(self):
-        p = np.array(self.positions, dtype=float)
-        if p.shape != (self.formation.n_robots, 2):
-            raise GraphError(
-                f"positions must have shape ({self.formation.n_robots}, 2), got {p.shape}"
-            )
-        p.setflags(write=False)
-        object.__setattr__(self, "positions", p)
-
-    def __iter__(self) -> Iterator:
-        yield self.formation
-        yield self.positions
-
-    @property
-    def n_robots(self) -> int:
-        """Number of robots N.
-
-        Returns
-        -------
-        int
-        """
-        return self.formation.n_robots
-
-    @property
-    def edge_lengths(self) -> np.ndarray:
-        """Desired length of every edge.
-
-        Returns
-        -------
-        ndarray (E,)
-            m, in the order of ``formation.edges``.
-        """
-        return geometry.edge_lengths(self.formation, self.positions)
 
     @property
     def signed_areas(self) -> np.ndarray:

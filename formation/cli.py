@@ -394,13 +394,19 @@ def cmd_stability(args) -> tuple[dict, str]:
         "scenario": s.name,
         "law": law.name,
         "zero_modes": st.zero_modes,
+        "free_headings": st.free_headings,
         "eigenvalues": [float(v) for v in st.eigenvalues],
         "slowest_rate": st.slowest_rate,
         "fastest_rate": st.fastest_rate,
         "max_control_period": st.max_control_period,
     }
+    rigid = st.zero_modes - st.free_headings
+    zero = f"{st.zero_modes} (rigid motions)"
+    if st.free_headings:
+        headings = "heading" if st.free_headings == 1 else "headings"
+        zero = f"{st.zero_modes} ({rigid} rigid motions, {st.free_headings} free {headings})"
     rows = [
-        ("zero modes (rigid motions)", str(st.zero_modes)),
+        ("zero modes", zero),
         ("slowest rate [1/s]", f"{st.slowest_rate:.4f}"),
         ("fastest rate [1/s]", f"{st.fastest_rate:.4f}"),
         ("max control period (ZOH) [s]", f"{st.max_control_period:.5f}"),

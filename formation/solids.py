@@ -20,13 +20,13 @@ Orientation: ``orientation="positive"`` (default) lists every tetrahedron right-
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import dataclass
 from itertools import permutations
 
 import numpy as np
 
 from formation import rigidity, spatial
+from formation.builders import DesignedShape
 from formation.errors import GraphError, OptionError, check_choice, check_number
 from formation.spatial import Formation3D
 
@@ -47,7 +47,7 @@ DESIGN_OPTIONS = dict(orientation="positive", delta=None, alpha=1.0, k_v=1.0, po
 
 
 @dataclass(frozen=True, eq=False)
-class Solid:
+class Solid(DesignedShape):
     """A designed 3D formation and the desired positions at which it is an exact equilibrium.
 
     Unpacks as ``formation, positions = solid``.
@@ -73,40 +73,6 @@ class Solid:
     """
 
     formation: Formation3D
-    positions: np.ndarray
-
-    def __post_init__(self):
-        p = np.array(self.positions, dtype=float)
-        if p.shape != (self.formation.n_robots, 3):
-            raise GraphError(
-                f"positions must have shape ({self.formation.n_robots}, 3), got {p.shape}"
-            )
-        p.setflags(write=False)
-        object.__setattr__(self, "positions", p)
-
-    def __iter__(self) -> Iterator:
-        yield self.formation
-        yield self.positions
-
-    @property
-    def n_robots(self) -> int:
-        """Number of robots N.
-
-        Returns
-        -------
-        int
-        """
-        return self.formation.n_robots
-
-    @property
-    def edge_lengths(self) -> np.ndarray:
-        """Desired length of every edge, m.
-
-        Returns
-        -------
-        ndarray (E,)
-        """
-        return spatial.edge_lengths(self.formation, self.positions)
 
     @property
     def signed_volumes(self) -> np.ndarray:

@@ -137,8 +137,7 @@ def resolve_source(source, desired=None) -> tuple[str, Formation, np.ndarray, Lo
     >>> name, desired.shape, spec.label()
     ('6-robot solid', (6, 3), 'integrator, continuous')
     """
-    from formation.builders import Blueprint
-    from formation.solids import Solid
+    from formation.builders import DesignedShape
 
     if isinstance(source, str):
         source = get_scenario(source)
@@ -149,21 +148,20 @@ def resolve_source(source, desired=None) -> tuple[str, Formation, np.ndarray, Lo
             else geometry.desired_positions(source.formation, desired, OptionError)
         )
         return source.name, source.formation, np.asarray(shape, float), source.spec()
-    if isinstance(source, Blueprint):
+
+    # a Formation3D's robots are point agents; a planar formation's the default mecanum loop
+    def spec_of(formation):
+        return LoopSpec(plant="integrator") if isinstance(formation, Formation3D) else LoopSpec()
+
+    if isinstance(source, DesignedShape):  # a Blueprint or a Solid
         shape = (
             source.positions
             if desired is None
             else geometry.desired_positions(source.formation, desired, OptionError)
         )
-        return f"{source.n_robots}-robot blueprint", source.formation, np.asarray(shape), LoopSpec()
-    points = LoopSpec(plant="integrator")  # a Formation3D's robots: point agents
-    if isinstance(source, Solid):
-        shape = (
-            source.positions
-            if desired is None
-            else geometry.desired_positions(source.formation, desired, OptionError)
-        )
-        return f"{source.n_robots}-robot solid", source.formation, np.array(shape), points
+        kind = "solid" if isinstance(source.formation, Formation3D) else "blueprint"
+        name = f"{source.n_robots}-robot {kind}"
+        return name, source.formation, np.array(shape, float), spec_of(source.formation)
     if isinstance(source, Formation | Formation3D):
         if desired is None:
             d = dimension(source)
@@ -175,7 +173,7 @@ def resolve_source(source, desired=None) -> tuple[str, Formation, np.ndarray, Lo
             f"{source.n_robots}-robot formation",
             source,
             geometry.desired_positions(source, desired, OptionError),
-            points if isinstance(source, Formation3D) else LoopSpec(),
+            spec_of(source),
         )
     raise OptionError(
         "a study runs a scenario name, Scenario, Blueprint, Solid, Formation or Formation3D, "

@@ -42,3 +42,10 @@ def spread_positions(rng, n=4, scale=1.5, min_gap=0.75):
         d = np.linalg.norm(p[:, None] - p[None], axis=-1) + np.eye(n) * 1e9
         if d.min() > min_gap:
             return p
+
+
+def pytest_collection_modifyitems(config, items):
+    """The site build (tests/test_reports.py, about two minutes) first: under ``make test``
+    pytest-xdist hands out one file per worker at a time, and the longest file started last
+    would finish alone."""
+    items.sort(key=lambda item: item.nodeid.split("::")[0] != "tests/test_reports.py")

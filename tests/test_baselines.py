@@ -21,6 +21,11 @@ from formation.studies import Study  # noqa: E402
 
 T_FINAL, SAMPLES = 30.0, 601
 
+#: The numba integrators compile for about a minute on a fresh machine (their cache is the
+#: checkout's __pycache__), so the tests that compile them are slow: ``make bench`` runs this
+#: whole file before it times anything, and the default suite keeps the right-hand-side checks.
+compiles_an_integrator = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def paper1():
@@ -59,6 +64,7 @@ def test_numba_rhs_equals_the_reference_rhs(paper1, rng):
     np.testing.assert_allclose(single.reshape(2, 4).T, fm.control(s.formation, p), rtol=1e-12)
 
 
+@compiles_an_integrator
 def test_rhombus_numba_takes_scipys_rk45_steps(paper1, rk45_reference):
     """The numba DOPRI5 mirrors SciPy's RK45 (steps, dense output): equal to rounding."""
     poses, _ = bl.rhombus_numba(*_rhombus_args(paper1))
@@ -66,7 +72,10 @@ def test_rhombus_numba_takes_scipys_rk45_steps(paper1, rk45_reference):
     np.testing.assert_allclose(poses, rk45_reference, rtol=0, atol=1e-10)
 
 
-@pytest.mark.parametrize("name", ["numba", "casadi", "casadi_jit", "numpy_lsoda"])
+@pytest.mark.parametrize(
+    "name",
+    [pytest.param("numba", marks=compiles_an_integrator), "casadi", "casadi_jit", "numpy_lsoda"],
+)
 def test_rhombus_baselines_equal_the_cvodes_engine(name, paper1, cvodes_run):
     args = _rhombus_args(paper1)
     if name == "numba":
@@ -92,6 +101,7 @@ def test_tight_reference_is_closer_than_the_tolerance(paper1, rk45_reference):
     assert np.abs(tight - rk45_reference).max() < 1e-8
 
 
+@compiles_an_integrator
 def test_monte_carlo_equals_per_run_reference_metrics(paper1):
     s = paper1
     starts = Study("paper-1", runs=12, seed=11, engine="batch").start_states()
@@ -115,6 +125,7 @@ def test_monte_carlo_equals_per_run_reference_metrics(paper1):
                 assert abs(out["settling_time"][r] - settle) <= dt + 1e-9
 
 
+@compiles_an_integrator
 def test_monte_carlo_methods_agree_with_the_tight_reference(paper1):
     s = paper1
     starts = Study("paper-1", runs=3, seed=5, engine="batch").start_states()
@@ -129,6 +140,7 @@ def test_monte_carlo_methods_agree_with_the_tight_reference(paper1):
     assert (dop853 < dopri5).all()
 
 
+@compiles_an_integrator
 def test_dop853_core_takes_scipys_dop853_steps(paper1):
     """Run without freezing, the numba DOP853 equals SciPy's DOP853 on the same RHS."""
     from scipy.integrate import solve_ivp
@@ -143,6 +155,7 @@ def test_dop853_core_takes_scipys_dop853_steps(paper1):
     assert out["nfev"][0] <= sol.nfev + 3 * len(sol.t)  # + dense-output stages only
 
 
+@compiles_an_integrator
 def test_frozen_runs_hold_their_state(paper1):
     s = paper1
     start = Study("paper-1", runs=2, seed=11, engine="batch").start_states()
@@ -153,7 +166,7 @@ def test_frozen_runs_hold_their_state(paper1):
     assert np.abs(loose["final_positions"] - exact["final_positions"]).max() < 1e-5
 
 
-@pytest.mark.parametrize("parallel", [False, True])
+@pytest.mark.parametrize("parallel", [False, pytest.param(True, marks=compiles_an_integrator)])
 def test_lattice_rk23_equals_the_numpy_reference(parallel):
     from scipy.integrate import solve_ivp
 

@@ -150,8 +150,14 @@ def test_parameter_rows_have_all_fields(params):
 # --- equation rows ----------------------------------------------------------------------------
 
 
-def test_equation_rows_cover_eq1_to_eq17_in_order():
-    rows = errata.equation_findings()
+@pytest.fixture(scope="module")
+def equation_rows():
+    """Eq. 1-17 from the sympy derivations (about 5 s): derived once for this module."""
+    return errata.equation_findings()
+
+
+def test_equation_rows_cover_eq1_to_eq17_in_order(equation_rows):
+    rows = equation_rows
     assert [r["equation"] for r in rows] == [f"Eq. {n}" for n in range(1, 18)]
     for r in rows:
         assert r["status"] and r["evidence"] and "`" in r["package uses"]
@@ -222,7 +228,8 @@ def test_text_rows_statuses():
     assert rows["Eq. 14 (text)"]["status"] == "inconsistent with Eq. 15-16, both implemented"
 
 
-def test_all_findings_sorted_by_equation_number():
+def test_all_findings_sorted_by_equation_number(equation_rows, monkeypatch):
+    monkeypatch.setattr(errata, "equation_findings", lambda: equation_rows)
     rows = errata.all_findings()
     numbers = [int(r["equation"].split()[1]) for r in rows]
     assert numbers == sorted(numbers) and len(rows) == 17 + 4

@@ -320,3 +320,31 @@ def test_the_cli_runs_the_mixed_team_to_the_designed_rhombus(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["engine"] == "cvodes" and out["converged"]
     assert max(abs(v - 1.0) for v in out["final_edge_lengths"].values()) < 1e-4
+
+
+@pytest.mark.parametrize(
+    "name, free", [("paper-1-mixed-designed", 1), ("paper-1-diffdrive-designed", 4)]
+)
+def test_stability_counts_the_headings_a_differential_drive_leaves_free(name, free, capsys):
+    """At rest a differential drive keeps any heading (no heading hold): one zero mode each,
+    beside the rhombus' three rigid motions, and the command line says which are which."""
+    from formation.cli import main
+    from formation.scenarios import get_scenario
+
+    s = get_scenario(name)
+    drives = [
+        isinstance(g, fm.DifferentialDriveGeometry) for g in fm.Team.of(s.geometry, 4).geometries
+    ]
+    assert sum(drives) == free
+    st = fm.stability(s.formation, s.desired_shape, spec=s.spec())
+    assert (st.zero_modes, st.free_headings) == (3 + free, free)
+    # the free modes are heading motions: null vectors of A with no position component
+    null = np.linalg.svd(st.system.A)[2][-st.zero_modes :]
+    heading_part = np.linalg.norm(null[:, 8:], axis=1) ** 2
+    assert np.isclose(heading_part.sum(), free, atol=1e-8)
+    assert main(["stability", name]) == 0
+    plural = {0: "3 (rigid motions)", 1: "4 (3 rigid motions, 1 free heading)"}
+    assert (
+        plural.get(free, f"{3 + free} (3 rigid motions, {free} free headings)")
+        in capsys.readouterr().out
+    )
