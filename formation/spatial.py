@@ -10,11 +10,12 @@ volume" as a next step. :class:`Formation3D` is that formation: the vertex tensi
 the gain K_V and the desired volume V* (derivations/volumes.py). A distance-only formation
 cannot tell a shape from its mirror image (same edge lengths); the sign of V can.
 
-Positions are (N, 3) arrays, x, y, z in m (a batch: (..., N, 3)). Validation follows
-:class:`formation.graph.Formation` and shares its checks of the edges and the parameters
-(the same messages). Designing k and V* from a desired shape (:func:`design_from_shape`) is the
-2D design: the edge equilibrium is the same scalar equation in |l| (Eq. 8 stationarity, or
-Eq. 13 for the linear attraction), solved by :func:`formation.design.k_for_length`.
+Positions are (N, 3) arrays, x, y, z in m (a batch: (..., N, 3)). Validation is
+:class:`formation.graph.Formation`'s: the edges and the parameters go through the same checks
+(:mod:`formation.validation`, the same messages). Designing k and V* from a desired shape
+(:func:`design_from_shape`) is the 2D design: the edge equilibrium is the same scalar
+equation in |l| (Eq. 8 stationarity, or Eq. 13 for the linear attraction), solved by
+:func:`formation.design.k_for_length`.
 """
 
 from __future__ import annotations
@@ -28,7 +29,6 @@ from typing import ClassVar
 import numpy as np
 
 from formation import geometry
-from formation import graph as planar  # its validation helpers, shared (see Formation3D)
 from formation._generated import volumes as gen
 from formation._mathns import NUMPY
 from formation.design import POTENTIALS, k_for_length
@@ -39,6 +39,18 @@ from formation.errors import (
     check_choice,
     check_number,
     replace_fields,
+)
+from formation.validation import (
+    as_tuples,
+    check_edges,
+    connected_components,
+    culprits,
+    index_arrays,
+    int_rows,
+    item_list,
+    per_item,
+    repeats,
+    robot_index,
 )
 
 __all__ = [
@@ -117,10 +129,6 @@ class Formation3D:
     #: Coordinates per robot (x, y, z); a planar Formation has 2.
     dimension: ClassVar[int] = 3
 
-    # The edge checks are Formation's (same messages): they only read n_robots and labels.
-    _check_edges = planar.Formation._check_edges
-    _check_edges_loop = planar.Formation._check_edges_loop
-
     def __post_init__(self):
         n = self.n_robots
         if not isinstance(n, numbers.Integral) or isinstance(n, bool | np.bool_) or n < 4:
@@ -131,28 +139,28 @@ class Formation3D:
         set_(self, "labels", tuple(self.labels or map(str, range(1, n + 1))))
         if len(self.labels) != n:
             raise GraphError(f"labels has {len(self.labels)} names for {n} robots")
-        edge_rows = self._check_edges(self.edges)
+        edge_rows = check_edges(self.edges, n, self.labels)
         tet_rows = self._check_tetrahedra(self.tetrahedra, edge_rows)
-        set_(self, "edges", planar._as_tuples(edge_rows, n))
-        set_(self, "tetrahedra", planar._as_tuples(tet_rows, n))
+        set_(self, "edges", as_tuples(edge_rows, n))
+        set_(self, "tetrahedra", as_tuples(tet_rows, n))
         n_edges, n_tets = len(self.edges), len(self.tetrahedra)
-        set_(self, "k", planar._per_item("k", self.k, n_edges, "edge", "m"))
-        set_(self, "alpha", planar._per_item("alpha", self.alpha, n_edges, "edge", ""))
-        k_v = planar._per_item("k_v", self.k_v, n_tets, "tetrahedron", "", ">=")
+        set_(self, "k", per_item("k", self.k, n_edges, "edge", "m"))
+        set_(self, "alpha", per_item("alpha", self.alpha, n_edges, "edge", ""))
+        k_v = per_item("k_v", self.k_v, n_tets, "tetrahedron", "", ">=")
         set_(self, "k_v", k_v)
-        v_star = planar._per_item("v_star", self.v_star, n_tets, "tetrahedron", "m^3", None)
+        v_star = per_item("v_star", self.v_star, n_tets, "tetrahedron", "m^3", None)
         set_(self, "v_star", v_star)
         set_(self, "delta", check_number("delta", self.delta, "m", strict=False, error=GraphError))
         self._check_coverage_and_connectivity(edge_rows, tet_rows)
-        self.__dict__["edge_index"] = planar._index_arrays(edge_rows)
-        self.__dict__["tetrahedron_index"] = planar._index_arrays(tet_rows)
+        self.__dict__["edge_index"] = index_arrays(edge_rows)
+        self.__dict__["tetrahedron_index"] = index_arrays(tet_rows)
 
     # --- validation: vectorised; the per-item loop runs on the first flagged item (as Formation)
     def _check_tetrahedra(self, tetrahedra, edges: np.ndarray) -> np.ndarray:
-        items = planar._items(tetrahedra, "tetrahedra")
+        items = item_list(tetrahedra, "tetrahedra")
         if len(items) == 0:
             raise GraphError("a 3D formation needs at least one tetrahedron (i, j, k, l)")
-        arr = planar._int_rows(tetrahedra, items, 4)
+        arr = int_rows(tetrahedra, items, 4)
         n = int(self.n_robots)
         table = np.sort(np.append(np.min(edges, axis=1) * n + np.max(edges, axis=1), n * n))
         if arr is None:
@@ -164,10 +172,10 @@ class Formation3D:
             key = s[:, a] * n + s[:, b]
             bad |= table[np.minimum(np.searchsorted(table, key), len(table) - 1)] != key
         keys = ((s[:, 0] * n + s[:, 1]) * n + s[:, 2]) * n + s[:, 3] if n < 1 << 15 else s
-        bad |= planar._repeats(keys)
+        bad |= repeats(keys)
         if bad.any():
-            culprits = planar._culprits(tetrahedra, items, bad, keys)
-            self._check_tetrahedra_loop(culprits, set(table.tolist()))
+            first = culprits(tetrahedra, items, bad, keys)
+            self._check_tetrahedra_loop(first, set(table.tolist()))
         return arr
 
     def _check_tetrahedra_loop(self, items, sides: set) -> tuple:
@@ -183,7 +191,7 @@ class Formation3D:
                 raise GraphError(
                     f"tetrahedron {tet!r} must be a quadruple (i, j, k, l) of robot indices"
                 )
-            t = tuple(planar._robot_index(v, tet, "tetrahedron", n) for v in members)
+            t = tuple(robot_index(v, tet, "tetrahedron", n) for v in members)
             if len(set(t)) != 4 or not all(0 <= v < n for v in t):
                 raise GraphError(
                     f"tetrahedron {tet!r} needs four distinct robot indices in 0..{n - 1}"
@@ -216,7 +224,7 @@ class Formation3D:
                 "in no tetrahedron; every robot must belong to at least one (the 3D "
                 "counterpart of the paper's rule for triplets, Sec. 3)"
             )
-        component = planar._connected_components(n, edges)
+        component = connected_components(n, edges)
         cut = [self.labels[v] for v in np.flatnonzero(component != component[0]).tolist()]
         if cut:
             raise GraphError(

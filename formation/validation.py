@@ -1,0 +1,231 @@
+"""Checks shared by :class:`~formation.graph.Formation` and
+:class:`~formation.spatial.Formation3D`: robot-index lists and per-item parameters.
+
+Both formations validate their edges, their triangles or tetrahedra and their per-edge
+parameters the same way and with the same messages. The lists are checked at once with numpy
+(sorting for duplicates, a sorted edge table for the sides), O(E log E) at C speed; where that
+flags an item, the per-item loop runs over the first flagged one (after the earlier item it
+repeats, if any), so every message is the loop's and names the same first offending item as
+checking one by one. Entries that are not plain integers (floats, bools, IntEnum) go through the
+loop alone.
+
+Internal: nothing here is public API (``__all__`` is empty).
+"""
+
+from __future__ import annotations
+
+import gc
+import numbers
+from itertools import chain
+
+import numpy as np
+
+from formation.errors import GraphError, is_number, plain
+
+__all__: list[str] = []
+
+
+#: Graphs with more edges find their connected components with scipy (C), smaller ones in Python.
+UNION_FIND_MAX_EDGES = 2000
+
+
+def per_item(name: str, value, count: int, what: str, unit: str, bound: str | None = ">"):
+    """``value`` (one number or one per item) as a read-only (count,) array, ``bound`` 0.
+
+    Numbers only: numpy scalars and arrays of numbers are accepted, strings and booleans are
+    not (numpy would read ``"0.85"`` as 0.85).
+    """
+    try:
+        arr = np.asarray(value)
+    except ValueError:  # a ragged nested sequence
+        arr = np.asarray(None)
+    if arr.dtype.kind == "O" and all(is_number(v) for v in arr.ravel().tolist()):
+        arr = arr.astype(float)  # e.g. a list of Fractions or mixed numpy scalars
+    if arr.dtype.kind not in "iuf":
+        raise GraphError(
+            f"{name} must be a number{f' in {unit}' if unit else ''} or a list of {count} "
+            f"numbers (one per {what}), got {value!r}"
+        )
+    arr = arr.astype(float)
+    if arr.ndim > 1 or (arr.ndim == 1 and arr.size != count):
+        raise GraphError(
+            f"{name} has {arr.size} values for {count} {what}s; give one number or one per {what}"
+        )
+    arr = np.broadcast_to(arr, (count,)).copy()
+    if not np.all(np.isfinite(arr)):
+        raise GraphError(f"{name} must be finite, got {value!r}")
+    if bound is not None and np.any(arr <= 0 if bound == ">" else arr < 0):
+        raise GraphError(f"{name} must be {bound} 0{f' {unit}' if unit else ''}, got {value!r}")
+    arr.setflags(write=False)
+    return arr
+
+
+def robot_index(value, item, kind: str, n_robots: int) -> int:
+    """``value`` of the ``kind`` ``item`` as a robot index: an integer in 0..n_robots-1.
+
+    Floats and booleans are refused, not truncated (``int(2.7)`` would silently be robot 2).
+    """
+    if not isinstance(value, numbers.Integral) or isinstance(value, bool | np.bool_):
+        shown = tuple(plain(v) for v in item)
+        raise GraphError(
+            f"{kind} {shown!r} holds {plain(value)!r}, not a robot index: use integers "
+            f"0..{n_robots - 1} (0-based)"
+        )
+    return int(value)
+
+
+def members(item, width: int, kind: str) -> tuple:
+    """``item`` as a tuple of ``width`` entries, or a GraphError saying what a ``kind`` is."""
+    try:
+        members = tuple(item)
+    except TypeError:
+        members = ()
+    if len(members) != width:
+        what = "a pair (i, j)" if width == 2 else "a triple (i, j, k)"
+        raise GraphError(f"{kind} {item!r} must be {what} of robot indices")
+    return members
+
+
+def item_list(value, kind: str) -> list | np.ndarray:
+    """The edges or triplets given, as a list, or an array of rows as it is (no copy)."""
+    try:
+        if isinstance(value, str | bytes):
+            raise TypeError
+        if isinstance(value, np.ndarray) and value.ndim:
+            return value
+        return list(value)
+    except TypeError:
+        raise GraphError(
+            f"{kind} must be a sequence of robot index tuples, e.g. [(0, 1), (1, 2)], got {value!r}"
+        ) from None
+
+
+def index_arrays(items) -> tuple[np.ndarray, ...]:
+    """The columns of ``items`` (E, width) as read-only int arrays."""
+    arr = np.array(items, dtype=np.intp)
+    arr.setflags(write=False)
+    return tuple(arr.T)
+
+
+#: Entry types that numpy turns into int64 unchanged (not bool, which it would read as 0 or 1,
+#: nor uint64 or a Python int beyond int64, which it could wrap or refuse).
+PLAIN_INTS = frozenset({int} | {np.dtype(code).type for code in "bhilqpBHI"})
+ROWS = (tuple, list, np.ndarray)
+
+
+def int_rows(value, items, width: int) -> np.ndarray | None:
+    """``items`` as an (len, width) int64 array if every entry is a plain integer, else None.
+
+    None sends the caller to its per-item loop, which says what is wrong (or accepts exotic
+    integers such as an IntEnum). Type tests run over the entries at C speed (``map(type)``).
+    """
+    if isinstance(value, np.ndarray):
+        ok = value.ndim == 2 and value.dtype.type in PLAIN_INTS and value.shape[1] == width
+        return value.astype(np.int64, copy=False) if ok else None
+    if not set(map(type, items)) <= set(ROWS):
+        return None  # e.g. a generator or a number as an item: the loop handles it
+    try:
+        if not set(map(type, chain.from_iterable(items))) <= PLAIN_INTS:
+            return None
+        arr = np.array(items, dtype=np.int64)
+    except (TypeError, ValueError, OverflowError):  # ragged rows, nested sequences
+        return None
+    return arr if arr.shape == (len(items), width) else None
+
+
+def culprits(value, items, bad: np.ndarray, keys: np.ndarray) -> list:
+    """The first flagged item, after the first earlier one it repeats (if any).
+
+    These are all the per-item loop needs to raise what it would raise running over every item
+    up to the first flagged one: the items before it are valid, so only a repeated one matters.
+    """
+    last = int(np.argmax(bad))
+    same = keys[:last] == keys[last]
+    earlier = np.flatnonzero(same if same.ndim == 1 else np.all(same, axis=1))[:1].tolist()
+    rows = earlier + [last]
+    return list(value[rows]) if isinstance(value, np.ndarray) else [items[r] for r in rows]
+
+
+def repeats(keys: np.ndarray) -> np.ndarray:
+    """Which rows repeat an earlier row: keys (M,) or (M, width) of ints."""
+    order = np.lexsort(keys.T[::-1]) if keys.ndim == 2 else np.argsort(keys, kind="stable")
+    ordered = keys[order]
+    same = ordered[1:] == ordered[:-1]
+    out = np.zeros(len(keys), dtype=bool)
+    out[order[1:][same if same.ndim == 1 else np.all(same, axis=1)]] = True
+    return out
+
+
+def as_tuples(rows: np.ndarray, n_robots: int) -> tuple[tuple[int, ...], ...]:
+    """Rows of robot indices as tuples of Python ints, each robot's index one shared int.
+
+    Sharing the ints halves the memory of fresh ones (a lattice of 10^5 robots: 21 MB, not
+    37 MB, for its 3 x 10^5 edges); the garbage collector is paused while the tuples are made,
+    as its passes over the growing young generation would double the time.
+    """
+    ints = np.arange(n_robots).astype(object)
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return tuple(zip(*(ints[column].tolist() for column in rows.T)))
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def connected_components(n: int, edges: np.ndarray) -> np.ndarray:
+    """Connected component of every robot (numbers only compared for equality)."""
+    if len(edges) > UNION_FIND_MAX_EDGES:
+        from scipy.sparse import coo_matrix  # lazily: scipy costs 0.1 s at start-up
+        from scipy.sparse.csgraph import connected_components
+
+        graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        return connected_components(graph, directed=False)[1]
+    parent = list(range(n))  # union-find: small graphs need no scipy import
+
+    def root(v: int) -> int:
+        while parent[v] != v:
+            parent[v] = parent[parent[v]]  # path halving
+            v = parent[v]
+        return v
+
+    for a, b in edges.tolist():
+        parent[root(a)] = root(b)
+    return np.array([root(v) for v in range(n)])
+
+
+def check_edges(edges, n_robots: int, labels) -> np.ndarray:
+    """The edges as an (E, 2) int array, or the GraphError of the first invalid one."""
+    items = item_list(edges, "edges")
+    arr = int_rows(edges, items, 2)
+    if arr is None:  # not plain integer pairs: the loop says which entry is wrong
+        return np.array(check_edges_loop(items, n_robots, labels), dtype=np.int64).reshape(-1, 2)
+    n, (i, j) = int(n_robots), arr.T
+    keys = np.minimum(i, j) * n + np.maximum(i, j)
+    bad = np.any((arr < 0) | (arr >= n), axis=1) | (i == j) | repeats(keys)
+    if bad.any():
+        check_edges_loop(culprits(edges, items, bad, keys), n_robots, labels)
+    return arr
+
+
+def check_edges_loop(items: list, n_robots: int, labels) -> tuple[tuple[int, int], ...]:
+    """The per-item edge checks: the GraphError of the first invalid edge, or the edges."""
+    seen: dict[frozenset, tuple[int, int]] = {}
+    for edge in items:
+        i, j = (robot_index(v, edge, "edge", n_robots) for v in members(edge, 2, "edge"))
+        outside = [v for v in (i, j) if not 0 <= v < n_robots]
+        if outside:
+            raise GraphError(
+                f"edge {edge!r} names robot index {outside[0]}, outside "
+                f"0..{n_robots - 1} (indices are 0-based)"
+            )
+        if i == j:
+            raise GraphError(f"edge {edge!r} joins robot {labels[i]} to itself; remove it")
+        key = frozenset((i, j))
+        if key in seen:
+            raise GraphError(
+                f"edge {edge!r} duplicates edge {seen[key]!r} (edges are "
+                "undirected); list each pair once"
+            )
+        seen[key] = (i, j)
+    return tuple(seen.values())
