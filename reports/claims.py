@@ -60,12 +60,12 @@ OUT.mkdir(parents=True, exist_ok=True)
 
 SCENARIO = "paper-1"
 SEED = 1
-RUNS = 40 if FAST else 1000  # random starts per setting
-PAIRED = 40 if FAST else 500  # of those, how many are also run reflected
-GUESSES = 20 if FAST else 300  # Newton guesses for the rootfinding study
+RUNS = 16 if FAST else 1000  # random starts per setting
+PAIRED = 8 if FAST else 500  # of those, how many are also run reflected
+GUESSES = 8 if FAST else 300  # Newton guesses for the rootfinding study
 K_T = [0.0, 5.0]
 AVOID_RADIUS = 1.0  # sensing radius R_s, m: 2 x delta, below the rhombus's 2-4 diagonal
-RADII = [0.75, 1.0, 1.5] if FAST else [0.6, 0.75, 1.0, 1.25, 1.5]
+RADII = [0.75, 1.0] if FAST else [0.6, 0.75, 1.0, 1.25, 1.5]
 RESIDUAL_TOL = 1e-9  # m/s: every listed equilibrium is a zero of U to this
 scenario = get_scenario(SCENARIO)
 base = scenario.formation

@@ -103,7 +103,7 @@ fig.suptitle(f"octahedron-designed, first {min(3.0, T_FINAL):g} s of {T_FINAL:g}
 fig.savefig(OUT / "octahedron_edges_volumes.png", dpi=100)
 plt.close(fig)
 display(Image(filename=str(OUT / "octahedron_edges_volumes.png")))
-gif = animate_3d(run.run(0), OUT / "octahedron.gif", max_frames=5 if FAST else 60)
+gif = animate_3d(run.run(0), OUT / "octahedron.gif", max_frames=3 if FAST else 60)
 display(Image(filename=str(gif)))
 
 # %%
@@ -161,7 +161,7 @@ display(
 
 # %%
 RUNS = 4 if FAST else 30
-HORIZON = 5.0 if FAST else 20.0
+HORIZON = 2.0 if FAST else 20.0
 GAINS = [0.0, 10.0] if FAST else [0.0, 1.0, 10.0, 100.0]
 STUDIED = ["tetrahedron"] if FAST else ["tetrahedron", "octahedron (+ axis 1-2)"]
 TABLES = {}

@@ -55,7 +55,7 @@ T_FINAL = 3.0 if FAST else 30.0  # s; the paper's runs settle "under 15 seconds"
 T_COPPELIA = 8.0 if FAST else 30.0  # s; saturated runs are slower (and cheap: 0.05 s steps)
 PAPER_SETTLING = 15.0  # s, the paper's claim
 DPI = 120
-GIF_FRAMES = 80
+GIF_FRAMES = 5 if FAST else 80  # frames per animation
 # case name -> (scenario suffix, law)
 LAW_CASES = dict(
     printed=("", "printed"), gradient=("", "gradient"), designed=("-designed", "printed")
@@ -322,7 +322,7 @@ GIFS = [(e, c, f"exp{e[-1]}_{c}") for c in ("printed", "coppelia") for e in EXPE
 for exp, case, tag in GIFS[2:3] if FAST else GIFS:
     r = RUNS[exp, case]
     t_gif = min(r.time[-1], max(0.5, 1.5 * r.settling_time[0]))  # the motion, little standstill
-    path = plots.animate(r, OUT / f"{tag}.gif", t_max=t_gif, max_frames=20 if FAST else GIF_FRAMES)
+    path = plots.animate(r, OUT / f"{tag}.gif", t_max=t_gif, max_frames=GIF_FRAMES)
     print(f"wrote {path} ({path.stat().st_size / 1e3:.0f} kB)")
     # an <img> data URI, because nbconvert's HTML export drops image/gif outputs
     data = base64.b64encode(path.read_bytes()).decode("ascii")

@@ -246,7 +246,7 @@ show(fig, "closed_loop")
 # %%
 names = ("paper-1", "paper-2", "paper-1-designed", "paper-2-designed")
 names = names[::2] if FAST else names  # fast: paper-1 as printed and designed
-horizon = 4.0 if FAST else 15.0
+horizon = 2.0 if FAST else 15.0
 loop = dict(control_period=0.05, max_wheel_speed=10.0)
 rows, gaps, kin_gaps = [], [], {}
 size = (4.2 * len(names), 4.2)

@@ -59,6 +59,8 @@ OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports")) / "robot_fam
 OUT.mkdir(parents=True, exist_ok=True)
 
 T_FINAL = 8.0 if FAST else 30.0
+T_PHYSICS = 2.0 if FAST else 10.0  # s, the MuJoCo runs of the last section
+BS = (0.0, 0.1, 0.4) if FAST else (0.0, 0.02, 0.05, 0.1, 0.2, 0.4)  # look-ahead distances b, m
 LOOP = {"control_period": 0.05, "max_wheel_speed": 10.0}
 FAMILIES = {
     "mecanum": "paper-1-designed",
@@ -146,7 +148,6 @@ display(Image(filename=str(OUT / "mixed_wheel_speeds.png")))
 
 # %%
 s = get_scenario("paper-1-diffdrive-designed")
-BS = (0.0, 0.02, 0.05, 0.1, 0.2, 0.4)
 SWEEP = {}
 for b in BS:
     robot = DifferentialDriveGeometry(0.16, 0.033, look_ahead=b)
@@ -252,7 +253,6 @@ display(Image(filename=str(OUT / "headings.png")))
 # the run.
 
 # %%
-T_PHYSICS = 3.0 if FAST else 10.0
 PHYSICS_ROWS = {}
 for family, name in FAMILIES.items():
     s = get_scenario(name)

@@ -58,8 +58,8 @@ FAST = os.environ.get("FORMATION_FAST", "0") == "1"
 OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports")) / "robustness"
 OUT.mkdir(parents=True, exist_ok=True)
 
-RUNS = 16 if FAST else 400
-T_FINAL = 8.0 if FAST else 30.0  # s
+RUNS = 8 if FAST else 400
+T_FINAL = 4.0 if FAST else 30.0  # s
 SEED = 2026
 PERIOD = 0.05  # s
 WHEEL_CAP = 10.0  # rad/s

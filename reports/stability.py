@@ -39,8 +39,18 @@ OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports")) / "stability
 OUT.mkdir(parents=True, exist_ok=True)
 
 # The paper's scenarios; their robot-family variants (paper-1-omni3, ...) share the formation,
-# and the robot_families report runs them.
-PAPER = [name for name, sc in SCENARIOS.items() if sc.geometry == DEFAULT_GEOMETRY]
+# and the robot_families report runs them. Fast mode leaves out the 64-robot lattice, whose
+# linearisation takes longer than all the others together.
+SKIPPED = {"cube-lattice-designed"} if FAST else set()
+PAPER = [
+    name
+    for name, sc in SCENARIOS.items()
+    if sc.geometry == DEFAULT_GEOMETRY and name not in SKIPPED
+]
+T_ZOH = 10.0 if FAST else 20.0  # s, horizon of the sampled-data runs at 0.95 and 1.05 T_max
+GAIN_POINTS = 4 if FAST else 15  # values per gain sweep
+TAUS = [0, 0.03] if FAST else [0, 0.01, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05, 0.1, 0.2]  # s
+LAG_SCENARIOS = ("paper-1",) if FAST else ("paper-1", "paper-2")  # motor-lag sweep
 STABILITY = {  # (scenario, law) -> analysis.Stability at the desired shape
     (name, law): stability(
         SCENARIOS[name].formation,
@@ -91,7 +101,7 @@ for name, law in [key for key in STABILITY if not FAST or key[0] in ("paper-1", 
     verdicts = []
     for factor in (0.95, 1.05):
         spec = s.spec(control_period=factor * st.max_control_period)
-        zoh = simulate(s.formation, start, 20.0, law=law, spec=spec, engine="zoh")
+        zoh = simulate(s.formation, start, T_ZOH, law=law, spec=spec, engine="zoh")
         e_end = np.abs(zoh.edge_lengths[0, -1] - eq.edge_lengths).max()
         verdicts.append("diverges" if zoh.diverged[0] else f"converges (error {e_end:.1e} m)")
     BOUND.append((st.predicted_settling_time, t_sim))
@@ -116,22 +126,26 @@ Markdown(
 
 # %%
 base = get_scenario("paper-1")
-n = 6 if FAST else 15
 SWEEPS = {  # axis label: (Formation field, values, the paper's value, log axis ticks)
     "K_T (area gain) [dimensionless]": (
         "k_t",
-        np.geomspace(0.5, 50, n),
+        np.geomspace(0.5, 50, GAIN_POINTS),
         5.0,
         [0.5, 1, 2, 5, 10, 20, 50],
     ),
     "alpha (edge gain) [dimensionless]": (
         "alpha",
-        np.geomspace(0.25, 4, n),
+        np.geomspace(0.25, 4, GAIN_POINTS),
         1.0,
         [0.25, 0.5, 1, 2, 4],
     ),
-    "delta (safety distance) [m]": ("delta", np.linspace(0.0, 0.8, n), 0.5, None),
-    "k (edge parameter) [m]": ("k", np.geomspace(0.2, 2.0, n), 0.85175781, [0.2, 0.5, 1, 2]),
+    "delta (safety distance) [m]": ("delta", np.linspace(0.0, 0.8, GAIN_POINTS), 0.5, None),
+    "k (edge parameter) [m]": (
+        "k",
+        np.geomspace(0.2, 2.0, GAIN_POINTS),
+        0.85175781,
+        [0.2, 0.5, 1, 2],
+    ),
 }
 fig, axes = plt.subplots(2, 4, figsize=(15, 6), sharey="row", layout="constrained")
 CROSS, RATES, FALLS = {}, {}, {}  # field -> 50 ms crossings, slowest rates, period falls
@@ -202,19 +216,18 @@ Markdown(
 # where it keeps the 50 ms loop from diverging (see the robustness report).
 
 # %%
-taus = [0, 0.03] if FAST else [0, 0.01, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05, 0.1, 0.2]  # s
 fig, ax = plt.subplots(figsize=(6.5, 4), layout="constrained")
 rows = [
-    "| scenario | " + " | ".join(f"tau = {t:g} s" for t in taus) + " |",
-    "|---" * (1 + len(taus)) + "|",
+    "| scenario | " + " | ".join(f"tau = {t:g} s" for t in TAUS) + " |",
+    "|---" * (1 + len(TAUS)) + "|",
 ]
 LAG = {}  # scenario -> max control period per tau, ms
-for name in ("paper-1", "paper-2"):
+for name in LAG_SCENARIOS:
     s = get_scenario(name)
-    specs = [s.spec(motor_time_constant=t or None) for t in taus]  # 0: ideal motors
+    specs = [s.spec(motor_time_constant=t or None) for t in TAUS]  # 0: ideal motors
     periods = [1e3 * max_control_period(s.formation, s.desired_shape, spec=sp) for sp in specs]
     LAG[name] = periods
-    ax.plot(taus, periods, "o-", label=name)
+    ax.plot(TAUS, periods, "o-", label=name)
     rows.append(f"| {name} | " + " | ".join(f"{p:.1f} ms" for p in periods) + " |")
 ax.axhline(50, color="k", ls="--", lw=1, label="paper's 50 ms step")
 ax.set(xlabel="motor time constant tau [s] (0: ideal motors)", ylabel="max control period [ms]")
@@ -227,11 +240,11 @@ plt.close(fig)
 display(Markdown("\n".join(rows)))
 
 # %%
-peaks = {name: (taus[int(np.argmax(p))], max(p)) for name, p in LAG.items()}
+peaks = {name: (TAUS[int(np.argmax(p))], max(p)) for name, p in LAG.items()}
 raised = all(min(p[1:]) > p[0] for p in LAG.values())
 peak_text = "; ".join(
     f"{name}: peak {p:.1f} ms at tau = {1e3 * t:g} ms, {LAG[name][-1]:.1f} ms at "
-    f"{1e3 * taus[-1]:g} ms against {LAG[name][0]:.1f} ms without lag"
+    f"{1e3 * TAUS[-1]:g} ms against {LAG[name][0]:.1f} ms without lag"
     for name, (t, p) in peaks.items()
 )
 Markdown(

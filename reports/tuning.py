@@ -62,9 +62,9 @@ OUT.mkdir(parents=True, exist_ok=True)
 
 NAME = "paper-1"
 PERIOD, LIMIT, MARGIN = 0.05, 10.0, 0.05  # s, rad/s, -
-TUNE_RUNS = 8 if FAST else 100  # starts of every tuning study (seed TUNE_SEED)
-FRESH_RUNS = 16 if FAST else 1000  # fresh starts that judge the gains (seed FRESH_SEED)
-T_FINAL = 5.0 if FAST else 30.0  # s, every run
+TUNE_RUNS = 4 if FAST else 100  # starts of every tuning study (seed TUNE_SEED)
+FRESH_RUNS = 8 if FAST else 1000  # fresh starts that judge the gains (seed FRESH_SEED)
+T_FINAL = 3.0 if FAST else 30.0  # s, every run
 DE_BUDGET = 16 if FAST else 48  # studies
 IPOPT_BUDGET = 3 if FAST else 45  # IPOPT iterations (three barrier radii share them)
 TUNE_SEED, FRESH_SEED = 0, 20261220

@@ -10,6 +10,7 @@ import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
 from formation.errors import OptionError
 from formation.plots.trajectories import MAX_FRAMES, robot_colors
@@ -36,11 +37,12 @@ def draw_solid(ax, formation, positions, labels: bool = True, **style) -> list:
     labels : bool
         Write each robot's number next to it.
     **style
-        Line style of the edges (``color``, ``lw``, ``ls``, ``label`` ...).
+        Line style of the edges: ``color``, ``lw``, ``ls``, ``alpha``, ``label``.
 
     Returns
     -------
     list of matplotlib artists
+        The edges (one collection) and the robot numbers.
 
     Examples
     --------
@@ -49,15 +51,29 @@ def draw_solid(ax, formation, positions, labels: bool = True, **style) -> list:
     >>> from formation.solids import tetrahedron
     >>> f, p = tetrahedron()
     >>> ax = Figure().add_subplot(projection="3d")
-    >>> len(draw_solid(ax, f, p, color="k"))  # six edges and four numbers
-    10
+    >>> edges, *numbers = draw_solid(ax, f, p, color="k")  # the six edges are one collection
+    >>> type(edges).__name__, [n.get_text() for n in numbers]
+    ('Line3DCollection', [' 1', ' 2', ' 3', ' 4'])
     """
     p = _checked(positions, formation)
     style = {"color": "0.2", "lw": 1.4, **style}
-    label = style.pop("label", None)
-    artists = []
-    for e, (i, j) in enumerate(formation.edges):
-        artists += ax.plot(*p[[i, j]].T, label=label if e == 0 else None, **style)
+    unknown = set(style) - {"color", "lw", "ls", "alpha", "label"}
+    if unknown:
+        raise OptionError(
+            "draw_solid takes the edge styles color, lw, ls, alpha and label, "
+            f"not {sorted(unknown)}"
+        )
+    # one collection for all edges: a 64-robot lattice has 279, and a line each is slow to draw
+    edges = Line3DCollection(
+        p[np.asarray(formation.edges)],
+        colors=style["color"],
+        linewidths=style["lw"],
+        linestyles=style.get("ls", "-"),
+        alpha=style.get("alpha"),
+        label=style.get("label"),
+    )
+    ax.add_collection3d(edges)
+    artists = [edges]
     if labels:
         for r, c in enumerate(robot_colors(formation.n_robots)):
             artists.append(ax.text(*p[r], f" {formation.labels[r]}", color=c, fontsize=9))
