@@ -1,7 +1,7 @@
 """`python -m benchmarks [--quick | --only NAME]`: the benchmarks, results.json, README table.
 
 The full run (``make bench``) takes about five minutes; ``--quick`` runs smaller sizes, prints
-them and writes nothing; ``--only rhombus|monte_carlo|lattice`` re-runs one problem and
+them and writes nothing; ``--only rhombus|monte_carlo|lattice|lattice_3d`` re-runs one problem and
 replaces it in results.json and the README.
 """
 
@@ -22,11 +22,14 @@ if __name__ == "__main__":
         "lattice": lambda: lattice.problem(
             sizes=(1000, 10_000) if quick else (1000, 10_000, 100_000)
         ),
+        "lattice_3d": lambda: lattice.problem_3d(sizes=(1000,) if quick else (1000, 10_000)),
     }
     if only is not None:
         if only not in runs:
             sys.exit(f"--only takes one of {', '.join(runs)}, not {only!r}")
         kept = json.loads(results.RESULTS.read_text())["problems"]
+        if only not in [p["problem"] for p in kept]:  # a new problem: appended
+            kept.append({"problem": only})
         problems = [runs[only]() if p["problem"] == only else p for p in kept]
     else:
         kernels.main()

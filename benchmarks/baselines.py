@@ -44,6 +44,9 @@ from formation.metrics import CONVERGED_TAIL, SETTLING_BAND
 __all__ = [
     "HEADING_GAIN",
     "law_arrays",
+    "lattice3d_numba_rk23",
+    "lattice3d_rhs_numba",
+    "lattice3d_tight_reference",
     "lattice_numba_rk23",
     "lattice_tight_reference",
     "lattice_rhs_numba",
@@ -1002,6 +1005,175 @@ def lattice_tight_reference(formation, start, t_final):
     return sol.y[:, -1].reshape(-1, 2)
 
 
+# ----------------------------------------------------------------------------- 3D lattice
+
+
+@njit(cache=True, inline="always")
+def _volume_pulls(p, a, b, c, d, kv, vstar):
+    """The printed 3D volume term on tetrahedron (a, b, c, d) of interleaved positions p:
+    -K_V (V - V*) grad det per corner (12 values), with grad det by cross products."""
+    ax, ay, az = p[3 * a], p[3 * a + 1], p[3 * a + 2]
+    ux, uy, uz = p[3 * b] - ax, p[3 * b + 1] - ay, p[3 * b + 2] - az
+    vx, vy, vz = p[3 * c] - ax, p[3 * c + 1] - ay, p[3 * c + 2] - az
+    wx, wy, wz = p[3 * d] - ax, p[3 * d + 1] - ay, p[3 * d + 2] - az
+    gbx, gby, gbz = vy * wz - vz * wy, vz * wx - vx * wz, vx * wy - vy * wx  # v x w
+    gcx, gcy, gcz = wy * uz - wz * uy, wz * ux - wx * uz, wx * uy - wy * ux  # w x u
+    gdx, gdy, gdz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx  # u x v
+    g = -kv * ((ux * gbx + uy * gby + uz * gbz) / 6.0 - vstar)
+    return (
+        -g * (gbx + gcx + gdx),
+        -g * (gby + gcy + gdy),
+        -g * (gbz + gcz + gdz),
+        g * gbx,
+        g * gby,
+        g * gbz,
+        g * gcx,
+        g * gcy,
+        g * gcz,
+        g * gdx,
+        g * gdy,
+        g * gdz,
+    )
+
+
+@njit(cache=True)
+def _lattice3d_serial(z, ei, ej, k, alpha, tet, kv, vstar, delta):
+    """The printed 3D law on interleaved positions [x_1, y_1, z_1, x_2, ...]: one pass, scatter."""
+    u = np.zeros_like(z)
+    for e in range(ei.shape[0]):
+        i, j = ei[e], ej[e]
+        dx, dy, dz = z[3 * i] - z[3 * j], z[3 * i + 1] - z[3 * j + 1], z[3 * i + 2] - z[3 * j + 2]
+        r = math.sqrt(dx * dx + dy * dy + dz * dz)
+        sh = math.sinh((r - delta) / k[e])
+        c = -alpha[e] * (1.0 - 1.0 / (k[e] * r * sh * sh))
+        u[3 * i] += c * dx
+        u[3 * i + 1] += c * dy
+        u[3 * i + 2] += c * dz
+        u[3 * j] -= c * dx
+        u[3 * j + 1] -= c * dy
+        u[3 * j + 2] -= c * dz
+    for t in range(tet.shape[0]):
+        f = _volume_pulls(z, tet[t, 0], tet[t, 1], tet[t, 2], tet[t, 3], kv[t], vstar[t])
+        for q in range(4):
+            v = tet[t, q]
+            u[3 * v] += f[3 * q]
+            u[3 * v + 1] += f[3 * q + 1]
+            u[3 * v + 2] += f[3 * q + 2]
+    return u
+
+
+@njit(cache=True, parallel=True)
+def _lattice3d_parallel(z, ei, ej, k, alpha, tet, kv, vstar, delta, ptr, inc, sign):
+    """The same in two race-free parallel passes: per-edge/corner terms, per-robot gather."""
+    n_edges, n_tet, n = ei.shape[0], tet.shape[0], z.shape[0] // 3
+    pull = np.empty((n_edges + 4 * n_tet, 3))
+    for e in prange(n_edges):
+        i, j = ei[e], ej[e]
+        dx, dy, dz = z[3 * i] - z[3 * j], z[3 * i + 1] - z[3 * j + 1], z[3 * i + 2] - z[3 * j + 2]
+        r = math.sqrt(dx * dx + dy * dy + dz * dz)
+        sh = math.sinh((r - delta) / k[e])
+        c = -alpha[e] * (1.0 - 1.0 / (k[e] * r * sh * sh))
+        pull[e, 0], pull[e, 1], pull[e, 2] = c * dx, c * dy, c * dz
+    for t in prange(n_tet):
+        f = _volume_pulls(z, tet[t, 0], tet[t, 1], tet[t, 2], tet[t, 3], kv[t], vstar[t])
+        o = n_edges + 4 * t
+        for q in range(4):
+            pull[o + q, 0], pull[o + q, 1], pull[o + q, 2] = f[3 * q], f[3 * q + 1], f[3 * q + 2]
+    u = np.empty_like(z)
+    for v in prange(n):
+        sx, sy, sz = 0.0, 0.0, 0.0
+        for q in range(ptr[v], ptr[v + 1]):
+            sx += sign[q] * pull[inc[q], 0]
+            sy += sign[q] * pull[inc[q], 1]
+            sz += sign[q] * pull[inc[q], 2]
+        u[3 * v], u[3 * v + 1], u[3 * v + 2] = sx, sy, sz
+    return u
+
+
+def _law3d_arrays(formation) -> tuple:
+    """``(ei, ej, k, alpha, tetrahedra (T, 4), k_v, v_star, delta)`` of a Formation3D."""
+    ei, ej = (np.ascontiguousarray(v, dtype=np.int64) for v in formation.edge_index)
+    tet = np.ascontiguousarray(np.array(formation.tetrahedra, dtype=np.int64).reshape(-1, 4))
+    floats = (formation.k, formation.alpha)
+    k, alpha = (np.ascontiguousarray(v, dtype=float) for v in floats)
+    kv, vstar = (np.ascontiguousarray(v, dtype=float) for v in (formation.k_v, formation.v_star))
+    return ei, ej, k, alpha, tet, kv, vstar, float(formation.delta)
+
+
+def lattice3d_rhs_numba(formation, parallel=False):
+    """A ``fun(t, z)`` of the printed 3D law on interleaved positions (N*3,) for SciPy.
+
+    Parameters
+    ----------
+    formation : formation.spatial.Formation3D
+    parallel : bool
+        Two-pass ``prange`` RHS on the current numba threads, else one serial pass.
+
+    Returns
+    -------
+    callable
+    """
+    prm = _law3d_arrays(formation)
+    if not parallel:
+        return lambda t, z: _lattice3d_serial(z, *prm)
+    ei, ej, tet, n = prm[0], prm[1], prm[4], formation.n_robots
+    n_edges, n_tet = len(ei), len(tet)
+    rows = np.concatenate([ei, ej, tet.T.ravel()])  # corner-major: corner q of tetrahedron t
+    corner = np.repeat(np.arange(4), n_tet) + 4 * np.tile(np.arange(n_tet), 4)
+    terms = np.concatenate([np.arange(n_edges), np.arange(n_edges), n_edges + corner])
+    sign = np.concatenate([np.ones(n_edges), -np.ones(n_edges), np.ones(4 * n_tet)])
+    order = np.argsort(rows, kind="stable")
+    ptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))]).astype(np.int64)
+    extra = (ptr, terms[order].astype(np.int64), sign[order])
+    return lambda t, z: _lattice3d_parallel(z, *prm, *extra)
+
+
+def lattice3d_numba_rk23(formation, start, t_final, rtol=1e-6, atol=1e-9, parallel=False):
+    """SciPy RK23 of P_dot = U (the printed 3D law) with a numba RHS: final positions (N, 3), m.
+
+    Parameters
+    ----------
+    formation : formation.spatial.Formation3D
+    start : ndarray (N, 3)
+        m.
+    t_final : float
+        s.
+    rtol, atol : float
+    parallel : bool
+        As in :func:`lattice3d_rhs_numba`.
+
+    Returns
+    -------
+    ndarray (N, 3)
+    """
+    sol = solve_ivp(
+        lattice3d_rhs_numba(formation, parallel),
+        (0.0, float(t_final)),
+        np.ascontiguousarray(start, float).ravel(),
+        method="RK23",
+        rtol=rtol,
+        atol=atol,
+        t_eval=[float(t_final)],
+    )
+    if sol.status != 0:
+        raise RuntimeError(f"lattice3d_numba_rk23: {sol.message}")
+    return sol.y[:, -1].reshape(-1, 3)
+
+
+def lattice3d_tight_reference(formation, start, t_final):
+    """SciPy DOP853 at rtol 1e-10, atol 1e-12 on the numba 3D RHS: final positions (N, 3)."""
+    sol = solve_ivp(
+        lattice3d_rhs_numba(formation),
+        (0.0, float(t_final)),
+        np.ascontiguousarray(start, float).ravel(),
+        method="DOP853",
+        rtol=1e-10,
+        atol=1e-12,
+        t_eval=[float(t_final)],
+    )
+    return sol.y[:, -1].reshape(-1, 3)
+
+
 def warm_up() -> None:
     """Compile every numba kernel on a small case (the first call of each compiles)."""
     from formation.builders import triangular_lattice
@@ -1015,3 +1187,8 @@ def warm_up() -> None:
     bp = triangular_lattice(7)
     for parallel in (False, True):
         lattice_rhs_numba(bp.formation, parallel)(0.0, bp.positions.ravel())
+    from formation.solids import cube_lattice
+
+    solid = cube_lattice((2, 2, 2))
+    for parallel in (False, True):
+        lattice3d_rhs_numba(solid.formation, parallel)(0.0, solid.positions.ravel())

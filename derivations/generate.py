@@ -465,17 +465,23 @@ def volume_constants() -> dict:
     }
 
 
+#: The kernels the loops of native_loops.c call: the planar law's, then the 3D law's.
 NATIVE_KERNELS = (
     "edge_force_quadratic",
     "edge_force_linear",
     "eq16_triplet_forces",
     "proximity_force",
+    "edge_force_3d_quadratic",
+    "edge_force_3d_linear",
+    "eq16_volume_forces",
+    "proximity_force_3d",
 )
 
 
 def native_kernels() -> list[Kernel]:
     """The law's kernels, the same expressions as the Python ones, for formation/native.py."""
-    by_name = {kernel.name: kernel for kernel in potential_kernels() + proximity_kernels()}
+    kernels = potential_kernels() + proximity_kernels() + volume_kernels()
+    by_name = {kernel.name: kernel for kernel in kernels}
     return [by_name[name] for name in NATIVE_KERNELS]
 
 
@@ -509,7 +515,7 @@ def generated_files() -> dict[str, str]:
             volume_constants(),
         ),
         "native.c": native_source(
-            ["potentials.py", "proximity.py", "tableau.py"],
+            ["potentials.py", "proximity.py", "tableau.py", "volumes.py"],
             native_kernels(),
             "\n".join(
                 [NATIVE_LOOPS.read_text(), tableau.c_constants(), NATIVE_INTEGRATOR.read_text()]

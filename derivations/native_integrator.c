@@ -10,8 +10,11 @@
  */
 
 /* Everything the law needs besides the positions: formation_control's arguments, plus the
- * proximity barrier (n_pairs = 0: none). formation/native.py fills it (ctypes.Structure). */
+ * proximity barrier (n_pairs = 0: none). formation/native.py fills it (ctypes.Structure).
+ * dimension 3 is the 3D law (formation_control_3d): the tetrahedra replace the triangles
+ * (n_triplets = 0), positions are (..., n_robots, 3). */
 typedef struct {
+    int64_t dimension; /* 2 or 3: coordinates per robot */
     int64_t n_robots, n_edges;
     const int64_t *edges;
     const double *k, *alpha;
@@ -25,12 +28,27 @@ typedef struct {
     int64_t n_pairs;
     const int64_t *pairs;
     double k_p, alpha_p, r_s, pair_weight;
+    int64_t n_tetrahedra;
+    const int64_t *tetrahedra;
+    const double *k_v, *v_star;
+    double volume_weight;
 } formation_law;
 
-/* Eq. 14 (plus the barrier) for `batch` formations of `law`. Returns 0, or -1 (no memory). */
+/* Eq. 14 (plus the barrier) for `batch` formations of `law`, or its 3D counterpart. Returns 0,
+ * or -1 (no memory). */
 int formation_law_velocities(const formation_law *w, int64_t batch, const double *positions,
                              double *velocities)
 {
+    if (w->dimension == 3) {
+        if (formation_control_3d(batch, w->n_robots, positions, w->n_edges, w->edges, w->k,
+                                 w->alpha, w->delta, w->linear, w->edge_weight, w->n_tetrahedra,
+                                 w->tetrahedra, w->k_v, w->v_star, w->volume_weight,
+                                 velocities) != 0)
+            return -1;
+        if (w->n_pairs == 0) return 0;
+        return add_proximity_3d(batch, w->n_robots, positions, w->n_pairs, w->pairs, w->k_p,
+                                w->delta, w->alpha_p, w->r_s, w->pair_weight, velocities);
+    }
     if (formation_control(batch, w->n_robots, positions, w->n_edges, w->edges, w->k, w->alpha,
                           w->delta, w->linear, w->edge_weight, w->n_triplets, w->triplets,
                           w->k_t, w->s_star, w->triplet_weight, velocities) != 0)
@@ -40,22 +58,34 @@ int formation_law_velocities(const formation_law *w, int64_t batch, const double
                          w->alpha_p, w->r_s, w->pair_weight, velocities);
 }
 
-/* A share of one large formation's edges and triangles, for one thread of law_in_threads. */
+/* A share of one large formation's edges and triangles (tetrahedra), for one thread of
+ * law_in_threads. */
 typedef struct {
     const formation_law *w;
     const double *p;
     int64_t e0, e1, t0, t1;
-    double *sums; /* edge sums (2 n_robots), triangle sums (2 n_robots), then block scratch */
+    double *sums; /* edge sums (d n_robots), triangle (tetrahedron) sums, then block scratch */
 } law_share;
+
+/* Block scratch of one share: enough for add_terms and add_terms_3d. */
+#define FORMATION_SHARE_SCRATCH \
+    (FORMATION_BLOCK_SCRATCH > FORMATION_BLOCK_SCRATCH_3D ? FORMATION_BLOCK_SCRATCH \
+                                                          : FORMATION_BLOCK_SCRATCH_3D)
 
 static void *add_share(void *arg)
 {
     law_share *s = arg;
     const formation_law *w = s->w;
-    const int64_t stride = 2 * w->n_robots;
+    const int64_t stride = w->dimension * w->n_robots;
     memset(s->sums, 0, sizeof(double) * (size_t)(2 * stride));
-    add_terms(s->p, s->e0, s->e1, w->edges, w->k, w->alpha, w->delta, w->linear, s->t0, s->t1,
-              w->triplets, w->k_t, w->s_star, s->sums, s->sums + stride, s->sums + 2 * stride);
+    if (w->dimension == 3)
+        add_terms_3d(s->p, s->e0, s->e1, w->edges, w->k, w->alpha, w->delta, w->linear, s->t0,
+                     s->t1, w->tetrahedra, w->k_v, w->v_star, s->sums, s->sums + stride,
+                     s->sums + 2 * stride);
+    else
+        add_terms(s->p, s->e0, s->e1, w->edges, w->k, w->alpha, w->delta, w->linear, s->t0,
+                  s->t1, w->triplets, w->k_t, w->s_star, s->sums, s->sums + stride,
+                  s->sums + 2 * stride);
     return NULL;
 }
 
@@ -64,22 +94,24 @@ static void *add_share(void *arg)
  * integrated with threads > 1 (below, starting threads costs more than it saves). */
 #define FORMATION_THREADS_FROM 8192
 
-/* Eq. 14 (plus the barrier) of one large formation, its edges and triangles shared among
- * `threads` threads (at most FORMATION_MAX_THREADS); work holds threads x (4 n_robots +
- * FORMATION_BLOCK_SCRATCH) doubles. The shares' sums are added in thread order, so the result
- * depends on the thread count at rounding level only. Returns 0, or -1 (no memory).
+/* Eq. 14 (plus the barrier) of one large formation, its edges and triangles (tetrahedra)
+ * shared among `threads` threads (at most FORMATION_MAX_THREADS); work holds threads x
+ * (2 d n_robots + FORMATION_SHARE_SCRATCH) doubles. The shares' sums are added in thread
+ * order, so the result depends on the thread count at rounding level only. Returns 0, or -1
+ * (no memory).
  */
 static int law_in_threads(const formation_law *w, const double *p, double *v, int threads,
                           double *work)
 {
-    const int64_t stride = 2 * w->n_robots, size = 2 * stride + FORMATION_BLOCK_SCRATCH;
+    const int64_t stride = w->dimension * w->n_robots, size = 2 * stride + FORMATION_SHARE_SCRATCH;
+    const int64_t cells = w->dimension == 3 ? w->n_tetrahedra : w->n_triplets;
+    const double cell_weight = w->dimension == 3 ? w->volume_weight : w->triplet_weight;
     law_share share[FORMATION_MAX_THREADS];
     pthread_t id[FORMATION_MAX_THREADS];
     int started[FORMATION_MAX_THREADS] = {0};
     for (int t = 0; t < threads; ++t)
         share[t] = (law_share){w, p, w->n_edges * t / threads, w->n_edges * (t + 1) / threads,
-                               w->n_triplets * t / threads, w->n_triplets * (t + 1) / threads,
-                               work + t * size};
+                               cells * t / threads, cells * (t + 1) / threads, work + t * size};
     for (int t = 1; t < threads; ++t)
         started[t] = pthread_create(&id[t], NULL, add_share, &share[t]) == 0;
     add_share(&share[0]);
@@ -93,11 +125,22 @@ static int law_in_threads(const formation_law *w, const double *p, double *v, in
             edge += share[t].sums[c];
             triangle += share[t].sums[stride + c];
         }
-        v[c] = w->edge_weight * edge + w->triplet_weight * triangle;
+        v[c] = w->edge_weight * edge + cell_weight * triangle;
     }
     if (w->n_pairs == 0) return 0;
+    if (w->dimension == 3)
+        return add_proximity_3d(1, w->n_robots, p, w->n_pairs, w->pairs, w->k_p, w->delta,
+                                w->alpha_p, w->r_s, w->pair_weight, v);
     return add_proximity(1, w->n_robots, p, w->n_pairs, w->pairs, w->k_p, w->delta, w->alpha_p,
                          w->r_s, w->pair_weight, v);
+}
+
+/* The law's cost in edge evaluations, for FORMATION_THREADS_FROM: a 2D formation counts its
+ * edges (as measured for that threshold); in 3D a tetrahedron (12 forces from one volume, no
+ * exp) costs about one 3D edge (measured on a 10^3-robot cube lattice: 33 and 30 ns). */
+static int64_t law_work(const formation_law *w)
+{
+    return w->dimension == 3 ? w->n_edges + w->n_tetrahedra : w->n_edges;
 }
 
 /* Outcome of one run, in status[run]. */
@@ -127,6 +170,9 @@ static void move_slot(stepper *S, int64_t from, int64_t to)
     S->h[to] = S->h[from], S->h_abs[to] = S->h_abs[from];
     memcpy(S->y + to * m, S->y + from * m, row);
     memcpy(S->y_new + to * m, S->y_new + from * m, row);
+    /* the moved run's step is judged next in this slot: its error estimate comes along (left
+     * behind, the finished run's already scaled error was scaled again and rejected the step) */
+    memcpy(S->err + to * m, S->err + from * m, row);
     for (int j = 0; j < DP5_STAGES; ++j)
         memcpy(S->k + j * S->all + to * m, S->k + j * S->all + from * m, row);
 }
@@ -144,12 +190,13 @@ static double min_step(double t) { return 10 * fabs(nextafter(t, INFINITY) - t);
  * maximum, which is what SciPy uses in the error scale. */
 static inline double larger(double a, double b) { return a > b ? a : b; }
 
-/* Integrate `batch` runs of `law` from start (batch, n_robots, 2) and record them on times
- * (n_times, increasing, from the initial time) into positions (batch, n_robots, 2, n_times):
- * time last, so that every coordinate's history is contiguous (the metrics read it so).
- * rtol, atol: as SciPy's; speed_tol: freeze threshold in m/s (0: never freeze); max_steps:
- * accepted steps per run; threads: a single run of a large formation (FORMATION_THREADS_FROM
- * edges) evaluates its law on this many threads (law_in_threads). evaluations[b]: law
+/* Integrate `batch` runs of `law` from start (batch, n_robots, d) and record them on times
+ * (n_times, increasing, from the initial time) into positions (batch, n_robots, d, n_times),
+ * d = law->dimension: time last, so that every coordinate's history is contiguous (the
+ * metrics read it so). rtol, atol: as SciPy's; speed_tol: freeze threshold in m/s (0: never
+ * freeze); max_steps: accepted steps per run; threads: a single run of a large formation
+ * (law_work at least FORMATION_THREADS_FROM) evaluates its law on this many threads
+ * (law_in_threads). evaluations[b]: law
  * evaluations of run b; status[b]: its outcome (FORMATION_RUN_*; a failed run's grid is left
  * partly unwritten). Returns 0, or -1 if memory ran out (every status is then
  * FORMATION_RUN_NO_MEMORY).
@@ -159,11 +206,11 @@ int formation_integrate(const formation_law *law, int64_t batch, const double *s
                         double speed_tol, int64_t max_steps, int64_t threads, double *positions,
                         int64_t *evaluations, int64_t *status)
 {
-    const int64_t m = 2 * law->n_robots, all = batch * m, T = n_times;
+    const int64_t m = law->dimension * law->n_robots, all = batch * m, T = n_times;
     if (threads > FORMATION_MAX_THREADS) threads = FORMATION_MAX_THREADS;
-    const int parallel = batch == 1 && threads > 1 && law->n_edges >= FORMATION_THREADS_FROM;
+    const int parallel = batch == 1 && threads > 1 && law_work(law) >= FORMATION_THREADS_FROM;
     double *shares = parallel ? malloc(sizeof(double) * (size_t)(threads * (2 * m +
-                                       FORMATION_BLOCK_SCRATCH))) : NULL;
+                                       FORMATION_SHARE_SCRATCH))) : NULL;
     const size_t row = sizeof(double) * (size_t)m;
     const double t0 = times[0], t_bound = times[n_times - 1];
     stepper S = {.m = m, .all = all, .active = batch};

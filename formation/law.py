@@ -28,8 +28,8 @@ or a sparse selection product (CasADi).
 
 A :class:`~formation.spatial.Formation3D` (positions (N, 3)) is sent to
 :mod:`formation.spatial_law`: both laws and both attractions, the proximity barrier on |l_ij| in 3D,
-the generated numpy and CasADi kernels (the compiled ones are planar only, and refused with an
-OptionError).
+the generated numpy and CasADi kernels, and for numpy input the compiled 3D kernels of
+:mod:`formation.native` under the same ``backend`` rule.
 """
 
 from __future__ import annotations
@@ -197,24 +197,15 @@ class Law:
         """Numpy positions, checked against the barriers unless ``validate`` is False."""
         if not validate:
             return np.asarray(positions, dtype=float)
-        positions = check_positions(formation, positions)
+        solid = isinstance(formation, Formation3D)
+        positions = (spatial.check_positions if solid else check_positions)(formation, positions)
         if avoid is not None:
-            check_pair_distances(formation, positions)
+            pairs = spatial_law.check_pair_distances if solid else check_pair_distances
+            pairs(formation, positions)
         return positions
 
     def _native(self) -> bool:
         return self.backend == "native" or (self.backend == "auto" and native.available())
-
-    def _spatial(self, formation) -> bool:
-        """True for a Formation3D (whose law is :mod:`formation.spatial_law`'s)."""
-        if not isinstance(formation, Formation3D):
-            return False
-        if self.backend == "native":
-            raise OptionError(
-                "the compiled kernels (backend='native') are planar only; use backend='auto' "
-                "or 'numpy' with a Formation3D"
-            )
-        return True
 
     def control(self, formation: Formation, positions, validate: bool = True):
         """Eq. 14: the commanded world velocity P_dot_i of every robot.
@@ -242,14 +233,15 @@ class Law:
         True
         """
         avoid = self.barrier(formation)
-        if self._spatial(formation):
+        if not is_casadi(positions) and self._native():
+            positions = self._checked(formation, positions, validate, avoid)
+            return native.bind(formation, self.name, self.attraction, avoid)(positions)
+        if isinstance(formation, Formation3D):
             return spatial_law.control(
                 formation, positions, self.name, self.attraction, validate, avoid
             )
         if not is_casadi(positions):
             positions = self._checked(formation, positions, validate, avoid)
-            if self._native():
-                return native.bind(formation, self.name, self.attraction, avoid)(positions)
         return _control(formation, positions, self, avoid)
 
     def function(self, formation: Formation):
@@ -257,27 +249,27 @@ class Law:
 
         The callable skips the position checks (states outside the domain give NaN or huge
         values, without warnings) and, with the compiled kernels, the per-call argument
-        conversion; it takes numpy (..., N, 2) batches.
+        conversion; it takes numpy (..., N, 2) batches, (..., N, 3) for a Formation3D.
 
         Parameters
         ----------
-        formation : Formation
+        formation : Formation or Formation3D
 
         Returns
         -------
         callable
-            ``f(positions) -> velocities``, numpy (..., N, 2) in m to m/s.
+            ``f(positions) -> velocities``, numpy (..., N, d) in m to m/s; a
+            :class:`formation.native.CompiledLaw` on the compiled path.
         """
         avoid = self.barrier(formation)
-        if not self._spatial(formation) and self._native():
+        if isinstance(formation, Formation3D):
+            name, attraction, backend = self.name, self.attraction, self.backend
+            return spatial_law.function(formation, name, attraction, avoid, backend)
+        if self._native():
             return native.bind(formation, self.name, self.attraction, avoid)
 
         def evaluate(positions):
             with np.errstate(all="ignore"):  # trial states of an integrator may leave the domain
-                if isinstance(formation, Formation3D):
-                    return spatial_law.control(
-                        formation, positions, self.name, self.attraction, False, avoid
-                    )
                 return _control(formation, np.asarray(positions, dtype=float), self, avoid)
 
         return evaluate
@@ -304,7 +296,7 @@ class Law:
         float, ndarray (...) for a batch, or a CasADi scalar
         """
         avoid = self.barrier(formation)
-        if self._spatial(formation):
+        if isinstance(formation, Formation3D):
             with np.errstate(all=None if validate else "ignore"):
                 return spatial_law.potential(
                     formation, positions, self.name, self.attraction, validate, avoid

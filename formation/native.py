@@ -1,7 +1,9 @@
 """Compiled control law: ``formation/_generated/native.c`` built once per machine, used by ctypes.
 
 The C file is generated from the same sympy expressions as the Python kernels (``make derive``),
-the proximity barrier between non-neighbours included; only the loops that gather edge, triangle
+the proximity barrier between non-neighbours included, for planar formations (Eq. 14) and for
+a :class:`~formation.spatial.Formation3D` (the 3D law of :mod:`formation.spatial_law`: 3D edges,
+signed volumes of oriented tetrahedra); only the loops that gather edge, triangle, tetrahedron
 and pair coordinates and add the forces to the robots are hand-written. It is compiled with the
 system C compiler (``$CC``, else ``cc``) on first use (about a second) into a cache folder,
 under a name hashed from the source, the compiler, the flags and the machine type, so every
@@ -9,8 +11,8 @@ later process loads it in milliseconds:
 
 * ``$FORMATION_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/formation``, else ``~/.cache/formation``.
 * ``FORMATION_NATIVE=0`` switches it off; without a working compiler it is off too (one warning),
-  and :func:`formation.law.control` falls back to the numpy kernels, which give the same values
-  to rounding.
+  and :func:`formation.law.control` (planar or 3D) falls back to the numpy kernels, which give
+  the same values to rounding.
 """
 
 from __future__ import annotations
@@ -31,8 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from formation._generated import potentials as gen
+from formation._generated import volumes as gen3d
 from formation.errors import NativeUnavailableError, StateError
-from formation.geometry import non_neighbour_pairs
+from formation.geometry import dimension, non_neighbour_pairs
 
 __all__ = ["RUN_FAILURES", "CompiledLaw", "available", "bind", "build", "cache_dir"]
 
@@ -108,9 +111,13 @@ _I64, _F64, _PTR = ctypes.c_int64, ctypes.c_double, ctypes.c_void_p
 
 
 class _Law(ctypes.Structure):
-    """``formation_law`` of native.c: one formation and law, everything but the positions."""
+    """``formation_law`` of native.c: one formation and law, everything but the positions.
+
+    ``dimension`` 3 is the 3D law: the tetrahedron fields are used and the triplets are empty.
+    """
 
     _fields_ = [
+        ("dimension", _I64),
         ("n_robots", _I64),
         ("n_edges", _I64),
         ("edges", _PTR),
@@ -130,6 +137,11 @@ class _Law(ctypes.Structure):
         ("alpha_p", _F64),
         ("r_s", _F64),
         ("pair_weight", _F64),
+        ("n_tetrahedra", _I64),
+        ("tetrahedra", _PTR),
+        ("k_v", _PTR),
+        ("v_star", _PTR),
+        ("volume_weight", _F64),
     ]
 
 
@@ -184,7 +196,10 @@ RUN_FAILURES = {
 class CompiledLaw:
     """One formation and law in the compiled kernels: evaluate it, or integrate its runs.
 
-    Made by :func:`bind`; every argument but the positions is converted once.
+    Made by :func:`bind`; every argument but the positions is converted once. A planar
+    formation takes positions (..., N, 2) and runs Eq. 14; a
+    :class:`~formation.spatial.Formation3D` takes (..., N, 3) and runs the 3D law of
+    :mod:`formation.spatial_law` (:attr:`dimension` says which).
 
     Examples
     --------
@@ -200,13 +215,37 @@ class CompiledLaw:
     ((1, 11, 4, 2), [0])
     >>> np.linalg.norm(positions[0, -1, 0] - positions[0, -1, 1]).round(6)  # the 1 m side
     np.float64(1.0)
+
+    In 3D (the designed octahedron rests; a perturbed one returns to its edge lengths):
+
+    >>> from formation.solids import octahedron
+    >>> from formation.spatial import edge_lengths
+    >>> f, p = octahedron()
+    >>> law3 = bind(f, "gradient", "quadratic")
+    >>> law3.dimension, float(np.abs(law3(p)).max()) < 1e-12
+    (3, True)
+    >>> positions, _, status = law3.integrate((p + 0.05 * np.eye(6, 3))[None], times)
+    >>> positions.shape, status.tolist()
+    ((1, 11, 6, 3), [0])
+    >>> float(np.abs(edge_lengths(f, positions[0, -1]) - edge_lengths(f, p)).max()) < 1e-8
+    True
     """
 
     def __init__(self, formation, law: str, potential: str, barrier=None):
         n = self.n_robots = formation.n_robots
-        edges, triplets = (
-            np.array(v, dtype=np.int64) for v in (formation.edges, formation.triplets)
-        )
+        d = self.dimension = dimension(formation)
+        none = np.zeros((0, 4), dtype=np.int64), np.zeros(0)  # the other dimension's cells
+        if d == 3:
+            weights = gen3d.EDGE_WEIGHT_3D[law], 0.0, gen3d.VOLUME_WEIGHT[law]
+            triplets, k_t, s_star = none[0][:, :3], none[1], none[1]
+            tetrahedra = np.array(formation.tetrahedra, dtype=np.int64).reshape(-1, 4)
+            k_v, v_star = formation.k_v, formation.v_star
+        else:
+            weights = gen.EDGE_WEIGHT[law], gen.TRIPLET_WEIGHT[law], 0.0
+            triplets = np.array(formation.triplets, dtype=np.int64).reshape(-1, 3)
+            k_t, s_star = formation.k_t, formation.s_star
+            tetrahedra, k_v, v_star = none[0], none[1], none[1]
+        edges = np.array(formation.edges, dtype=np.int64)
         pairs = np.zeros((0, 2), dtype=np.int64)
         if barrier is not None:
             pairs = np.stack(non_neighbour_pairs(formation), axis=-1).astype(np.int64)
@@ -216,40 +255,53 @@ class CompiledLaw:
             k=formation.k,
             alpha=formation.alpha,
             triplets=triplets,
-            k_t=formation.k_t,
-            s_star=formation.s_star,
+            k_t=k_t,
+            s_star=s_star,
             pairs=pairs,
+            tetrahedra=tetrahedra,
+            k_v=k_v,
+            v_star=v_star,
         )
         # the structure holds bare addresses: these arrays must live as long as it does
-        self._arrays = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
+        index = ("edges", "triplets", "pairs", "tetrahedra")
+        self._arrays = {
+            k: np.ascontiguousarray(v, dtype=np.int64 if k in index else np.float64)
+            for k, v in arrays.items()
+        }
         self._law = _Law(
+            dimension=d,
             n_robots=n,
             n_edges=len(edges),
             delta=formation.delta,
             linear=int(potential == "linear"),
-            edge_weight=gen.EDGE_WEIGHT[law],
+            edge_weight=weights[0],
             n_triplets=len(triplets),
-            triplet_weight=gen.TRIPLET_WEIGHT[law],
+            triplet_weight=weights[1],
             n_pairs=len(pairs) if barrier is not None else 0,
             k_p=width,
             alpha_p=gain,
             r_s=radius,
-            pair_weight=gen.EDGE_WEIGHT[law],
+            pair_weight=weights[0],
+            n_tetrahedra=len(tetrahedra),
+            volume_weight=weights[2],
             **{k: v.ctypes.data for k, v in self._arrays.items()},
         )
         self._lib = _library()
 
     def _check(self, positions) -> np.ndarray:
         p = np.ascontiguousarray(positions, dtype=np.float64)
-        if p.shape[-2:] != (self.n_robots, 2):  # the C loops would read past the array
-            raise StateError(f"positions must have shape (..., {self.n_robots}, 2), got {p.shape}")
+        shape = (self.n_robots, self.dimension)
+        if p.shape[-2:] != shape:  # the C loops would read past the array
+            raise StateError(
+                f"positions must have shape (..., {shape[0]}, {shape[1]}), got {p.shape}"
+            )
         return p
 
     def __call__(self, positions) -> np.ndarray:
-        """Velocities (..., N, 2), m/s, at ``positions`` (..., N, 2), m."""
+        """Velocities (..., N, d), m/s, at ``positions`` (..., N, d), m (d: :attr:`dimension`)."""
         p = self._check(positions)
         out = np.empty_like(p)
-        batch = p.size // (2 * self.n_robots)
+        batch = p.size // (self.dimension * self.n_robots)
         if self._lib.formation_law_velocities(self._law, batch, p.ctypes.data, out.ctypes.data):
             raise MemoryError(f"formation_control could not allocate scratch for {p.shape}")
         return out
@@ -271,8 +323,8 @@ class CompiledLaw:
 
         Parameters
         ----------
-        start : ndarray (B, N, 2)
-            Initial positions, m.
+        start : ndarray (B, N, d)
+            Initial positions, m (d: :attr:`dimension`, 2 or 3).
         times : ndarray (T,)
             Increasing recording times, s; integration runs from ``times[0]``.
         rtol, atol : float
@@ -287,9 +339,9 @@ class CompiledLaw:
 
         Returns
         -------
-        positions : ndarray (B, T, N, 2)
+        positions : ndarray (B, T, N, d)
             m; samples after a failure are undefined. A view of time-last storage
-            (B, N, 2, T), in which each coordinate's history is contiguous.
+            (B, N, d, T), in which each coordinate's history is contiguous.
         evaluations : ndarray (B,) of int
             Law evaluations per run.
         status : ndarray (B,) of int
@@ -298,7 +350,7 @@ class CompiledLaw:
         p = self._check(start)
         t = np.ascontiguousarray(times, dtype=np.float64)
         b = len(p)
-        store = np.empty((b, self.n_robots, 2, len(t)))  # time last, as native.c writes
+        store = np.empty((b, self.n_robots, self.dimension, len(t)))  # time last, as native.c
         evaluations, status = np.zeros(b, np.int64), np.zeros(b, np.int64)
 
         def work(lo, hi, inner=1):
@@ -330,27 +382,29 @@ class CompiledLaw:
 
 
 def bind(formation, law: str, potential: str, barrier: tuple[float, float, float] | None = None):
-    """The compiled law of one formation: ``positions (..., N, 2) -> velocities``, no checks.
+    """The compiled law of one formation: ``positions (..., N, d) -> velocities``, no checks.
 
-    The fastest way to evaluate Eq. 14 repeatedly (integrators); bound once per formation and
+    The fastest way to evaluate Eq. 14 (or, for a Formation3D, the 3D law of
+    :mod:`formation.spatial_law`) repeatedly (integrators); bound once per formation and
     arguments. ``law`` and ``potential`` must be valid names.
 
     Parameters
     ----------
-    formation : Formation
+    formation : Formation or Formation3D
     law : {"printed", "gradient"}
     potential : {"quadratic", "linear"}
         The attraction.
     barrier : tuple of float, optional
         (R_s, alpha_p, k_p) of the proximity barrier between non-neighbours
         (:meth:`formation.Law.barrier`); None (default): no barrier. Like the numpy kernels, it
-        acts on the pairs closer than R_s, weighted like an edge term (``EDGE_WEIGHT[law]``).
+        acts on the pairs closer than R_s, weighted like an edge term (``EDGE_WEIGHT[law]``,
+        ``EDGE_WEIGHT_3D[law]`` in 3D).
 
     Returns
     -------
     CompiledLaw
-        Callable ``f(positions (..., N, 2)) -> velocities (..., N, 2)``, m to m/s, with
-        :meth:`CompiledLaw.integrate`.
+        Callable ``f(positions (..., N, d)) -> velocities (..., N, d)``, m to m/s, with
+        :meth:`CompiledLaw.integrate`; d = 2, or 3 for a Formation3D.
 
     Raises
     ------

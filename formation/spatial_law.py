@@ -13,6 +13,9 @@ sum_edges alpha (phi - V_min) + sum_tetrahedra 3 K_V (V - V*)^2. Both laws are g
 :func:`potential` returns the function each descends.
 
 One source serves numpy ((N, 3) or a batch (..., N, 3)) and CasADi ((N, 3) SX/MX/DM).
+:func:`function` binds the law for integrators: the compiled 3D kernels of
+:mod:`formation.native` (the same sympy expressions in C) when they are available, else these
+numpy kernels.
 """
 
 from __future__ import annotations
@@ -23,15 +26,18 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from formation import spatial
+from formation import native, spatial
 from formation._generated import volumes as gen
 from formation._mathns import CASADI, NUMPY, is_casadi
 from formation.design import vmin
-from formation.errors import SafetyDistanceError, StateError
+from formation.errors import SafetyDistanceError, StateError, check_choice
 from formation.geometry import non_neighbour_pairs
 from formation.spatial import Formation3D, check_positions
 
-__all__ = ["check_pair_distances", "control", "potential"]
+__all__ = ["BACKENDS", "check_pair_distances", "control", "function", "potential"]
+
+#: Kernels of :func:`function`: "auto" takes the compiled ones when they are available.
+BACKENDS = ("auto", "native", "numpy")
 
 _EDGE_FORCE = {"quadratic": gen.edge_force_3d_quadratic, "linear": gen.edge_force_3d_linear}
 _EDGE_TENSION = {"quadratic": gen.edge_tension_3d_quadratic, "linear": gen.edge_tension_3d_linear}
@@ -367,3 +373,62 @@ def potential(
     if pairs is not None:
         total = total + w_edge * add(pairs[0])
     return float(total) if m is NUMPY and np.ndim(total) == 0 else total
+
+
+def function(
+    formation: Formation3D,
+    name: str = "printed",
+    attraction: str = "quadratic",
+    barrier: tuple[float, float, float] | None = None,
+    backend: str = "auto",
+):
+    """``positions -> velocities`` of :func:`control` for integrators, options bound once.
+
+    The callable skips the position checks (states outside the domain give NaN or huge values,
+    without warnings), as :meth:`formation.Law.function` does in 2D.
+
+    Parameters
+    ----------
+    formation : Formation3D
+    name, attraction, barrier
+        As in :func:`control`.
+    backend : {"auto", "native", "numpy"}
+        "native": the compiled kernels (:func:`formation.native.bind`, which also integrates,
+        :meth:`~formation.native.CompiledLaw.integrate`); "numpy": :func:`control` on the
+        generated numpy kernels; "auto" (default): native when
+        :func:`formation.native.available`, else numpy. Both give the same values to rounding
+        (tests/test_native_3d.py).
+
+    Returns
+    -------
+    callable
+        ``f(positions (..., N, 3)) -> velocities (..., N, 3)``, m to m/s; a
+        :class:`formation.native.CompiledLaw` on the compiled path.
+
+    Raises
+    ------
+    UnknownNameError
+        Unknown law, attraction or backend.
+    NativeUnavailableError
+        ``backend="native"`` without the compiled kernels.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formation.solids import tetrahedron
+    >>> f, p = tetrahedron()
+    >>> u = function(f, "gradient", backend="numpy")
+    >>> float(np.abs(u(p + [[0.1, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0]])).sum()) > 0
+    True
+    """
+    check_choice("law", name, tuple(gen.EDGE_WEIGHT_3D))
+    check_choice("attraction", attraction, tuple(_EDGE_FORCE))
+    check_choice("backend", backend, BACKENDS)
+    if backend == "native" or (backend == "auto" and native.available()):
+        return native.bind(formation, name, attraction, barrier)
+
+    def evaluate(positions):
+        with np.errstate(all="ignore"):  # trial states of an integrator may leave the domain
+            return control(formation, positions, name, attraction, False, barrier)
+
+    return evaluate

@@ -187,3 +187,19 @@ def test_lattice_rk23_equals_the_numpy_reference(parallel):
         atol=1e-12,
     )
     assert np.abs(final - sol.y[:, -1].reshape(-1, 2)).max() < 1e-5
+
+
+@pytest.mark.parametrize("parallel", [False, pytest.param(True, marks=compiles_an_integrator)])
+def test_lattice_3d_rhs_equals_the_numpy_3d_law(parallel):
+    """The 3D benchmark's numba right-hand side (hand-typed, interleaved x, y, z) is the
+    printed 3D law of the generated numpy kernels."""
+    from formation.solids import cube_lattice
+
+    f, p = cube_lattice((3, 3, 2))
+    start = p + np.random.default_rng(2).uniform(-0.1, 0.1, p.shape)
+    rhs = bl.lattice3d_rhs_numba(f, parallel)
+    expected = fm.control(f, start, fm.Law("printed", backend="numpy"))
+    assert np.abs(expected).max() > 0.1  # away from the design: every term is at work
+    np.testing.assert_allclose(
+        rhs(0.0, start.ravel()).reshape(-1, 3), expected, rtol=1e-12, atol=1e-12
+    )

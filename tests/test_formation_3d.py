@@ -305,8 +305,6 @@ def test_positions_and_options_a_3d_formation_refuses():
         fm.potential(f, q)
     with pytest.raises(fm.OptionError, match="avoid_radius must be a sensing radius > delta"):
         fm.control(f, p, fm.Law(avoid_radius=f.delta))
-    with pytest.raises(fm.OptionError, match="backend='native'.* planar only"):
-        fm.control(f, p, fm.Law(backend="native"))
     with pytest.raises(fm.UnsupportedError, match="plant='integrator'"):
         linearize(f, p, spec=fm.LoopSpec())
     assert linearize(f, p, spec=fm.LoopSpec(plant="integrator")).nstates == 12

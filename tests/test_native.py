@@ -249,3 +249,20 @@ def test_bound_function_equals_control(rng):
                 rtol=0,
                 atol=REL_TOL_SAME_FORMULA * np.abs(expected).max(),
             )
+
+
+def test_identical_planar_runs_of_a_batch_take_identical_steps():
+    """The batch integrator's slot hand-over (see tests/test_native_3d.py) in 2D: copies of one
+    start take the steps of the run alone, flat (3 runs) and across the batch (20)."""
+    from formation.scenarios import get_scenario
+
+    s = get_scenario("paper-1")
+    start = s.initial_poses[None, :, :2]
+    compiled = fm.Law("gradient").function(s.formation)
+    times = np.linspace(0.0, 10.0, 3)
+    alone, evaluations, _ = compiled.integrate(start, times, 1e-10, 1e-12, 0.0)
+    for batch in (3, 20):
+        runs, counts, _ = compiled.integrate(np.repeat(start, batch, 0), times, 1e-10, 1e-12, 0.0)
+        assert counts.tolist() == [evaluations[0]] * batch
+        # flat: the same arithmetic; across the batch the sums round otherwise
+        assert np.abs(runs - alone).max() <= (0.0 if batch < 16 else 1e-10)

@@ -31,9 +31,10 @@ Without actuators the wheel plant moves the positions exactly like the single in
 P_dot = U, and the heading hold keeps every heading at its start, so this engine implements
 both plants; it records no wheel speeds.
 
-A :class:`~formation.spatial.Formation3D` (point agents, positions (B, N, 3)) has no compiled
-law: ``"auto"`` takes DOP853 on its numpy law, the path a machine without a C compiler takes
-in 2D; the trajectory has no headings.
+A :class:`~formation.spatial.Formation3D` (point agents, positions (B, N, 3)) runs the same
+way on its 3D law (:meth:`formation.Law.function`): the compiled 3D kernels and DOPRI5
+when they are available (unless ``Law(backend="numpy")``), else DOP853 on the numpy law; the
+trajectory has no headings.
 """
 
 from __future__ import annotations
@@ -91,8 +92,8 @@ def run(
     window : float
         Freezing interval of the SciPy methods, s.
     threads : int
-        Threads sharing the runs (DOPRI5); a single run of a formation with 8192 edges or
-        more evaluates its law on them.
+        Threads sharing the runs (DOPRI5); a single run of a formation with 8192 edges
+        (in 3D: edges plus tetrahedra) or more evaluates its law on them.
 
     Returns
     -------
@@ -136,7 +137,7 @@ def run(
     d = dimension(formation)
     headings = None if d == 3 else np.broadcast_to(poses[:, None, :, 2], (b, len(time), n))
     if method == "DOPRI5":
-        start = np.ascontiguousarray(poses[..., :2])
+        start = np.ascontiguousarray(poses[..., :d])
         positions, _, status = velocity.integrate(
             start, time, rtol, atol, speed_tol, threads=threads
         )
