@@ -16,6 +16,7 @@ which work on raw index arrays, before a :class:`~formation.graph.Formation` exi
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 
@@ -35,6 +36,7 @@ __all__ = [
     "k_for_length",
     "signed_area",
     "vmin",
+    "vmin_of",
 ]
 
 POTENTIALS = ("quadratic", "linear")
@@ -244,6 +246,41 @@ def vmin(k, delta, potential: str = "quadratic"):
     length = np.asarray(equilibrium_length(k, delta, potential), dtype=float)
     phi = gen.edge_tension_quadratic if potential == "quadratic" else gen.edge_tension_linear
     return phi(NUMPY, length, 0.0 * length, np.asarray(k, dtype=float), delta, 1.0, 0.0)
+
+
+def vmin_of(formation, potential: str = "quadratic") -> np.ndarray:
+    """Eq. 9's V_min of every edge of ``formation``, the constant its potential subtracts.
+
+    Computed once per (k, delta, potential) and kept: the potentials of :mod:`formation.law`
+    and :mod:`formation.spatial_law` ask for it on every evaluation.
+
+    Parameters
+    ----------
+    formation : Formation or Formation3D
+    potential : {"quadratic", "linear"}
+        The attraction.
+
+    Returns
+    -------
+    ndarray (E,)
+        V_min per edge (read-only), in the order of ``formation.edges``.
+
+    Examples
+    --------
+    >>> from formation.design import vmin, vmin_of
+    >>> from formation.solids import tetrahedron
+    >>> f = tetrahedron().formation
+    >>> bool((vmin_of(f) == vmin(f.k, f.delta)).all()), vmin_of(f).shape
+    (True, (6,))
+    """
+    return _vmin_cached(tuple(formation.k.tolist()), float(formation.delta), potential)
+
+
+@lru_cache(maxsize=256)
+def _vmin_cached(k: tuple, delta: float, potential: str) -> np.ndarray:
+    values = np.atleast_1d(vmin(np.array(k), delta, potential))
+    values.setflags(write=False)
+    return values
 
 
 def equilateral_area(side: float, clockwise: bool = True) -> float:

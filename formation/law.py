@@ -44,7 +44,7 @@ from formation import native, spatial, spatial_law
 from formation._generated import potentials as gen
 from formation._generated import proximity as prox
 from formation._mathns import CASADI, NUMPY, is_casadi
-from formation.design import vmin
+from formation.design import vmin_of
 from formation.errors import (
     OptionError,
     SafetyDistanceError,
@@ -568,14 +568,9 @@ def _control(formation: Formation, positions, law: Law, avoid):
     return ca.horzcat(*u) if coords[0] is CASADI else np.stack(u, axis=-1)
 
 
-@lru_cache(maxsize=256)
-def _vmin(k: tuple, delta: float, attraction: str) -> np.ndarray:
-    return np.atleast_1d(vmin(np.array(k), delta, attraction))
-
-
 def _potential(formation: Formation, positions, law: Law, avoid):
     """The potential on the generated kernels (numpy or CasADi), no checks."""
-    extra = (_vmin(tuple(formation.k), formation.delta, law.attraction),)
+    extra = (vmin_of(formation, law.attraction),)
     tension = _EDGE_TENSION[law.attraction]
     coords, edge, tri = _terms(formation, positions, tension, extra, gen.triplet_tension)
     add = ca.sum1 if coords[0] is CASADI else (lambda v: np.sum(v, axis=-1))

@@ -21,7 +21,6 @@ numpy kernels.
 from __future__ import annotations
 
 import weakref
-from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -29,7 +28,7 @@ import numpy as np
 from formation import native, spatial
 from formation._generated import volumes as gen
 from formation._mathns import CASADI, NUMPY, is_casadi
-from formation.design import vmin
+from formation.design import vmin_of
 from formation.errors import SafetyDistanceError, StateError, check_choice
 from formation.geometry import non_neighbour_pairs
 from formation.spatial import Formation3D, check_positions
@@ -318,11 +317,6 @@ def control(
     return _scatter(incidence, _stacked(m, blocks), m, lead)
 
 
-@lru_cache(maxsize=256)
-def _vmin(k: tuple, delta: float, attraction: str) -> np.ndarray:
-    return np.atleast_1d(vmin(np.array(k), delta, attraction))
-
-
 def potential(
     formation: Formation3D,
     positions,
@@ -363,7 +357,7 @@ def potential(
     True
     """
     positions = _positions(formation, positions, validate, barrier)
-    extra = (_vmin(tuple(formation.k), formation.delta, attraction),)
+    extra = (vmin_of(formation, attraction),)
     kernels = (_EDGE_TENSION[attraction], gen.volume_tension, gen.proximity_tension_3d)
     m, edge, vol, pairs = _terms(formation, positions, kernels, extra, barrier)
     add = ca.sum1 if m is CASADI else (lambda v: np.sum(v, axis=-1))
