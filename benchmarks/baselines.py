@@ -44,9 +44,7 @@ from formation.metrics import CONVERGED_TAIL, SETTLING_BAND
 __all__ = [
     "HEADING_GAIN",
     "law_arrays",
-    "lattice3d_numba_rk23",
     "lattice3d_rhs_numba",
-    "lattice3d_tight_reference",
     "lattice_numba_rk23",
     "lattice_tight_reference",
     "lattice_rhs_numba",
@@ -958,14 +956,22 @@ def lattice_rhs_numba(formation, parallel=False):
     return lambda t, z: _lattice_parallel(z, *prm, *extra)
 
 
+def _lattice_rhs(formation, parallel=False):
+    """The numba RHS of the printed law: planar, or for a Formation3D the 3D one."""
+    if getattr(formation, "dimension", 2) == 3:
+        return lattice3d_rhs_numba(formation, parallel)
+    return lattice_rhs_numba(formation, parallel)
+
+
 def lattice_numba_rk23(formation, start, t_final, rtol=1e-6, atol=1e-9, parallel=False):
-    """SciPy RK23 of P_dot = U with a numba RHS: the final positions (N, 2), m.
+    """SciPy RK23 of P_dot = U with a numba RHS: the final positions (N, d), m.
 
     Parameters
     ----------
-    formation : formation.Formation
-    start : ndarray (N, 2)
-        m.
+    formation : formation.Formation or formation.spatial.Formation3D
+        The printed law of :func:`lattice_rhs_numba`, or of :func:`lattice3d_rhs_numba`.
+    start : ndarray (N, d)
+        m; d = 2, or 3 for a Formation3D.
     t_final : float
         s.
     rtol, atol : float
@@ -974,13 +980,13 @@ def lattice_numba_rk23(formation, start, t_final, rtol=1e-6, atol=1e-9, parallel
 
     Returns
     -------
-    ndarray (N, 2)
+    ndarray (N, d)
     """
-    fun = lattice_rhs_numba(formation, parallel)
+    start = np.ascontiguousarray(start, float)
     sol = solve_ivp(
-        fun,
+        _lattice_rhs(formation, parallel),
         (0.0, float(t_final)),
-        np.ascontiguousarray(start, float).ravel(),
+        start.ravel(),
         method="RK23",
         rtol=rtol,
         atol=atol,
@@ -988,21 +994,22 @@ def lattice_numba_rk23(formation, start, t_final, rtol=1e-6, atol=1e-9, parallel
     )
     if sol.status != 0:
         raise RuntimeError(f"lattice_numba_rk23: {sol.message}")
-    return sol.y[:, -1].reshape(-1, 2)
+    return sol.y[:, -1].reshape(start.shape)
 
 
 def lattice_tight_reference(formation, start, t_final):
-    """SciPy DOP853 at rtol 1e-10, atol 1e-12 on the numba lattice RHS: final positions (N, 2)."""
+    """SciPy DOP853 at rtol 1e-10, atol 1e-12 on the numba RHS: final positions (N, d)."""
+    start = np.ascontiguousarray(start, float)
     sol = solve_ivp(
-        lattice_rhs_numba(formation),
+        _lattice_rhs(formation),
         (0.0, float(t_final)),
-        np.ascontiguousarray(start, float).ravel(),
+        start.ravel(),
         method="DOP853",
         rtol=1e-10,
         atol=1e-12,
         t_eval=[float(t_final)],
     )
-    return sol.y[:, -1].reshape(-1, 2)
+    return sol.y[:, -1].reshape(start.shape)
 
 
 # ----------------------------------------------------------------------------- 3D lattice
@@ -1126,52 +1133,6 @@ def lattice3d_rhs_numba(formation, parallel=False):
     ptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))]).astype(np.int64)
     extra = (ptr, terms[order].astype(np.int64), sign[order])
     return lambda t, z: _lattice3d_parallel(z, *prm, *extra)
-
-
-def lattice3d_numba_rk23(formation, start, t_final, rtol=1e-6, atol=1e-9, parallel=False):
-    """SciPy RK23 of P_dot = U (the printed 3D law) with a numba RHS: final positions (N, 3), m.
-
-    Parameters
-    ----------
-    formation : formation.spatial.Formation3D
-    start : ndarray (N, 3)
-        m.
-    t_final : float
-        s.
-    rtol, atol : float
-    parallel : bool
-        As in :func:`lattice3d_rhs_numba`.
-
-    Returns
-    -------
-    ndarray (N, 3)
-    """
-    sol = solve_ivp(
-        lattice3d_rhs_numba(formation, parallel),
-        (0.0, float(t_final)),
-        np.ascontiguousarray(start, float).ravel(),
-        method="RK23",
-        rtol=rtol,
-        atol=atol,
-        t_eval=[float(t_final)],
-    )
-    if sol.status != 0:
-        raise RuntimeError(f"lattice3d_numba_rk23: {sol.message}")
-    return sol.y[:, -1].reshape(-1, 3)
-
-
-def lattice3d_tight_reference(formation, start, t_final):
-    """SciPy DOP853 at rtol 1e-10, atol 1e-12 on the numba 3D RHS: final positions (N, 3)."""
-    sol = solve_ivp(
-        lattice3d_rhs_numba(formation),
-        (0.0, float(t_final)),
-        np.ascontiguousarray(start, float).ravel(),
-        method="DOP853",
-        rtol=1e-10,
-        atol=1e-12,
-        t_eval=[float(t_final)],
-    )
-    return sol.y[:, -1].reshape(-1, 3)
 
 
 def warm_up() -> None:

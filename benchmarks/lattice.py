@@ -77,10 +77,6 @@ def _groups(sizes, dim: int, repeat: int, tight_up_to: int) -> list[dict]:
     SciPy's RK23, serial and on THREADS threads, both judged against DOP853 at rtol 1e-10."""
     from benchmarks import baselines  # here: peak_memory's process imports no numba
 
-    rk23 = baselines.lattice_numba_rk23 if dim == 2 else baselines.lattice3d_numba_rk23
-    reference = (
-        baselines.lattice_tight_reference if dim == 2 else baselines.lattice3d_tight_reference
-    )
     groups = []
     for n in sizes:
         runs = [formation_run(n, dim) for _ in range(repeat)]
@@ -91,11 +87,11 @@ def _groups(sizes, dim: int, repeat: int, tight_up_to: int) -> list[dict]:
         for _ in range(repeat):
             for parallel, times in alt_times.items():
                 t0 = time.perf_counter()
-                alt = rk23(f, start, T_FINAL, RTOL, ATOL, parallel)
+                alt = baselines.lattice_numba_rk23(f, start, T_FINAL, RTOL, ATOL, parallel)
                 times.append(time.perf_counter() - t0)
         fastest = min(alt_times, key=lambda k: min(alt_times[k]))
         if n <= tight_up_to:
-            tight = reference(f, start, T_FINAL)
+            tight = baselines.lattice_tight_reference(f, start, T_FINAL)
             error = {"final positions": float(np.abs(final - tight).max())}
             alt_error = {"final positions": float(np.abs(alt - tight).max())}
         else:
@@ -145,7 +141,7 @@ def problem(sizes=(1_000, 10_000, 100_000), repeat: int = 2, tight_up_to: int = 
 
 def problem_3d(sizes=(1_000, 10_000), repeat: int = 2, tight_up_to: int = 10_000) -> dict:
     """The tetrahedral 3D lattices: formation's compiled 3D kernels and DOPRI5 against a numba
-    RHS of the printed 3D law (:func:`benchmarks.baselines.lattice3d_numba_rk23`)."""
+    RHS of the printed 3D law (:func:`benchmarks.baselines.lattice3d_rhs_numba`)."""
     return dict(
         problem="lattice_3d",
         title="tetrahedral 3D lattice (cube lattice, 6 tetrahedra per cube), 10 s from a "
