@@ -62,14 +62,14 @@ numpydoc_xref_param_type = False
 
 #: Seconds each report takes to execute (make reports, 2 cores): what spread_reports balances.
 REPORT_SECONDS = {
-    "reports/tuning": 211,
-    "reports/claims": 31,
-    "reports/robustness": 25,
-    "reports/paper_reproduction": 23,
-    "reports/physics": 16,
-    "reports/robot_families": 19,
-    "reports/formation_3d": 200,
-    "reports/stability": 10,
+    "reports/tuning": 129,
+    "reports/robustness": 122,
+    "reports/claims": 62,
+    "reports/paper_reproduction": 49,
+    "reports/formation_3d": 46,
+    "reports/stability": 37,
+    "reports/physics": 35,
+    "reports/robot_families": 15,
     "reports/errata": 6,
 }
 

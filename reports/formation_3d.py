@@ -34,7 +34,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import Image, Markdown, display
 
-from formation import simulate, solids, stability
+from formation import Law, simulate, solids, stability
 from formation.analysis import equilibrium
 from formation.equilibria import jacobian_eigenvalues
 from formation.plots import animate_3d, draw_solid, plot_positions_3d, robot_colors
@@ -156,14 +156,14 @@ display(
 # A run ends "desired" (edges within 1 cm of the setting's equilibrium, every volume of the
 # designed sign), "mirrored" (every volume flipped), or "other" (some flipped or flat; often
 # two non-neighbours that collided: the paper's law has no barrier between them; the
-# package's proximity barrier, `Law(avoid_radius=1.0)`, works in 3D too and is off here).
+# package's proximity barrier, `Law(avoid_radius=...)`, is off here and on in the next table).
 # "Closer than delta": two robots came closer than the safety distance during the run.
 
 # %%
 RUNS = 4 if FAST else 30
 HORIZON = 2.0 if FAST else 20.0
 GAINS = [0.0, 10.0] if FAST else [0.0, 1.0, 10.0, 100.0]
-STUDIED = ["tetrahedron"] if FAST else ["tetrahedron", "octahedron (+ axis 1-2)"]
+STUDIED = ["tetrahedron", "octahedron (+ axis 1-2)"]
 TABLES = {}
 for name in STUDIED:
     table = ambiguity_study(
@@ -171,6 +171,51 @@ for name in STUDIED:
     )
     TABLES[name] = table
     display(Markdown(f"**{name}**, {RUNS} starts, {HORIZON:g} s\n\n" + ambiguity_markdown(table)))
+
+# %% [markdown]
+# With the proximity barrier. The tetrahedron's graph is complete, so a barrier between
+# non-neighbours has nothing to act on. The octahedron has two such pairs, the opposite
+# corners 3-5 and 4-6 (sqrt 2 m apart in the design); the barrier's radius R_s = 1.2 m lies
+# below that distance, so the design stays an exact equilibrium. Same starts as above.
+
+# %%
+AVOID_RADIUS = 1.2  # m
+OCTAHEDRON = "octahedron (+ axis 1-2)"
+barrier_table = ambiguity_study(
+    SHAPES[OCTAHEDRON],
+    runs=RUNS,
+    seed=1,
+    t_final=HORIZON,
+    k_v=GAINS,
+    law=Law(avoid_radius=AVOID_RADIUS),
+    rtol=1e-8,
+    atol=1e-10,
+)
+display(
+    Markdown(
+        f"**{OCTAHEDRON}, barrier R_s = {AVOID_RADIUS:g} m**, {RUNS} starts, {HORIZON:g} s\n\n"
+        + ambiguity_markdown(barrier_table)
+    )
+)
+
+
+def share(table, outcome=None):
+    """Runs of a table that end in ``outcome``, or (None) that came closer than delta."""
+    c = table.columns
+    if outcome is None:
+        return int(np.sum(c["min_pair_distance"] < table.study.formation.delta))
+    return int(np.sum(c["outcome"] == outcome))
+
+
+plain, runs = TABLES[OCTAHEDRON], barrier_table.columns["outcome"].size
+Markdown(
+    f"Over all {runs} runs of the octahedron's table, the barrier takes the runs that come "
+    f"closer than delta from {share(plain)} to {share(barrier_table)} and the runs that end "
+    f"elsewhere ('other') from {share(plain, 'other')} to {share(barrier_table, 'other')}; "
+    f"'desired' goes from {share(plain, 'desired')} to {share(barrier_table, 'desired')}. "
+    "What is left in 'other' is no collision but another equilibrium of the law, which the "
+    "volume term removes only at the higher gains."
+)
 
 # %% [markdown]
 # With K_V = 0 (distances only) a good share of starts ends in the exact mirror image, and on

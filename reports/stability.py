@@ -38,14 +38,10 @@ FAST = os.environ.get("FORMATION_FAST", "0") == "1"
 OUT = Path(os.environ.get("FORMATION_REPORT_DIR", "build/reports")) / "stability"
 OUT.mkdir(parents=True, exist_ok=True)
 
-# The paper's scenarios; their robot-family variants (paper-1-omni3, ...) share the formation,
-# and the robot_families report runs them. Fast mode leaves out the 64-robot lattice, whose
-# linearisation takes longer than all the others together.
-SKIPPED = {"cube-lattice-designed"} if FAST else set()
+# The paper's (planar) scenarios; their robot-family variants (paper-1-omni3, ...) share the
+# formation, and the robot_families report runs them; the 3D ones are the formation_3d report's.
 PAPER = [
-    name
-    for name, sc in SCENARIOS.items()
-    if sc.geometry == DEFAULT_GEOMETRY and name not in SKIPPED
+    name for name, sc in SCENARIOS.items() if sc.dimension == 2 and sc.geometry == DEFAULT_GEOMETRY
 ]
 T_ZOH = 10.0 if FAST else 20.0  # s, horizon of the sampled-data runs at 0.95 and 1.05 T_max
 GAIN_POINTS = 4 if FAST else 15  # values per gain sweep
