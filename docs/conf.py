@@ -62,15 +62,15 @@ numpydoc_xref_param_type = False
 
 #: Seconds each report takes to execute (make reports, 2 cores): what spread_reports balances.
 REPORT_SECONDS = {
-    "reports/tuning": 129,
-    "reports/robustness": 122,
-    "reports/claims": 62,
-    "reports/paper_reproduction": 49,
+    "reports/robustness": 152,
+    "reports/tuning": 143,
+    "reports/claims": 63,
     "reports/formation_3d": 46,
-    "reports/stability": 37,
-    "reports/physics": 35,
-    "reports/robot_families": 15,
-    "reports/errata": 6,
+    "reports/paper_reproduction": 45,
+    "reports/physics": 28,
+    "reports/stability": 19,
+    "reports/robot_families": 13,
+    "reports/errata": 13,
 }
 
 
