@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import formation as fm
-from formation import metrics, spatial_law
+from formation import metrics, native, spatial_law
 from formation.engines import simulate
 from formation.equilibria import (
     RIGID_MODES_3D,
@@ -130,7 +130,8 @@ def test_saturate_speed_keeps_the_direction_in_numpy_and_casadi():
 def test_auto_picks_an_engine_that_runs_3d(bipyramid, starts):
     f, p = bipyramid
     one = simulate(f, p + 0.1, 1.0)  # no spec: the integrator plant
-    assert one.engine == "cvodes" and one.spec.plant == "integrator"
+    expected = "batch" if native.available() else "cvodes"  # the compiled 3D law, else CVODES
+    assert one.engine == expected and one.spec.plant == "integrator"
     assert simulate(f, starts, 1.0).engine == "batch"
     held = simulate(f, starts, 1.0, spec=POINTS.replace(control_period=0.02, max_speed=1.0))
     assert held.engine == "zoh"

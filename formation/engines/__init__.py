@@ -18,9 +18,9 @@ An engine asked for a part it does not implement raises
 
 A :class:`~formation.spatial.Formation3D` moves point agents (velocity-controlled aerial
 robots): the integrator plant (the default spec for it), positions (N, 3), with the engines
-``batch`` (SciPy DOP853 on the numpy law: the compiled kernels are planar), ``zoh`` and
-``cvodes`` (3N states); a speed limit ``LoopSpec.max_speed`` (zoh, cvodes) applies in 2D
-and 3D. The wheel plant and ``mujoco`` refuse it.
+``batch`` (the compiled 3D kernels and DOPRI5, or DOP853 on the numpy law without a
+compiler), ``zoh`` and ``cvodes`` (3N states); a speed limit ``LoopSpec.max_speed`` (zoh,
+cvodes) applies in 2D and 3D. The wheel plant and ``mujoco`` refuse it.
 """
 
 from __future__ import annotations
@@ -164,8 +164,9 @@ def check_support(engine: str, spec: LoopSpec) -> None:
             raise UnsupportedError(f"engine {engine!r} cannot simulate the {part}; {hint}")
 
 
-#: One run of a Formation3D goes to cvodes up to this many robots, to batch (SciPy DOP853 on
-#: the numpy law) above. Measured, cube lattices from their start + 0.1 m, cvodes / batch:
+#: Without the compiled kernels, one run of a Formation3D goes to cvodes up to this many
+#: robots, to batch (SciPy DOP853 on the numpy law) above. Measured, cube lattices from their
+#: start + 0.1 m, cvodes / batch (numpy):
 #: 64 robots 20 s: 0.7 / 4.6 s; 216 robots 10 s: 5.1 / 3.2 s; 1000 robots 10 s: 355 / 8-11 s.
 CVODES_3D_UP_TO = 100
 
@@ -175,16 +176,19 @@ def choose_engine(spec: LoopSpec, n_runs: int, formation=None) -> str:
     for one run and zoh for many.
 
     The batch engine's compiled DOPRI5 runs one rhombus for 30 s, wheel commands included,
-    in about a fifth of the time the cvodes engine takes (0.92 against 5.18 ms in ``make
-    bench``); without a C compiler, and for a Formation3D (whose law the compiled kernels do
-    not have) of up to :data:`CVODES_3D_UP_TO` robots, one run goes to cvodes.
+    in about a fourth of the time the cvodes engine takes (2.03 against 8.53 ms in ``make
+    bench``), and a 3D formation in a seventh to a tenth (the designed octahedron, 30 s: 2.4
+    against 17.6 ms; the 64-robot cube lattice, 20 s: 57 against 625 ms). Without a C
+    compiler one run goes to cvodes, except a Formation3D of more than
+    :data:`CVODES_3D_UP_TO` robots (its numpy law in SciPy's DOP853 beats CVODES' dense
+    Jacobian there).
 
     Parameters
     ----------
     spec : LoopSpec
     n_runs : int
     formation : Formation or Formation3D, optional
-        A Formation3D has no compiled law.
+        Its size decides for a Formation3D without the compiled kernels.
 
     Returns
     -------
@@ -206,12 +210,11 @@ def choose_engine(spec: LoopSpec, n_runs: int, formation=None) -> str:
     >>> from formation.solids import cube_lattice, octahedron
     >>> points = LoopSpec(plant="integrator")
     >>> small, large = octahedron().formation, cube_lattice((6, 6, 6)).formation  # 6, 216 robots
-    >>> choose_engine(points, 1, small), choose_engine(points, 1, large)
-    ('cvodes', 'batch')
+    >>> choose_engine(points, 1, small), choose_engine(points, 1, large)  # compiled kernels
+    ('batch', 'batch')
     """
-    solid = isinstance(formation, Formation3D)
-    compiled = native.available() and not solid
-    large = solid and formation.n_robots > CVODES_3D_UP_TO
+    compiled = native.available()
+    large = isinstance(formation, Formation3D) and formation.n_robots > CVODES_3D_UP_TO
     if compiled or large:  # the batch engine: fastest for one run too
         preferred = ("batch", "cvodes", "zoh") if n_runs == 1 else ("batch", "zoh", "cvodes")
     else:
