@@ -120,12 +120,12 @@ def test_unequal_parameters_break_symmetries():
 
 def test_group_of_a_strip_and_the_limit_on_robots():
     # reversing the strip reverses every triangle: with S* != 0 only together with y -> -y
-    n = eqm.MAX_SYMMETRY_ROBOTS
+    n = 6  # the group search runs over n! permutations: 8 robots (the limit) take 4.4 s
     assert len(eqm.symmetry_group(strip(n).with_params(k_t=0.0))) == 4
     reverse = tuple(range(n - 1, -1, -1))
     assert [(s.permutation, s.reflect) for s in eqm.symmetry_group(strip(n))][1] == (reverse, True)
     with pytest.raises(OptionError, match="limited to 8 robots"):
-        eqm.symmetry_group(strip(n + 1))
+        eqm.symmetry_group(strip(eqm.MAX_SYMMETRY_ROBOTS + 1))
 
 
 @pytest.mark.parametrize("law", [Law(), Law("gradient"), Law(avoid_radius=1.0)])
