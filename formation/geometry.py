@@ -17,6 +17,7 @@ from formation._generated import potentials as gen
 from formation._mathns import NUMPY
 from formation.errors import GraphError, StateError
 from formation.graph import Formation
+from formation.validation import float_array, index_rows, points_array
 
 __all__ = [
     "DENSE_PAIRS_UP_TO",
@@ -117,14 +118,6 @@ def edge_lengths(formation: Formation, positions, *, check: bool = True) -> np.n
     return _distances(_positions(formation, positions, check), *formation.edge_index)
 
 
-def _numbers(positions, what: str = "positions") -> np.ndarray:
-    """``positions`` as a float array, or a StateError for text or other non-numbers."""
-    try:
-        return np.asarray(positions, dtype=float)
-    except (TypeError, ValueError):
-        raise StateError(f"{what} must be numbers (x, y in m), got {positions!r}") from None
-
-
 def _check_finite(p: np.ndarray, labels) -> None:
     """Raise StateError naming the robots whose positions are NaN or inf."""
     bad = ~np.isfinite(p)
@@ -142,7 +135,7 @@ _AXES = {2: "x and y", 3: "x, y and z"}
 
 def _positions(formation: Formation, positions, check: bool) -> np.ndarray:
     """Positions (..., N, d) of the robots of ``formation``, finite unless ``check`` is off."""
-    p = _numbers(positions)
+    p = float_array(positions)
     n, d = formation.n_robots, dimension(formation)
     if p.ndim < 2 or p.shape[-2:] != (n, d):
         raise StateError(
@@ -157,7 +150,7 @@ def _positions(formation: Formation, positions, check: bool) -> np.ndarray:
 def _any_positions(positions, check: bool) -> np.ndarray:
     """Positions (..., N, d) of any number of robots (N >= 2, d = 2 or 3), finite unless
     ``check`` is off."""
-    p = _numbers(positions)
+    p = float_array(positions)
     if p.ndim < 2 or p.shape[-1] not in (2, 3) or p.shape[-2] < 2:
         raise StateError(
             f"positions must have shape (N, 2) or (..., N, 2), x and y in m of N >= 2 robots "
@@ -344,35 +337,6 @@ def _areas(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.nda
     return np.asarray(gen.eq17_signed_area(NUMPY, *corners), dtype=float)
 
 
-def _index_array(name: str, value, width: int, n_points: int) -> np.ndarray:
-    """Integer (M, width) array of point indices, checked against n_points."""
-    arr = np.asarray(value)
-    if arr.size == 0:
-        return np.zeros((0, width), dtype=np.intp)
-    if arr.ndim != 2 or arr.shape[1] != width or not np.issubdtype(arr.dtype, np.integer):
-        raise GraphError(
-            f"{name} must be an integer array of shape (M, {width}) of point indices, "
-            f"got shape {arr.shape} of {arr.dtype}"
-        )
-    outside = arr[(arr < 0) | (arr >= n_points)]
-    if outside.size:
-        raise GraphError(
-            f"{name} hold point index {int(outside[0])}, but there are {n_points} points; "
-            f"use 0-based indices 0..{n_points - 1}"
-        )
-    return arr.astype(np.intp, copy=False)
-
-
-def _points(points) -> np.ndarray:
-    p = _numbers(points, "points")
-    if p.ndim < 2 or p.shape[-1] != 2:
-        raise GraphError(f"points must have shape (..., N, 2) (x, y in m), got {p.shape}")
-    bad = np.nonzero(~np.all(np.isfinite(p), axis=-1))[-1]
-    if bad.size:
-        raise StateError(f"points {sorted(set(bad.tolist()))} (0-based) are NaN or inf")
-    return p
-
-
 def edge_lengths_of(points, edges) -> np.ndarray:
     """|P_i - P_j| for index pairs (i, j), without a Formation.
 
@@ -398,8 +362,8 @@ def edge_lengths_of(points, edges) -> np.ndarray:
     >>> np.round(edge_lengths_of(square, [[0, 1], [0, 2]]), 4).tolist()
     [1.0, 1.4142]
     """
-    p = _points(points)
-    e = _index_array("edges", edges, 2, p.shape[-2])
+    p = points_array(points, 2)
+    e = index_rows("edges", edges, 2, p.shape[-2])
     return _distances(p, e[:, 0], e[:, 1])
 
 
@@ -428,8 +392,8 @@ def signed_areas_of(points, triangles) -> np.ndarray:
     >>> signed_areas_of(square, [[0, 1, 2], [0, 2, 1]]).tolist()
     [0.5, -0.5]
     """
-    p = _points(points)
-    t = _index_array("triangles", triangles, 3, p.shape[-2])
+    p = points_array(points, 2)
+    t = index_rows("triangles", triangles, 3, p.shape[-2])
     return _areas(p, t[:, 0], t[:, 1], t[:, 2])
 
 

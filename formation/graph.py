@@ -16,8 +16,8 @@ import numpy as np
 from formation.errors import GraphError, check_number, replace_fields
 from formation.validation import (
     as_tuples,
+    check_coverage_and_connectivity,
     check_edges,
-    connected_components,
     culprits,
     index_arrays,
     int_rows,
@@ -117,7 +117,8 @@ class Formation:
         set_(self, "s_star", per_item("s_star", self.s_star, n_triplets, "triplet", "m^2", None))
         delta = check_number("delta", self.delta, "m", strict=False, error=GraphError)
         set_(self, "delta", delta)
-        self._check_coverage_and_connectivity(edge_rows, triplet_rows)
+        rule = "in no triplet; every robot must belong to at least one triangle (paper, Sec. 3)"
+        check_coverage_and_connectivity(edge_rows, triplet_rows, self.labels, rule)
         # the index arrays the law gathers with, from the checked rows (no second conversion)
         self.__dict__["edge_index"] = index_arrays(edge_rows)
         self.__dict__["triplet_index"] = index_arrays(triplet_rows)
@@ -174,24 +175,6 @@ class Formation:
                 )
             seen[key] = t
         return tuple(seen.values())
-
-    def _check_coverage_and_connectivity(self, edges: np.ndarray, triplets: np.ndarray):
-        n = self.n_robots
-        uncovered = np.flatnonzero(np.bincount(triplets.ravel(), minlength=n) == 0)
-        if uncovered.size:
-            missing = [self.labels[i] for i in uncovered.tolist()]
-            raise GraphError(
-                f"{'robot' if len(missing) == 1 else 'robots'} {', '.join(missing)} "
-                f"{'is' if len(missing) == 1 else 'are'} in no triplet; every robot "
-                "must belong to at least one triangle (paper, Sec. 3)"
-            )
-        component = connected_components(n, edges)
-        cut = [self.labels[v] for v in np.flatnonzero(component != component[0]).tolist()]
-        if cut:
-            raise GraphError(
-                f"the graph is not connected: robots {', '.join(cut)} cannot "
-                f"be reached from robot {self.labels[0]}; add edges"
-            )
 
     # --- convenient views (index arrays built once: the law gathers and scatters with them)
     @cached_property

@@ -42,13 +42,16 @@ from formation.errors import (
 )
 from formation.validation import (
     as_tuples,
+    check_coverage_and_connectivity,
     check_edges,
-    connected_components,
     culprits,
+    float_array,
     index_arrays,
+    index_rows,
     int_rows,
     item_list,
     per_item,
+    points_array,
     repeats,
     robot_index,
 )
@@ -151,7 +154,11 @@ class Formation3D:
         v_star = per_item("v_star", self.v_star, n_tets, "tetrahedron", "m^3", None)
         set_(self, "v_star", v_star)
         set_(self, "delta", check_number("delta", self.delta, "m", strict=False, error=GraphError))
-        self._check_coverage_and_connectivity(edge_rows, tet_rows)
+        rule = (
+            "in no tetrahedron; every robot must belong to at least one (the 3D counterpart of "
+            "the paper's rule for triplets, Sec. 3)"
+        )
+        check_coverage_and_connectivity(edge_rows, tet_rows, self.labels, rule)
         self.__dict__["edge_index"] = index_arrays(edge_rows)
         self.__dict__["tetrahedron_index"] = index_arrays(tet_rows)
 
@@ -212,25 +219,6 @@ class Formation3D:
                 )
             seen[key] = t
         return tuple(seen.values())
-
-    def _check_coverage_and_connectivity(self, edges: np.ndarray, tetrahedra: np.ndarray):
-        n = self.n_robots
-        uncovered = np.flatnonzero(np.bincount(tetrahedra.ravel(), minlength=n) == 0)
-        if uncovered.size:
-            missing = [self.labels[i] for i in uncovered.tolist()]
-            one = len(missing) == 1
-            raise GraphError(
-                f"{'robot' if one else 'robots'} {', '.join(missing)} {'is' if one else 'are'} "
-                "in no tetrahedron; every robot must belong to at least one (the 3D "
-                "counterpart of the paper's rule for triplets, Sec. 3)"
-            )
-        component = connected_components(n, edges)
-        cut = [self.labels[v] for v in np.flatnonzero(component != component[0]).tolist()]
-        if cut:
-            raise GraphError(
-                f"the graph is not connected: robots {', '.join(cut)} cannot be reached from "
-                f"robot {self.labels[0]}; add edges"
-            )
 
     # --- views -------------------------------------------------------------------------------
     def edge_names(self) -> list[str]:
@@ -299,16 +287,9 @@ class Formation3D:
 # --- positions and geometry ----------------------------------------------------------------------
 
 
-def _numbers(positions, what: str) -> np.ndarray:
-    try:
-        return np.asarray(positions, dtype=float)
-    except (TypeError, ValueError):
-        raise StateError(f"{what} must be numbers (x, y, z in m), got {positions!r}") from None
-
-
 def _shaped(formation: Formation3D, positions, check: bool) -> np.ndarray:
     """(..., N, 3) float positions of the robots of ``formation``, finite unless not ``check``."""
-    p = _numbers(positions, "positions")
+    p = float_array(positions, "positions", 3)
     n = formation.n_robots
     if p.ndim < 2 or p.shape[-2:] != (n, 3):
         raise StateError(
@@ -477,18 +458,6 @@ def signed_volumes(formation: Formation3D, positions, *, check: bool = True) -> 
     return _volumes(_shaped(formation, positions, check), tet)
 
 
-def _points(points) -> np.ndarray:
-    p = _numbers(points, "points")
-    if p.ndim < 2 or p.shape[-1] != 3:
-        raise GraphError(f"points must have shape (..., N, 3) (x, y, z in m), got {p.shape}")
-    if not np.all(np.isfinite(p)):
-        raise StateError("points hold NaN or inf; give finite positions in m")
-    return p
-
-
-_rows = geometry._index_array  # (M, width) point indices, checked: one implementation
-
-
 def edge_lengths_of(points, edges) -> np.ndarray:
     """|P_i - P_j| for index pairs (i, j) of 3D points, without a formation.
 
@@ -510,8 +479,8 @@ def edge_lengths_of(points, edges) -> np.ndarray:
     >>> edge_lengths_of([[0, 0, 0], [1, 2, 2]], [[0, 1]]).tolist()
     [3.0]
     """
-    p = _points(points)
-    e = _rows("edges", edges, 2, p.shape[-2])
+    p = points_array(points, 3)
+    e = index_rows("edges", edges, 2, p.shape[-2])
     return _lengths(p, e[:, 0], e[:, 1])
 
 
@@ -539,8 +508,8 @@ def signed_volumes_of(points, tetrahedra) -> np.ndarray:
     >>> signed_volumes_of(cube_corner, [[0, 1, 2, 3], [0, 2, 1, 3]]).round(12).tolist()
     [0.166666666667, -0.166666666667]
     """
-    p = _points(points)
-    return _volumes(p, _rows("tetrahedra", tetrahedra, 4, p.shape[-2]))
+    p = points_array(points, 3)
+    return _volumes(p, index_rows("tetrahedra", tetrahedra, 4, p.shape[-2]))
 
 
 def design_from_shape(
@@ -599,7 +568,7 @@ def design_from_shape(
     formation.errors.GraphError: delta = 1.0 m must be below the shortest desired edge, 1 m ...
     """
     check_choice("potential", potential, POTENTIALS)
-    p = _points(shape)
+    p = points_array(shape, 3)
     if p.ndim != 2:
         raise GraphError(f"shape must have shape (N, 3) (x, y, z in m), got {p.shape}")
     delta = check_number("delta", delta, "m", minimum=0.0, strict=False)

@@ -20,7 +20,7 @@ from itertools import chain
 
 import numpy as np
 
-from formation.errors import GraphError, is_number, plain
+from formation.errors import GraphError, StateError, is_number, plain
 
 __all__: list[str] = []
 
@@ -229,3 +229,72 @@ def check_edges_loop(items: list, n_robots: int, labels) -> tuple[tuple[int, int
             )
         seen[key] = (i, j)
     return tuple(seen.values())
+
+
+def check_coverage_and_connectivity(edges: np.ndarray, cells: np.ndarray, labels, rule: str):
+    """Every robot in at least one cell (triplet or tetrahedron), the graph connected.
+
+    ``rule`` ends the message for an uncovered robot, e.g. "in no triplet; every robot must
+    belong to at least one triangle (paper, Sec. 3)".
+    """
+    n = len(labels)
+    uncovered = np.flatnonzero(np.bincount(cells.ravel(), minlength=n) == 0)
+    if uncovered.size:
+        missing = [labels[i] for i in uncovered.tolist()]
+        one = len(missing) == 1
+        raise GraphError(
+            f"{'robot' if one else 'robots'} {', '.join(missing)} {'is' if one else 'are'} {rule}"
+        )
+    component = connected_components(n, edges)
+    cut = [labels[v] for v in np.flatnonzero(component != component[0]).tolist()]
+    if cut:
+        raise GraphError(
+            f"the graph is not connected: robots {', '.join(cut)} cannot be reached from "
+            f"robot {labels[0]}; add edges"
+        )
+
+
+#: The coordinates of a position in messages, by dimension.
+AXES = {2: "x, y", 3: "x, y, z"}
+
+
+def float_array(value, what: str = "positions", dimension: int = 2) -> np.ndarray:
+    """``value`` as a float array, or a StateError for text or other non-numbers."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise StateError(
+            f"{what} must be numbers ({AXES[dimension]} in m), got {value!r}"
+        ) from None
+
+
+def points_array(value, dimension: int) -> np.ndarray:
+    """Finite points (..., N, dimension) in m, without a formation."""
+    p = float_array(value, "points", dimension)
+    if p.ndim < 2 or p.shape[-1] != dimension:
+        raise GraphError(
+            f"points must have shape (..., N, {dimension}) ({AXES[dimension]} in m), got {p.shape}"
+        )
+    bad = np.nonzero(~np.all(np.isfinite(p), axis=-1))[-1]
+    if bad.size:
+        raise StateError(f"points {sorted(set(bad.tolist()))} (0-based) are NaN or inf")
+    return p
+
+
+def index_rows(name: str, value, width: int, n_points: int) -> np.ndarray:
+    """Integer (M, width) array of point indices, checked against n_points."""
+    arr = np.asarray(value)
+    if arr.size == 0:
+        return np.zeros((0, width), dtype=np.intp)
+    if arr.ndim != 2 or arr.shape[1] != width or not np.issubdtype(arr.dtype, np.integer):
+        raise GraphError(
+            f"{name} must be an integer array of shape (M, {width}) of point indices, "
+            f"got shape {arr.shape} of {arr.dtype}"
+        )
+    outside = arr[(arr < 0) | (arr >= n_points)]
+    if outside.size:
+        raise GraphError(
+            f"{name} hold point index {int(outside[0])}, but there are {n_points} points; "
+            f"use 0-based indices 0..{n_points - 1}"
+        )
+    return arr.astype(np.intp, copy=False)
