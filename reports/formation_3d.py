@@ -199,22 +199,17 @@ display(
 )
 
 
-def share(table, outcome=None):
-    """Runs of a table that end in ``outcome``, or (None) that came closer than delta."""
-    c = table.columns
-    if outcome is None:
-        return int(np.sum(c["min_pair_distance"] < table.study.formation.delta))
-    return int(np.sum(c["outcome"] == outcome))
-
-
-plain, runs = TABLES[OCTAHEDRON], barrier_table.columns["outcome"].size
+delta = barrier_table.study.formation.delta
+before, after = TABLES[OCTAHEDRON].counts(), barrier_table.counts()
+closer = [
+    int(np.sum(t.columns["min_pair_distance"] < delta)) for t in (TABLES[OCTAHEDRON], barrier_table)
+]
 Markdown(
-    f"Over all {runs} runs of the octahedron's table, the barrier takes the runs that come "
-    f"closer than delta from {share(plain)} to {share(barrier_table)} and the runs that end "
-    f"elsewhere ('other') from {share(plain, 'other')} to {share(barrier_table, 'other')}; "
-    f"'desired' goes from {share(plain, 'desired')} to {share(barrier_table, 'desired')}. "
-    "What is left in 'other' is no collision but another equilibrium of the law, which the "
-    "volume term removes only at the higher gains."
+    f"Over all {sum(after.values())} runs of the octahedron's table, the barrier takes the runs "
+    f"that come closer than delta from {closer[0]} to {closer[1]} and the runs that end "
+    f"elsewhere ('other') from {before['other']} to {after['other']}; 'desired' goes from "
+    f"{before['desired']} to {after['desired']}. What is left in 'other' is no collision but "
+    "another equilibrium of the law, which the volume term removes only at the higher gains."
 )
 
 # %% [markdown]
